@@ -1,0 +1,1 @@
+"""Drake systems of the WDPR harness: plant, drives, observer, controller, sources."""

@@ -1,0 +1,154 @@
+"""CablePlant: the end effector on 8 wires, with the drive rotors they wind on."""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from wdpr_hil.kinematics import cable_lengths, euler_rate_matrix
+from wdpr_hil.plant_dynamics import (E_P, E_Q, E_SIZE, E_TH, E_THD, R_SIZE, R_X, R_XD,
+                                     elastic_pose_and_rates, elastic_step,
+                                     elastic_wire_state, rigid_accelerations,
+                                     rigid_step, rigid_tensions, rpy_to_quat)
+
+WIRE_MODELS = ("elastic", "bilateral_rigid")
+
+
+def wire_stretch_for_tension(rig, L_geo, T):
+    """Stretch (m) that gives tension T (N) on wires of geometric length L_geo (m).
+
+    Solves T = EA s / (L_geo - s + l_drum) for s.
+    """
+    return T * (L_geo + rig.wire_extra_length_m) / (rig.wire_EA_N + T)
+
+
+class CablePlant(LeafSystem):
+    """The mechanism, integrated with fixed sub-steps once per control period.
+
+    Input ports
+    -----------
+    motor_torque : (8,) torque applied by each drive over the period, N m
+        (positive reels the wire in).
+
+    Output ports (all taken from the discrete state, so they cost no callback)
+    ------------
+    pose : (6,) X = (x, y, z, roll, pitch, yaw), m and rad
+    pose_rate : (6,) X_dot, m/s and rad/s
+    twist : (6,) [v_WP; w_WP] in W, m/s and rad/s
+    wire_lengths : (8,) geometric wire lengths A_i B_i, m
+    tensions : (8,) wire tensions, N (negative allowed only by bilateral_rigid)
+    motor_angle : (8,) rotor angles from the home pose, rad (positive reels in)
+    motor_velocity : (8,) rotor speeds, rad/s
+
+    Parameters
+    ----------
+    rig : wdpr_hil.rig.Rig
+    initial_tensions : (8,) N, tensions at the home pose at rest; the wires'
+        rest lengths are set so that the elastic model starts with them.
+    wire_model : "elastic" (unilateral elastic wires) or "bilateral_rigid"
+        (the paper's eq. 16 with drive Coulomb friction).
+    external_wrench : (6,) constant wrench [f; m] on the platform about P in
+        W, N and N m (aerodynamic load; zero by default).
+    """
+
+    def __init__(self, rig, initial_tensions, wire_model="elastic", external_wrench=None):
+        super().__init__()
+        if wire_model not in WIRE_MODELS:
+            raise ValueError(f"wire_model must be one of {WIRE_MODELS}, got {wire_model!r}")
+        self._rig = rig
+        self._wire_model = wire_model
+        self._h = rig.period_s / rig.plant_substeps
+        self._wrench_ext = (np.zeros(6) if external_wrench is None
+                            else np.asarray(external_wrench, dtype=float))
+        # Slip speed of the smooth Coulomb model in the rigid integrator, rad/s:
+        # the speed a drive gains in one sub-step from its friction torque.
+        self._slip_speed = self._h * max(rig.coulomb_N_m, 1e-12) / rig.M0
+        home = rig.home_pose
+        T0 = np.asarray(initial_tensions, dtype=float)
+        L_home = cable_lengths(rig, home)
+        self._L_home = L_home
+        self._L_rest0 = L_home - wire_stretch_for_tension(rig, L_home, T0)
+        self._mech_index = self.DeclareDiscreteState(self._initial_mechanism_state())
+        self._outputs = {}
+        initial = self._derived_outputs(self._initial_mechanism_state(), np.zeros(6))
+        initial["tensions"] = T0.copy()
+        for name, size in [("pose", 6), ("pose_rate", 6), ("twist", 6),
+                           ("wire_lengths", 8), ("tensions", 8),
+                           ("motor_angle", 8), ("motor_velocity", 8)]:
+            index = self.DeclareDiscreteState(initial[name])
+            self._outputs[name] = index
+        self.motor_torque_input = self.DeclareVectorInputPort("motor_torque", 8)
+        self.pose_output = self.DeclareStateOutputPort("pose", self._outputs["pose"])
+        self.pose_rate_output = self.DeclareStateOutputPort("pose_rate",
+                                                            self._outputs["pose_rate"])
+        self.twist_output = self.DeclareStateOutputPort("twist", self._outputs["twist"])
+        self.wire_lengths_output = self.DeclareStateOutputPort(
+            "wire_lengths", self._outputs["wire_lengths"])
+        self.tensions_output = self.DeclareStateOutputPort("tensions",
+                                                           self._outputs["tensions"])
+        self.motor_angle_output = self.DeclareStateOutputPort(
+            "motor_angle", self._outputs["motor_angle"])
+        self.motor_velocity_output = self.DeclareStateOutputPort(
+            "motor_velocity", self._outputs["motor_velocity"])
+        self.DeclarePeriodicDiscreteUpdateEvent(rig.period_s, 0.0, self._advance_mechanism)
+
+    @property
+    def wire_model(self):
+        """"elastic" or "bilateral_rigid"."""
+        return self._wire_model
+
+    @property
+    def wire_rest_lengths_at_home(self):
+        """(8,) rest lengths of the wires at motor angle 0, m."""
+        return self._L_rest0.copy()
+
+    def _initial_mechanism_state(self):
+        home = self._rig.home_pose
+        if self._wire_model == "elastic":
+            s = np.zeros(E_SIZE)
+            s[E_P:E_P + 3] = home[:3]
+            s[E_Q:E_Q + 4] = rpy_to_quat(home[3:])
+            return s
+        s = np.zeros(R_SIZE + 6)  # [X, X_dot, X_ddot of the last sub-step]
+        s[R_X:R_X + 6] = home
+        return s
+
+    def _rigid_args(self):
+        r = self._rig
+        return (r.p_PA, r.p_WB, r.mass_kg, r.inertia_P_kg_m2, r.weight_wrench,
+                self._wrench_ext, r.M0, r.C0, r.mu, r.coulomb_N_m, self._slip_speed)
+
+    def _derived_outputs(self, s, tau):
+        r = self._rig
+        if self._wire_model == "elastic":
+            X, Xd = elastic_pose_and_rates(s)
+            L, T, u, rr = elastic_wire_state(s, r.p_PA, r.p_WB, self._L_rest0, r.mu,
+                                             r.wire_EA_N, r.wire_extra_length_m,
+                                             r.wire_damping_N_s_m)
+            twist = np.concatenate([s[7:10], s[10:13]])
+            theta, theta_d = s[E_TH:E_TH + 8], s[E_THD:E_THD + 8]
+        else:
+            X, Xd, Xdd = s[R_X:R_X + 6], s[R_XD:R_XD + 6], s[R_SIZE:R_SIZE + 6]
+            L = cable_lengths(r, X)
+            T, theta_d = rigid_tensions(X, Xd, Xdd, tau, *self._rigid_args())
+            twist = np.concatenate([Xd[:3], euler_rate_matrix(X[3:]) @ Xd[3:]])
+            theta = -(L - self._L_home) / r.mu
+        return {"pose": X, "pose_rate": Xd, "twist": twist, "wire_lengths": L,
+                "tensions": T, "motor_angle": theta, "motor_velocity": theta_d}
+
+    def _advance_mechanism(self, context, discrete_state):
+        r = self._rig
+        tau = self.motor_torque_input.Eval(context)
+        s = context.get_discrete_state(self._mech_index).get_value()
+        if self._wire_model == "elastic":
+            s_new = elastic_step(s, tau, r.plant_substeps, self._h, r.p_PA, r.p_WB,
+                                 r.mass_kg, r.inertia_P_kg_m2, r.gravity_W,
+                                 self._wrench_ext, r.M0, r.C0, r.mu, r.coulomb_N_m,
+                                 self._L_rest0, r.wire_EA_N, r.wire_extra_length_m,
+                                 r.wire_damping_N_s_m)
+        else:
+            x = rigid_step(s[:R_SIZE], tau, r.plant_substeps, self._h, *self._rigid_args())
+            Xdd, _, _, _ = rigid_accelerations(x[R_X:R_X + 6], x[R_XD:R_XD + 6], tau,
+                                               *self._rigid_args())
+            s_new = np.concatenate([x, Xdd])
+        discrete_state.get_mutable_vector(self._mech_index).SetFromVector(s_new)
+        for name, value in self._derived_outputs(s_new, tau).items():
+            discrete_state.get_mutable_vector(self._outputs[name]).SetFromVector(value)

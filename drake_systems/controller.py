@@ -1,0 +1,166 @@
+"""BacksteppingSmcController and NonlinearDisturbanceObserver, and their Diagram."""
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+from wdpr_hil import control_law as law
+
+
+def _model_args(rig):
+    return (rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2, rig.weight_wrench,
+            rig.M0, rig.C0, rig.mu)
+
+
+class NonlinearDisturbanceObserver(LeafSystem):
+    """Sampled nonlinear disturbance observer of eq. (25), Q = P X_dot, K = P A^-1.
+
+    See :mod:`wdpr_hil.control_law` for the discretisation.  The estimate
+    computed at sample k is held in the Context and read by the controller at
+    sample k + 1 (one period of computation latency, as on the rig).
+
+    Input ports
+    -----------
+    measured_state : (12,) [X; X_dot]
+    motor_torque : (8,) model torque of the command applied from this sample
+        to the next, N m (the controller's ``model_torque``)
+
+    Output ports
+    ------------
+    disturbance_estimate : (6,) D_hat, N m (torque-scaled generalized force)
+    """
+
+    def __init__(self, rig, gains):
+        super().__init__()
+        self._rig = rig
+        self._P = np.asarray(gains.P, dtype=float)
+        self._kind = (law.OBS_FORWARD if gains.observer_discretisation == "forward_euler"
+                      else law.OBS_BACKWARD)
+        self._enabled = gains.observer_enabled
+        self._z_index = self.DeclareDiscreteState(np.zeros(6))
+        self._estimate_index = self.DeclareDiscreteState(np.zeros(6))
+        self.measured_state_input = self.DeclareVectorInputPort("measured_state", 12)
+        self.motor_torque_input = self.DeclareVectorInputPort("motor_torque", 8)
+        self.disturbance_estimate_output = self.DeclareStateOutputPort(
+            "disturbance_estimate", self._estimate_index)
+        if self._enabled:
+            self.DeclarePeriodicDiscreteUpdateEvent(rig.period_s, 0.0, self._estimate)
+
+    def _estimate(self, context, discrete_state):
+        y = self.measured_state_input.Eval(context)
+        tau = self.motor_torque_input.Eval(context)
+        z = context.get_discrete_state(self._z_index).get_value()
+        D_hat, z_next = law.observer_step(z, y[:6], y[6:], tau, *_model_args(self._rig),
+                                          self._P, self._rig.period_s, self._kind)
+        discrete_state.get_mutable_vector(self._estimate_index).SetFromVector(D_hat)
+        discrete_state.get_mutable_vector(self._z_index).SetFromVector(z_next)
+
+
+class BacksteppingSmcController(LeafSystem):
+    """Backstepping sliding-mode law of eq. (40)-(48), sampled at the rig period.
+
+    The torque computed at sample k is held over the next period (zero-order
+    hold with one period of computation latency).
+
+    Input ports
+    -----------
+    desired_state : (18,) [X_d; X_d_dot; X_d_ddot]
+    measured_state : (12,) [X; X_dot]
+    disturbance_estimate : (6,) D_hat, N m
+    motor_velocity : (8,) measured drive speeds, rad/s (drive-mode damping)
+
+    Output ports
+    ------------
+    motor_torque_command : (8,) N m
+    model_torque : (8,) the part of the command the rigid model explains, N m
+    sliding_surface : (6,) s1 = e_dot + (kappa + Gamma) e
+    commanded_tension : (8,) tensions the law asks for, N
+    tension_feasible : (1,) 1.0 when the tension distribution stayed in bounds
+    friction_estimate : (8,) the adapted Coulomb friction estimates, N m
+    """
+
+    def __init__(self, rig, gains, initial_tensions):
+        super().__init__()
+        self._rig = rig
+        self._gains = gains
+        g = gains
+        self._args = (g.vartheta, g.chi, g.K_P, g.sliding_feedback_in_law,
+                      law.SWITCH_SGN if g.switching == "sgn" else law.SWITCH_BOUNDARY,
+                      g.boundary_layer_width,
+                      law.MAP_PINV if g.torque_map == "pseudo_inverse" else law.MAP_TENSION,
+                      g.tension_reference_N, rig.tension_min_N, rig.tension_max_N,
+                      g.friction_slip_speed_rad_s, g.drive_damping_N_m_s_per_rad,
+                      g.friction_adaptation_N_m_per_rad, g.friction_compensation_max_N_m,
+                      rig.period_s)
+        T0 = np.asarray(initial_tensions, dtype=float)
+        self._torque_index = self.DeclareDiscreteState(rig.mu * T0)
+        self._model_torque_index = self.DeclareDiscreteState(rig.mu * T0)
+        self._s1_index = self.DeclareDiscreteState(np.zeros(6))
+        self._tension_index = self.DeclareDiscreteState(T0)
+        self._feasible_index = self.DeclareDiscreteState(np.ones(1))
+        self._friction_index = self.DeclareDiscreteState(
+            np.full(8, g.friction_compensation_N_m))
+        self.desired_state_input = self.DeclareVectorInputPort("desired_state", 18)
+        self.measured_state_input = self.DeclareVectorInputPort("measured_state", 12)
+        self.disturbance_estimate_input = self.DeclareVectorInputPort("disturbance_estimate", 6)
+        self.motor_velocity_input = self.DeclareVectorInputPort("motor_velocity", 8)
+        self.motor_torque_command_output = self.DeclareStateOutputPort(
+            "motor_torque_command", self._torque_index)
+        self.model_torque_output = self.DeclareStateOutputPort("model_torque",
+                                                               self._model_torque_index)
+        self.sliding_surface_output = self.DeclareStateOutputPort("sliding_surface",
+                                                                  self._s1_index)
+        self.commanded_tension_output = self.DeclareStateOutputPort("commanded_tension",
+                                                                    self._tension_index)
+        self.tension_feasible_output = self.DeclareStateOutputPort("tension_feasible",
+                                                                   self._feasible_index)
+        self.friction_estimate_output = self.DeclareStateOutputPort("friction_estimate",
+                                                                    self._friction_index)
+        self.DeclarePeriodicDiscreteUpdateEvent(rig.period_s, 0.0, self._compute_torques)
+
+    def _compute_torques(self, context, discrete_state):
+        d = self.desired_state_input.Eval(context)
+        y = self.measured_state_input.Eval(context)
+        D_hat = self.disturbance_estimate_input.Eval(context)
+        theta_dot = self.motor_velocity_input.Eval(context)
+        friction = context.get_discrete_state(self._friction_index).get_value()
+        tau, tau_model, s1, T, feasible, friction_next = law.controller_step(
+            y[:6], y[6:], d[:6], d[6:12], d[12:], D_hat, theta_dot, friction,
+            *_model_args(self._rig), *self._args)
+        discrete_state.get_mutable_vector(self._friction_index).SetFromVector(friction_next)
+        discrete_state.get_mutable_vector(self._torque_index).SetFromVector(tau)
+        discrete_state.get_mutable_vector(self._model_torque_index).SetFromVector(tau_model)
+        discrete_state.get_mutable_vector(self._s1_index).SetFromVector(s1)
+        discrete_state.get_mutable_vector(self._tension_index).SetFromVector(T)
+        discrete_state.get_mutable_vector(self._feasible_index).SetFromVector(
+            np.array([1.0 if feasible else 0.0]))
+
+
+def build_controller_subsystem(rig, gains, initial_tensions):
+    """Observer + controller as one Diagram, the unit that simulation and HIL share.
+
+    Exported inputs: desired_state (18), measured_state (12), motor_velocity (8).
+    Exported outputs: motor_torque_command (8), disturbance_estimate (6),
+    sliding_surface (6), commanded_tension (8), tension_feasible (1),
+    friction_estimate (8).
+    """
+    builder = DiagramBuilder()
+    controller = builder.AddNamedSystem(
+        "backstepping_smc", BacksteppingSmcController(rig, gains, initial_tensions))
+    observer = builder.AddNamedSystem("disturbance_observer",
+                                      NonlinearDisturbanceObserver(rig, gains))
+    builder.Connect(observer.disturbance_estimate_output,
+                    controller.disturbance_estimate_input)
+    builder.Connect(controller.model_torque_output, observer.motor_torque_input)
+    builder.ExportInput(controller.desired_state_input, "desired_state")
+    measured = builder.ExportInput(controller.measured_state_input, "measured_state")
+    builder.ConnectInput(measured, observer.measured_state_input)
+    builder.ExportInput(controller.motor_velocity_input, "motor_velocity")
+    builder.ExportOutput(controller.motor_torque_command_output, "motor_torque_command")
+    builder.ExportOutput(observer.disturbance_estimate_output, "disturbance_estimate")
+    builder.ExportOutput(controller.sliding_surface_output, "sliding_surface")
+    builder.ExportOutput(controller.commanded_tension_output, "commanded_tension")
+    builder.ExportOutput(controller.tension_feasible_output, "tension_feasible")
+    builder.ExportOutput(controller.friction_estimate_output, "friction_estimate")
+    diagram = builder.Build()
+    diagram.set_name("controller")
+    return diagram

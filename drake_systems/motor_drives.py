@@ -1,0 +1,85 @@
+"""MotorDrives: the 8 servo drives in torque mode (amplifier side and encoders)."""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+class MotorDrives(LeafSystem):
+    """Torque-mode servo drives: torque loop, saturation and encoders.
+
+    The commanded torque is clipped at the drive's peak torque and followed by
+    a first-order torque loop (time constant tau_i).  The torque handed to the
+    mechanism for the coming period is the exact mean of the loop's response
+    over that period (so the impulse on the rotor is exact), and the loop
+    state at the period's end is kept in the Context.  Motor angles are
+    quantised to the encoder's counts; the velocity is the count difference
+    over one period, as a drive computes it.  The rotor's inertia M0, viscous
+    and Coulomb friction and the transmission mu act in the mechanism
+    integrator (``CablePlant``), where the stiff wire couples them to the
+    platform; they are the same rig parameters.
+
+    Input ports
+    -----------
+    torque_command : (8,) N m
+    rotor_angle : (8,) true rotor angles from the plant, rad
+
+    Output ports
+    ------------
+    applied_torque : (8,) mean torque applied over the coming period, N m
+    motor_angle : (8,) encoder angles, rad (quantised)
+    motor_velocity : (8,) encoder velocities, rad/s (count difference / period)
+    """
+
+    def __init__(self, rig, initial_torque):
+        super().__init__()
+        self._rig = rig
+        h = rig.period_s
+        self._decay = np.exp(-h / rig.torque_tau_s)
+        # mean over [0, h] of exp(-t / tau):
+        self._mean_decay = rig.torque_tau_s / h * (1.0 - self._decay)
+        self._rad_per_count = 2.0 * np.pi / rig.encoder_counts_per_rev
+        self._torque_index = self.DeclareDiscreteState(np.asarray(initial_torque, float))
+        self._counts_index = self.DeclareDiscreteState(np.zeros(8))
+        self.torque_command_input = self.DeclareVectorInputPort("torque_command", 8)
+        self.rotor_angle_input = self.DeclareVectorInputPort("rotor_angle", 8)
+        self.applied_torque_output = self.DeclareVectorOutputPort(
+            "applied_torque", 8, self._calc_applied_torque,
+            prerequisites_of_calc={self.torque_command_input.ticket(),
+                                   self.discrete_state_ticket(self._torque_index)})
+        self.motor_angle_output = self.DeclareVectorOutputPort(
+            "motor_angle", 8, self._calc_encoder_angle,
+            prerequisites_of_calc={self.rotor_angle_input.ticket()})
+        self.motor_velocity_output = self.DeclareVectorOutputPort(
+            "motor_velocity", 8, self._calc_encoder_velocity,
+            prerequisites_of_calc={self.rotor_angle_input.ticket(),
+                                   self.discrete_state_ticket(self._counts_index)})
+        self.DeclarePeriodicDiscreteUpdateEvent(h, 0.0, self._advance_drives)
+
+    def saturate(self, torque):
+        """Torque clipped at the peak torque, N m."""
+        peak = self._rig.peak_torque_N_m
+        return np.clip(torque, -peak, peak)
+
+    def _counts(self, context):
+        return np.round(self.rotor_angle_input.Eval(context) / self._rad_per_count)
+
+    def _calc_applied_torque(self, context, output):
+        target = self.saturate(self.torque_command_input.Eval(context))
+        start = context.get_discrete_state(self._torque_index).get_value()
+        output.SetFromVector(target + (start - target) * self._mean_decay)
+
+    def _calc_encoder_angle(self, context, output):
+        output.SetFromVector(self._counts(context) * self._rad_per_count)
+
+    def _calc_encoder_velocity(self, context, output):
+        previous = context.get_discrete_state(self._counts_index).get_value()
+        output.SetFromVector((self._counts(context) - previous) * self._rad_per_count
+                             / self._rig.period_s)
+
+    def _advance_drives(self, context, discrete_state):
+        target = self.saturate(self.torque_command_input.Eval(context))
+        start = context.get_discrete_state(self._torque_index).get_value()
+        discrete_state.get_mutable_vector(self._torque_index).SetFromVector(
+            target + (start - target) * self._decay)
+        discrete_state.get_mutable_vector(self._counts_index).SetFromVector(
+            self._counts(context))

@@ -1,0 +1,68 @@
+"""PoseSensor: the vision measurement of pose and pose rate."""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+class PoseSensor(LeafSystem):
+    """Pose and pose rate with optional white noise and whole-period latency.
+
+    Ideal by default (rig ``sensor`` section all zero): output = input.  The
+    noise of sample k is drawn from a generator seeded with (seed, k), so a
+    run is reproducible and independent of how often the port is evaluated;
+    the rate noise is the difference of consecutive pose noises over the
+    period, as differentiating a noisy pose would give.
+
+    Input ports
+    -----------
+    pose : (6,) m, rad
+    pose_rate : (6,) m/s, rad/s
+
+    Output ports
+    ------------
+    measured_state : (12,) [X; X_dot] as measured
+    """
+
+    def __init__(self, sensor_config, period_s):
+        super().__init__()
+        c = sensor_config
+        self._period = period_s
+        self._sigma = np.array([c.position_noise_m] * 3 + [c.attitude_noise_rad] * 3)
+        self._seed = int(c.seed)
+        self._latency = int(c.latency_periods)
+        self.pose_input = self.DeclareVectorInputPort("pose", 6)
+        self.pose_rate_input = self.DeclareVectorInputPort("pose_rate", 6)
+        tickets = {self.pose_input.ticket(), self.pose_rate_input.ticket(), self.time_ticket()}
+        if self._latency > 0:
+            self._buffer_index = self.DeclareDiscreteState(np.full(12 * self._latency, np.nan))
+            tickets.add(self.discrete_state_ticket(self._buffer_index))
+            self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._shift_buffer)
+        self.measured_state_output = self.DeclareVectorOutputPort(
+            "measured_state", 12, self._calc_measured_state, prerequisites_of_calc=tickets)
+
+    def _noise(self, k):
+        if not np.any(self._sigma > 0) or k < 0:
+            return np.zeros(6)
+        return np.random.default_rng([self._seed, k]).normal(0.0, 1.0, 6) * self._sigma
+
+    def _true_state(self, context):
+        return np.concatenate([self.pose_input.Eval(context), self.pose_rate_input.Eval(context)])
+
+    def _calc_measured_state(self, context, output):
+        k = int(round(context.get_time() / self._period))
+        y = self._true_state(context)
+        if self._latency > 0:
+            oldest = context.get_discrete_state(self._buffer_index).get_value()[:12]
+            if np.all(np.isfinite(oldest)):
+                y = oldest.copy()
+            k -= self._latency
+        if np.any(self._sigma > 0):
+            n_k, n_prev = self._noise(k), self._noise(k - 1)
+            y[:6] += n_k
+            y[6:] += (n_k - n_prev) / self._period
+        output.SetFromVector(y)
+
+    def _shift_buffer(self, context, discrete_state):
+        buf = context.get_discrete_state(self._buffer_index).get_value()
+        discrete_state.get_mutable_vector(self._buffer_index).SetFromVector(
+            np.concatenate([buf[12:], self._true_state(context)]))

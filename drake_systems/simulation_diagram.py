@@ -1,0 +1,95 @@
+"""build_simulation_diagram: trajectory -> controller -> drives -> plant -> sensor -> back."""
+
+import dataclasses
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from drake_systems.cable_plant import CablePlant
+from drake_systems.controller import build_controller_subsystem
+from drake_systems.motor_drives import MotorDrives
+from drake_systems.pose_sensor import PoseSensor
+from drake_systems.trajectory_source import DesiredTrajectorySource
+from wdpr_hil.kinematics import wire_jacobian
+from wdpr_hil.tension_distribution import distribute_tensions
+
+
+def home_tensions(rig, gains):
+    """Tensions (8,) N that hold the platform at rest at home, from the
+    tension distribution with the gain set's reference tension."""
+    J = wire_jacobian(rig, rig.home_pose)
+    T, _ = distribute_tensions(J, -rig.weight_wrench, gains.tension_reference_N,
+                               rig.tension_min_N, rig.tension_max_N)
+    return T
+
+
+@dataclasses.dataclass
+class SimulationDiagram:
+    """The built Diagram, its named subsystems and the loggers of every signal."""
+
+    diagram: object
+    plant: CablePlant
+    drives: MotorDrives
+    controller: object
+    loggers: dict  # signal group name -> VectorLogSink
+
+
+def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
+                             external_wrench=None):
+    """Build the closed loop with loggers at the control period.
+
+    Logged signal groups (names are the keys of ``loggers``): desired_state,
+    measured_state, pose, pose_rate, twist, wire_lengths, tensions,
+    motor_angle_true, motor_velocity_true, motor_angle, motor_velocity,
+    torque_command, applied_torque, disturbance_estimate, sliding_surface,
+    commanded_tension, tension_feasible, friction_estimate.
+    """
+    T0 = home_tensions(rig, gains)
+    builder = DiagramBuilder()
+    source = builder.AddNamedSystem("trajectory", DesiredTrajectorySource(trajectory))
+    controller = builder.AddSystem(build_controller_subsystem(rig, gains, T0))
+    drives = builder.AddNamedSystem("motor_drives", MotorDrives(rig, rig.mu * T0))
+    plant = builder.AddNamedSystem(
+        "cable_plant", CablePlant(rig, T0, wire_model, external_wrench))
+    sensor = builder.AddNamedSystem("pose_sensor", PoseSensor(rig.sensor, rig.period_s))
+
+    builder.Connect(source.desired_state_output, controller.GetInputPort("desired_state"))
+    builder.Connect(controller.GetOutputPort("motor_torque_command"),
+                    drives.torque_command_input)
+    builder.Connect(drives.applied_torque_output, plant.motor_torque_input)
+    builder.Connect(plant.motor_angle_output, drives.rotor_angle_input)
+    builder.Connect(drives.motor_velocity_output, controller.GetInputPort("motor_velocity"))
+    builder.Connect(plant.pose_output, sensor.pose_input)
+    builder.Connect(plant.pose_rate_output, sensor.pose_rate_input)
+    builder.Connect(sensor.measured_state_output, controller.GetInputPort("measured_state"))
+
+    ports = {
+        "desired_state": source.desired_state_output,
+        "measured_state": sensor.measured_state_output,
+        "pose": plant.pose_output,
+        "pose_rate": plant.pose_rate_output,
+        "twist": plant.twist_output,
+        "wire_lengths": plant.wire_lengths_output,
+        "tensions": plant.tensions_output,
+        "motor_angle_true": plant.motor_angle_output,
+        "motor_velocity_true": plant.motor_velocity_output,
+        "motor_angle": drives.motor_angle_output,
+        "motor_velocity": drives.motor_velocity_output,
+        "torque_command": controller.GetOutputPort("motor_torque_command"),
+        "applied_torque": drives.applied_torque_output,
+        "disturbance_estimate": controller.GetOutputPort("disturbance_estimate"),
+        "sliding_surface": controller.GetOutputPort("sliding_surface"),
+        "commanded_tension": controller.GetOutputPort("commanded_tension"),
+        "tension_feasible": controller.GetOutputPort("tension_feasible"),
+        "friction_estimate": controller.GetOutputPort("friction_estimate"),
+    }
+    loggers = {}
+    for name, port in ports.items():
+        logger = LogVectorOutput(port, builder, rig.period_s)
+        logger.set_name(f"log_{name}")
+        loggers[name] = logger
+    diagram = builder.Build()
+    diagram.set_name("wdpr_simulation")
+    return SimulationDiagram(diagram=diagram, plant=plant, drives=drives,
+                             controller=controller, loggers=loggers)

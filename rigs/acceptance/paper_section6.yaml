@@ -1,0 +1,17 @@
+# Pass/fail criteria of a run, from the paper's Section 6 prototype results and the issue's bounds.
+# Errors are judged after this time, s (the issue: 1 s).
+settle_s: 1.0
+# Pitch error limit, deg (paper Section 6: about +-0.05 deg).
+pitch_error_max_deg: 0.05
+# Roll and yaw error limit, deg (the issue: other axes <= 0.05 deg).
+attitude_error_max_deg: 0.05
+# x, y, z error limit, m (the issue: other axes <= 0.5 mm).
+position_error_max_m: 0.0005
+# Motor #1 velocity error limit, rad/s (paper Section 6: +-0.1 rad/s).
+motor1_velocity_error_max_rad_s: 0.1
+# Lowest acceptable wire tension, N (no wire goes slack).
+tension_floor_N: 0.0
+# Stop a run as diverged beyond this position error, m.
+divergence_position_error_m: 0.05
+# Stop a run as diverged beyond this attitude error, rad (20 deg).
+divergence_attitude_error_rad: 0.35

@@ -1,0 +1,47 @@
+# Gain set designed for the sampled controller (1 kHz) against the elastic, unilateral plant.
+# Rationale per field in docs/controller_design.md.
+name: designed_sampled
+# Gamma, 1/s.
+Gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+# kappa, 1/s.
+kappa: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+# chi, N m (boundary-layer switching).
+chi: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+# eta, bound on ||A_dot||, N m s (measured along the trajectory by design-observer).
+eta: 0.001
+# P, observer matrix, written by design-observer.
+P:
+  - [0.46, 0.0, 0.0, 0.0, 0.0, 0.0]
+  - [0.0, 0.41, 0.0, 0.0, 0.0, 0.0]
+  - [0.0, 0.0, 1.03, 0.0, 0.0, 0.0]
+  - [0.0, 0.0, 0.0, 0.0032, 0.0, 0.0]
+  - [0.0, 0.0, 0.0, 0.0, 0.02, 0.0]
+  - [0.0, 0.0, 0.0, 0.0, 0.0, 0.015]
+# Pi, observer convergence matrix diagonal.
+Pi: [0.05, 0.07, 0.09, 0.08, 0.10, 0.15]
+# K_P, sliding feedback, N m s per pose unit (about 60 rad/s on A's diagonal at home).
+K_P: [1.4, 1.2, 3.1, 0.01, 0.06, 0.045]
+# Use -K_P s1 in the law.
+sliding_feedback_in_law: true
+# Boundary-layer switching.
+switching: boundary_layer
+# Boundary-layer width, pose units/s.
+boundary_layer_width: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
+# Null-space tension distribution.
+torque_map: tension_distribution
+# Reference tension of the distribution, N.
+tension_reference_N: 10.0
+# Controller's estimate of drive Coulomb friction, N m (80 % of the rig's 0.01: a deliberate model error).
+friction_compensation_N_m: 0.008
+# Adaptation gain of the friction estimates, N m per rad (0: off; 0.2 and 1.0 drifted, see docs/controller_design.md).
+friction_adaptation_N_m_per_rad: 0.0
+# Upper bound of the adapted friction estimates, N m (twice the datasheet-based estimate).
+friction_compensation_max_N_m: 0.02
+# Friction compensation fades below this speed, rad/s.
+friction_slip_speed_rad_s: 0.02
+# Drive-mode damping, N m s/rad (about critical on the 210 rad/s rotor-wire mode with C0; 0.06 destabilises).
+drive_damping_N_m_s_per_rad: 0.025
+# Observer on.
+observer_enabled: true
+# Unconditionally stable discretisation.
+observer_discretisation: backward_euler

@@ -1,0 +1,89 @@
+# The paper's 6-DOF, 8-wire-driven parallel robot in the low-speed wind tunnel.
+# Units are SI throughout (m, kg, s, rad, N, N m). Sources: "paper" means the
+# paper's Table 1 / Table 2 / Section 6; "estimate" says why the value was chosen.
+name: wind_tunnel_8w
+
+geometry:
+  # Attachment points P_i on the end effector, in the platform frame, m (paper Table 1, mm / 1000).
+  p_PA:
+    - [-0.208,  0.078,  -0.001]
+    - [-0.208, -0.078,  -0.001]
+    - [ 0.000, -0.0277, -0.0101]
+    - [ 0.000,  0.0277, -0.0101]
+    - [ 0.000,  0.0277,  0.0101]
+    - [-0.208,  0.078,   0.001]
+    - [-0.208, -0.078,   0.001]
+    - [ 0.000, -0.0277,  0.0101]
+  # Pulley hinge points B_i in the world frame, m (paper Table 1, mm / 1000).
+  p_WB:
+    - [ 0.200,  0.415, -1.280]
+    - [ 0.200, -0.415, -1.280]
+    - [-0.300, -0.308, -1.250]
+    - [-0.300,  0.308, -1.250]
+    - [-0.315,  0.315, -0.070]
+    - [ 0.160,  0.415, -0.070]
+    - [ 0.160, -0.415, -0.070]
+    - [-0.315, -0.315, -0.070]
+  # Home pose (x, y, z m; roll, pitch, yaw rad) (paper Section 5/6: z = -0.582 m).
+  home_pose: [0.0, 0.0, -0.582, 0.0, 0.0, 0.0]
+  # Refuse geometries whose J has a singular value below this at home, 1 (estimate: the paper's geometry has 0.12).
+  min_jacobian_singular_value: 0.005
+
+platform:
+  # Mass of the aircraft model, kg (paper Section 5).
+  mass_kg: 1.028
+  # Principal moments of inertia about P, kg m^2 (estimate: 0.45 m long, 0.16 m wide body of 1.028 kg,
+  # Iyy ~ Izz ~ m L^2 / 12 = 0.017, Ixx ~ m w^2 / 12 plus wing roots; the paper gives no A_G).
+  inertia_diag_kg_m2: [0.003, 0.018, 0.020]
+  # Gravity in the world frame, m/s^2 (paper Table 2: g = 9.82; z axis points down, w_g = (0, 0, m g)).
+  gravity_W_m_s2: [0.0, 0.0, 9.82]
+
+drives:
+  # M0: rotor plus drum inertia per drive, kg m^2 (paper Table 2).
+  rotor_inertia_kg_m2: 7.0e-5
+  # C0: viscous friction per drive, N m s/rad (paper Table 2).
+  viscous_friction_N_m_s_per_rad: 0.005
+  # mu: wire length per motor angle, m/rad (paper Table 2: 0.0025 pi).
+  transmission_m_per_rad: 0.007853981633974483
+  # Coulomb friction per drive (motor bearings, seals, screw, pulleys), N m (estimate: 0.8 % of the
+  # rated torque, the low end of the 0.5-2 % that 400 W AC servo datasheets give for friction torque).
+  coulomb_friction_N_m: 0.01
+  # Rated continuous torque, N m (paper Section 6: 1.27 N m).
+  rated_torque_N_m: 1.27
+  # Peak torque where the drive saturates, N m (estimate: 3 x rated, usual for 400 W AC servos).
+  peak_torque_N_m: 3.81
+  # Time constant of the drive's current/torque loop in torque mode, s (estimate: about 1 kHz loop bandwidth).
+  torque_loop_time_constant_s: 0.00016
+  # Encoder counts per motor revolution (estimate: 20-bit absolute encoder of a current AC servo).
+  encoder_counts_per_rev: 1048576
+  # Maximum motor speed, rad/s (estimate: 3000 rpm rated speed of a 400 W servo).
+  max_speed_rad_s: 314.0
+
+wires:
+  # E*A of one wire, N (estimate: 0.8 mm Dyneema, E ~ 80 GPa, A = 0.5 mm^2 -> 4e4 N;
+  # gives k = EA / L of about 5e4 N/m at the 0.81 m mean free length at home).
+  axial_stiffness_N: 4.0e4
+  # Wire length from pulley to drum that adds to the free length, m (estimate: drums beside the pulleys).
+  pulley_to_drum_length_m: 0.05
+  # Axial damping of one wire, N s/m (estimate: a few percent of critical for fibre rope).
+  damping_N_s_per_m: 20.0
+  # Lowest tension a controller may command, N (estimate: keeps every wire taut with margin).
+  tension_min_N: 5.0
+  # Highest tension a controller may command, N (estimate: under half the rated torque / mu = 162 N).
+  tension_max_N: 60.0
+
+control:
+  # Control period, s (paper Section 6 runs the IMAC loop; 1 kHz assumed).
+  period_s: 0.001
+  # Plant integration sub-steps per control period (0.1 ms steps resolve the ~900 rad/s wire modes).
+  plant_substeps: 10
+
+sensor:
+  # Position noise of the vision measurement, m (ideal by default).
+  position_noise_m: 0.0
+  # Attitude noise of the vision measurement, rad (ideal by default).
+  attitude_noise_rad: 0.0
+  # Latency of the pose measurement, control periods (ideal by default).
+  latency_periods: 0
+  # Seed of the measurement noise.
+  seed: 0

@@ -1,0 +1,38 @@
+"""Shared fixtures for the model tests.
+
+``rig``  the shipped rig description (rigs/wind_tunnel_8w.yaml), loaded once.
+``rng``  a seeded numpy Generator, fresh per test so results do not depend on
+         test order.
+"""
+
+from pathlib import Path
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # allow running pytest from any directory
+    sys.path.insert(0, str(ROOT))
+
+from wdpr_hil.rig import load_rig  # noqa: E402
+
+RIG_PATH = ROOT / "rigs" / "wind_tunnel_8w.yaml"
+
+
+@pytest.fixture(scope="session")
+def rig_path():
+    """Path of the shipped rig file."""
+    return RIG_PATH
+
+
+@pytest.fixture(scope="session")
+def rig():
+    """The validated shipped rig (wdpr_hil.rig.Rig)."""
+    return load_rig(RIG_PATH)
+
+
+@pytest.fixture
+def rng():
+    """A seeded numpy random Generator (same numbers on every run)."""
+    return np.random.default_rng(20240611)

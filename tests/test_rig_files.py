@@ -1,0 +1,227 @@
+"""Rig files: the shipped rig loads; every kind of bad file is refused with a
+ConfigError whose message names the file and the dotted field.
+
+Bad files are modified copies of the shipped rig: loaded with PyYAML, changed,
+dumped into tmp_path (PyYAML writes NaN as ``.nan`` and infinity as ``.inf``).
+"""
+
+import copy
+import math
+import re
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose
+
+from wdpr_hil.config_loading import ConfigError
+from wdpr_hil.kinematics import wire_jacobian
+from wdpr_hil.rig import load_rig
+
+
+@pytest.fixture(scope="module")
+def raw(rig_path):
+    return yaml.safe_load(rig_path.read_text())
+
+
+def write_variant(tmp_path, raw, change, name="bad_rig.yaml"):
+    data = copy.deepcopy(raw)
+    change(data)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def expect_config_error(path, field):
+    """load_rig(path) must raise ConfigError naming ``path`` and ``field``."""
+    with pytest.raises(ConfigError) as info:
+        load_rig(path)
+    msg = str(info.value)
+    assert str(path) in msg, msg
+    assert f"field '{field}'" in msg, msg
+    assert info.value.field == field
+    return info.value
+
+
+def numpy_jacobian_at_home(p_PA, p_WB, home):
+    """Twist Jacobian at a pose with zero angles, from the definition."""
+    assert np.allclose(home[3:], 0.0)
+    rows = []
+    for a, b in zip(np.asarray(p_PA, float), np.asarray(p_WB, float)):
+        r = a  # R = I at home
+        l = b - np.asarray(home[:3], float) - r
+        u = l / np.linalg.norm(l)
+        rows.append(-np.concatenate([u, np.cross(r, u)]))
+    return np.array(rows)
+
+
+# ------------------------------------------------------------- the good file
+def test_shipped_rig_loads(rig, rig_path, raw):
+    assert rig.name == "wind_tunnel_8w"
+    assert rig.path == str(rig_path)
+    assert rig.p_PA.shape == (8, 3) and rig.p_WB.shape == (8, 3)
+    assert_allclose(rig.p_PA, raw["geometry"]["p_PA"], rtol=0, atol=0)
+    assert_allclose(rig.p_WB, raw["geometry"]["p_WB"], rtol=0, atol=0)
+    assert_allclose(rig.home_pose, [0, 0, -0.582, 0, 0, 0], rtol=0, atol=0)
+    assert rig.mass_kg == pytest.approx(1.028, rel=1e-12)
+    assert rig.mu == pytest.approx(0.0025 * math.pi, rel=1e-12)   # Table 2
+    assert rig.M0 == pytest.approx(7e-5, rel=1e-12)
+    assert rig.C0 == pytest.approx(0.005, rel=1e-12)
+    assert_allclose(rig.gravity_W, [0, 0, 9.82], rtol=0, atol=0)   # z axis down
+    assert_allclose(rig.inertia_P_kg_m2, np.diag(raw["platform"]["inertia_diag_kg_m2"]),
+                    rtol=0, atol=0)
+    assert rig.tension_min_N < rig.tension_max_N
+    assert len(rig.sha256) == 64
+    # the shipped geometry is well away from the singularity threshold
+    sv = np.linalg.svd(wire_jacobian(rig, rig.home_pose), compute_uv=False)
+    assert sv[-1] > raw["geometry"]["min_jacobian_singular_value"]
+    assert sv[-1] == pytest.approx(0.1228, abs=5e-4)
+
+
+def test_loading_twice_gives_same_hash(rig, rig_path):
+    assert load_rig(rig_path).sha256 == rig.sha256
+
+
+# ------------------------------------------------------------- bad files
+def _set(section, key, value):
+    def change(d):
+        d[section][key] = value
+    return change
+
+
+def _drop(section, key):
+    def change(d):
+        del d[section][key]
+    return change
+
+
+def _nan_in_p_WB(d):
+    d["geometry"]["p_WB"][3][1] = float("nan")
+
+
+def _inf_in_home(d):
+    d["geometry"]["home_pose"][2] = float("inf")
+
+
+BAD = [
+    # (id, change, field)
+    ("missing_rotor_inertia", _drop("drives", "rotor_inertia_kg_m2"), "drives.rotor_inertia_kg_m2"),
+    ("missing_mass", _drop("platform", "mass_kg"), "platform.mass_kg"),
+    ("missing_section", lambda d: d.pop("sensor"), "sensor"),
+    ("unknown_drive_field", _set("drives", "gear_backlash_rad", 0.001), "drives.gear_backlash_rad"),
+    ("unknown_top_field", lambda d: d.update(colour="red"), "colour"),
+    ("p_PA_7_rows", lambda d: d["geometry"].update(p_PA=d["geometry"]["p_PA"][:7]), "geometry.p_PA"),
+    ("p_WB_9_rows", lambda d: d["geometry"]["p_WB"].append([0.0, 0.0, 0.0]), "geometry.p_WB"),
+    ("p_PA_2_columns", lambda d: d["geometry"].update(p_PA=[p[:2] for p in d["geometry"]["p_PA"]]),
+     "geometry.p_PA"),
+    ("home_5_entries", lambda d: d["geometry"]["home_pose"].pop(), "geometry.home_pose"),
+    ("mass_zero", _set("platform", "mass_kg", 0.0), "platform.mass_kg"),
+    ("mass_negative", _set("platform", "mass_kg", -1.028), "platform.mass_kg"),
+    ("mass_nan", _set("platform", "mass_kg", float("nan")), "platform.mass_kg"),
+    ("rotor_inertia_zero", _set("drives", "rotor_inertia_kg_m2", 0.0), "drives.rotor_inertia_kg_m2"),
+    ("mu_negative", _set("drives", "transmission_m_per_rad", -0.00785), "drives.transmission_m_per_rad"),
+    ("viscous_negative", _set("drives", "viscous_friction_N_m_s_per_rad", -0.005),
+     "drives.viscous_friction_N_m_s_per_rad"),
+    ("inertia_zero_moment", _set("platform", "inertia_diag_kg_m2", [0.003, 0.0, 0.02]),
+     "platform.inertia_diag_kg_m2"),
+    ("inertia_not_triangle", _set("platform", "inertia_diag_kg_m2", [0.003, 0.005, 0.02]),
+     "platform.inertia_diag_kg_m2"),
+    ("nan_in_p_WB", _nan_in_p_WB, "geometry.p_WB"),
+    ("inf_in_home_pose", _inf_in_home, "geometry.home_pose"),
+    ("tension_min_equals_max", _set("wires", "tension_min_N", 60.0), "wires.tension_min_N"),
+    ("tension_min_above_max", _set("wires", "tension_min_N", 80.0), "wires.tension_min_N"),
+    ("peak_below_rated", _set("drives", "peak_torque_N_m", 1.0), "drives.peak_torque_N_m"),
+    ("near_singular_threshold", _set("geometry", "min_jacobian_singular_value", 0.2),
+     "geometry.p_PA"),
+]
+
+
+@pytest.mark.parametrize("change, field", [b[1:] for b in BAD], ids=[b[0] for b in BAD])
+def test_bad_rig_file_is_refused_naming_file_and_field(tmp_path, raw, change, field):
+    path = write_variant(tmp_path, raw, change)
+    expect_config_error(path, field)
+
+
+def test_nan_is_written_as_yaml_nan(tmp_path, raw):
+    # the NaN case above really exercises YAML's .nan
+    path = write_variant(tmp_path, raw, _nan_in_p_WB)
+    assert ".nan" in path.read_text()
+
+
+def _all_attachments_at_origin(d):
+    d["geometry"]["p_PA"] = [[0.0, 0.0, 0.0] for _ in range(8)]
+
+
+def _planar(d):
+    # every attachment point and every pulley in the horizontal plane of P at
+    # home: u_i and r_i lie in that plane, so r_i x u_i is vertical and the
+    # z, roll and pitch columns of J vanish.
+    z = d["geometry"]["home_pose"][2]
+    d["geometry"]["p_PA"] = [[x, y, 0.0] for x, y, _ in d["geometry"]["p_PA"]]
+    d["geometry"]["p_WB"] = [[x, y, z] for x, y, _ in d["geometry"]["p_WB"]]
+
+
+@pytest.mark.parametrize("change", [_all_attachments_at_origin, _planar],
+                         ids=["attachments_at_origin", "planar"])
+def test_rank_deficient_geometry_is_refused(tmp_path, raw, change):
+    data = copy.deepcopy(raw)
+    change(data)
+    g = data["geometry"]
+    J = numpy_jacobian_at_home(g["p_PA"], g["p_WB"], g["home_pose"])
+    rank = np.linalg.matrix_rank(J)
+    assert rank == 3, "the constructed geometry must really lose rank"
+    path = write_variant(tmp_path, raw, change)
+    err = expect_config_error(path, "geometry.p_PA")
+    m = re.search(r"rank (\d+)", str(err))
+    assert m is not None and int(m.group(1)) == rank, str(err)
+
+
+def test_nonexistent_file_is_refused(tmp_path):
+    path = tmp_path / "no_such_rig.yaml"
+    with pytest.raises(ConfigError) as info:
+        load_rig(path)
+    assert str(path) in str(info.value)
+    assert "no such file" in str(info.value)
+
+
+def test_invalid_yaml_is_refused(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("name: [unclosed\n")
+    with pytest.raises(ConfigError) as info:
+        load_rig(path)
+    assert str(path) in str(info.value)
+
+
+# ------------------------------------------------------------- known defects
+# strict xfail: these flip to XPASS (a failure) once the loader is fixed, so
+# the marker must then be removed.
+
+@pytest.mark.xfail(strict=True, reason="config_loading.load_typed reports wrong-type "
+                   "values as field '<value>', not the dotted field name")
+@pytest.mark.parametrize("change, field", [
+    (_set("platform", "mass_kg", "heavy"), "platform.mass_kg"),
+    (_set("drives", "encoder_counts_per_rev", 1.5), "drives.encoder_counts_per_rev"),
+], ids=["string_mass", "float_encoder_counts"])
+def test_wrong_type_names_the_field(tmp_path, raw, change, field):
+    path = write_variant(tmp_path, raw, change)
+    expect_config_error(path, field)
+
+
+@pytest.mark.xfail(strict=True, reason="config_loading._check_keys names a non-mapping "
+                   "section 'drives.' (trailing dot)")
+def test_non_mapping_section_names_the_section(tmp_path, raw):
+    path = write_variant(tmp_path, raw, lambda d: d.update(drives=None))
+    expect_config_error(path, "drives")
+
+
+@pytest.mark.xfail(strict=True, reason="rig.load_rig divides by a zero wire length at home "
+                   "(ZeroDivisionError from the kinematics kernel) instead of "
+                   "raising ConfigError")
+def test_zero_length_wire_at_home_is_refused(tmp_path, raw):
+    def change(d):
+        d["geometry"]["p_PA"][0] = [0.0, 0.0, 0.0]
+        d["geometry"]["p_WB"][0] = list(d["geometry"]["home_pose"][:3])
+    path = write_variant(tmp_path, raw, change)
+    with pytest.raises(ConfigError) as info:
+        load_rig(path)
+    assert str(path) in str(info.value) and "geometry." in str(info.value)

@@ -1,0 +1,243 @@
+"""Rig description: schema of ``rigs/*.yaml`` and the validated ``Rig``.
+
+The YAML schema is a tree of dataclasses loaded with Drake's
+``yaml_load_typed`` (one field, one comment, as in Drake's
+``examples/hardware_sim``).  :func:`load_rig` validates every value and
+returns a :class:`Rig` whose arrays are ready for the numeric kernels.
+"""
+
+
+import dataclasses
+import hashlib
+from pathlib import Path
+
+import numpy as np
+
+from wdpr_hil.config_loading import (ConfigError, load_typed, require_positive,
+                                     require_shape)
+from wdpr_hil.kinematics import wire_jacobian_kernel
+
+NUM_WIRES = 8
+
+
+@dataclasses.dataclass
+class GeometryConfig:
+    # Attachment points A_i in the platform frame P, m (Table 1, "P_i"), 8 x 3.
+    p_PA: list[list[float]] = dataclasses.field(default_factory=list)
+    # Pulley hinge points B_i in the world frame W, m (Table 1), 8 x 3.
+    p_WB: list[list[float]] = dataclasses.field(default_factory=list)
+    # Home pose (x, y, z, roll, pitch, yaw), m and rad.
+    home_pose: list[float] = dataclasses.field(default_factory=list)
+    # Smallest singular value of J at the home pose below which the rig is refused.
+    min_jacobian_singular_value: float = 0.0
+
+
+@dataclasses.dataclass
+class PlatformConfig:
+    # Mass of the end effector (aircraft model), kg.
+    mass_kg: float = 0.0
+    # Principal moments of inertia about P in frame P (Ixx, Iyy, Izz), kg m^2.
+    inertia_diag_kg_m2: list[float] = dataclasses.field(default_factory=list)
+    # Gravity acceleration in W, m/s^2 (W's z axis points down in the paper).
+    gravity_W_m_s2: list[float] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class DriveConfig:
+    # Rotor plus drum inertia per drive, M0, kg m^2.
+    rotor_inertia_kg_m2: float = 0.0
+    # Viscous friction per drive, C0, N m s/rad.
+    viscous_friction_N_m_s_per_rad: float = 0.0
+    # Transmission ratio mu: wire length per motor angle, m/rad.
+    transmission_m_per_rad: float = 0.0
+    # Coulomb friction torque per drive, N m.
+    coulomb_friction_N_m: float = 0.0
+    # Rated (continuous) torque, N m.
+    rated_torque_N_m: float = 0.0
+    # Peak torque at which the drive saturates, N m.
+    peak_torque_N_m: float = 0.0
+    # Time constant of the first-order torque loop, s.
+    torque_loop_time_constant_s: float = 0.0
+    # Encoder resolution, counts per motor revolution.
+    encoder_counts_per_rev: int = 0
+    # Maximum motor speed, rad/s.
+    max_speed_rad_s: float = 0.0
+
+
+@dataclasses.dataclass
+class WireConfig:
+    # Axial stiffness E*A of one wire, N (wire stiffness k_i = EA / free length).
+    axial_stiffness_N: float = 0.0
+    # Wire length from the pulley to the drum, added to the free length, m.
+    pulley_to_drum_length_m: float = 0.0
+    # Axial damping of one wire, N s/m.
+    damping_N_s_per_m: float = 0.0
+    # Lowest tension a controller may command, N.
+    tension_min_N: float = 0.0
+    # Highest tension a controller may command, N.
+    tension_max_N: float = 0.0
+
+
+@dataclasses.dataclass
+class ControlConfig:
+    # Control period (sample time of controller and observer), s.
+    period_s: float = 0.0
+    # Integration sub-steps of the plant per control period.
+    plant_substeps: int = 0
+
+
+@dataclasses.dataclass
+class SensorConfig:
+    # Standard deviation of position noise of the pose measurement, m.
+    position_noise_m: float = 0.0
+    # Standard deviation of attitude noise of the pose measurement, rad.
+    attitude_noise_rad: float = 0.0
+    # Latency of the pose measurement, whole control periods.
+    latency_periods: int = 0
+    # Seed of the noise generator.
+    seed: int = 0
+
+
+@dataclasses.dataclass
+class RigConfig:
+    # Name of the rig.
+    name: str = ""
+    # Where the wires attach, on the platform and on the frame.
+    geometry: GeometryConfig = dataclasses.field(default_factory=GeometryConfig)
+    # End effector mass properties and gravity.
+    platform: PlatformConfig = dataclasses.field(default_factory=PlatformConfig)
+    # The 8 drives (all equal).
+    drives: DriveConfig = dataclasses.field(default_factory=DriveConfig)
+    # The 8 wires (all equal).
+    wires: WireConfig = dataclasses.field(default_factory=WireConfig)
+    # Sampling of the loop.
+    control: ControlConfig = dataclasses.field(default_factory=ControlConfig)
+    # Pose measurement (vision system).
+    sensor: SensorConfig = dataclasses.field(default_factory=SensorConfig)
+
+
+@dataclasses.dataclass(frozen=True)
+class Rig:
+    """A validated rig.  Arrays in SI units; see :class:`RigConfig` fields."""
+
+    path: str
+    name: str
+    sha256: str
+    p_PA: np.ndarray            # (8, 3) m, in P
+    p_WB: np.ndarray            # (8, 3) m, in W
+    home_pose: np.ndarray       # (6,) m, rad
+    mass_kg: float
+    inertia_P_kg_m2: np.ndarray  # (3, 3) about P, in P
+    gravity_W: np.ndarray       # (3,) m/s^2
+    M0: float                   # kg m^2
+    C0: float                   # N m s/rad
+    mu: float                   # m/rad
+    coulomb_N_m: float
+    rated_torque_N_m: float
+    peak_torque_N_m: float
+    torque_tau_s: float
+    encoder_counts_per_rev: int
+    max_speed_rad_s: float
+    wire_EA_N: float
+    wire_extra_length_m: float
+    wire_damping_N_s_m: float
+    tension_min_N: float
+    tension_max_N: float
+    period_s: float
+    plant_substeps: int
+    sensor: SensorConfig
+    config: RigConfig
+
+    @property
+    def weight_wrench(self):
+        """Gravity wrench w_g = [m g_W; 0] (N, N m) on the platform about P."""
+        return np.concatenate([self.mass_kg * self.gravity_W, np.zeros(3)])
+
+
+def file_sha256(path):
+    """Hex SHA-256 of a file's bytes (identifies a rig in tables and logs)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def load_rig(path) -> Rig:
+    """Load and validate a rig file.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the field for a missing or unknown field, a wrong
+        shape, NaN, a non-positive physical quantity, inconsistent limits, or a
+        geometry whose Jacobian is rank-deficient at the home pose.
+    """
+    path = Path(path)
+    cfg = load_typed(path, RigConfig)
+    g, pf, d, w, c = cfg.geometry, cfg.platform, cfg.drives, cfg.wires, cfg.control
+    p_PA = require_shape(path, "geometry.p_PA", g.p_PA, (NUM_WIRES, 3))
+    p_WB = require_shape(path, "geometry.p_WB", g.p_WB, (NUM_WIRES, 3))
+    home = require_shape(path, "geometry.home_pose", g.home_pose, (6,))
+    inertia = require_shape(path, "platform.inertia_diag_kg_m2", pf.inertia_diag_kg_m2, (3,))
+    if np.any(inertia <= 0):
+        raise ConfigError(path, "platform.inertia_diag_kg_m2", "moments must be > 0")
+    Ix, Iy, Iz = inertia
+    if Ix + Iy < Iz or Iy + Iz < Ix or Iz + Ix < Iy:
+        raise ConfigError(path, "platform.inertia_diag_kg_m2",
+                          "violates the triangle inequality of principal moments")
+    gravity = require_shape(path, "platform.gravity_W_m_s2", pf.gravity_W_m_s2, (3,))
+    pos = {}
+    for field, value in [
+            ("platform.mass_kg", pf.mass_kg),
+            ("drives.rotor_inertia_kg_m2", d.rotor_inertia_kg_m2),
+            ("drives.transmission_m_per_rad", d.transmission_m_per_rad),
+            ("drives.rated_torque_N_m", d.rated_torque_N_m),
+            ("drives.peak_torque_N_m", d.peak_torque_N_m),
+            ("drives.torque_loop_time_constant_s", d.torque_loop_time_constant_s),
+            ("drives.encoder_counts_per_rev", d.encoder_counts_per_rev),
+            ("drives.max_speed_rad_s", d.max_speed_rad_s),
+            ("wires.axial_stiffness_N", w.axial_stiffness_N),
+            ("wires.tension_max_N", w.tension_max_N),
+            ("control.period_s", c.period_s),
+            ("control.plant_substeps", c.plant_substeps),
+            ("geometry.min_jacobian_singular_value", g.min_jacobian_singular_value)]:
+        pos[field] = require_positive(path, field, value)
+    for field, value in [
+            ("drives.viscous_friction_N_m_s_per_rad", d.viscous_friction_N_m_s_per_rad),
+            ("drives.coulomb_friction_N_m", d.coulomb_friction_N_m),
+            ("wires.pulley_to_drum_length_m", w.pulley_to_drum_length_m),
+            ("wires.damping_N_s_per_m", w.damping_N_s_per_m),
+            ("wires.tension_min_N", w.tension_min_N),
+            ("sensor.position_noise_m", cfg.sensor.position_noise_m),
+            ("sensor.attitude_noise_rad", cfg.sensor.attitude_noise_rad),
+            ("sensor.latency_periods", cfg.sensor.latency_periods)]:
+        pos[field] = require_positive(path, field, value, allow_zero=True)
+    if w.tension_min_N >= w.tension_max_N:
+        raise ConfigError(path, "wires.tension_min_N", "must be below wires.tension_max_N")
+    if d.peak_torque_N_m < d.rated_torque_N_m:
+        raise ConfigError(path, "drives.peak_torque_N_m", "must be >= drives.rated_torque_N_m")
+    J = wire_jacobian_kernel(p_PA, p_WB, home)
+    sv = np.linalg.svd(J, compute_uv=False)
+    if sv[-1] < g.min_jacobian_singular_value:
+        raise ConfigError(
+            path, "geometry.p_PA",
+            f"geometry is (near) singular: J at the home pose has rank "
+            f"{int(np.sum(sv > 1e-9 * sv[0]))} and smallest singular value {sv[-1]:.3g} "
+            f"< geometry.min_jacobian_singular_value = {g.min_jacobian_singular_value}")
+    I_P = np.diag(inertia)
+    return Rig(path=str(path), name=cfg.name, sha256=file_sha256(path),
+               p_PA=p_PA, p_WB=p_WB, home_pose=home, mass_kg=pos["platform.mass_kg"],
+               inertia_P_kg_m2=I_P, gravity_W=gravity,
+               M0=pos["drives.rotor_inertia_kg_m2"],
+               C0=pos["drives.viscous_friction_N_m_s_per_rad"],
+               mu=pos["drives.transmission_m_per_rad"],
+               coulomb_N_m=pos["drives.coulomb_friction_N_m"],
+               rated_torque_N_m=pos["drives.rated_torque_N_m"],
+               peak_torque_N_m=pos["drives.peak_torque_N_m"],
+               torque_tau_s=pos["drives.torque_loop_time_constant_s"],
+               encoder_counts_per_rev=int(d.encoder_counts_per_rev),
+               max_speed_rad_s=pos["drives.max_speed_rad_s"],
+               wire_EA_N=pos["wires.axial_stiffness_N"],
+               wire_extra_length_m=pos["wires.pulley_to_drum_length_m"],
+               wire_damping_N_s_m=pos["wires.damping_N_s_per_m"],
+               tension_min_N=pos["wires.tension_min_N"],
+               tension_max_N=pos["wires.tension_max_N"],
+               period_s=pos["control.period_s"], plant_substeps=int(c.plant_substeps),
+               sensor=cfg.sensor, config=cfg)

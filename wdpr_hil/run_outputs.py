@@ -1,0 +1,112 @@
+"""Write a run's outputs: ``summary.json`` and ``run.mcap`` (every signal of the loop)."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from wdpr_hil.mcap_log import SignalGroup, write_run_mcap
+from wdpr_hil.run_summary import (lumped_disturbance, pose_error_in_report_units,
+                                  theoretical_motor_velocity)
+
+POSE_FIELDS = ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"]
+POSE_RATE_FIELDS = ["x_dot_m_s", "y_dot_m_s", "z_dot_m_s",
+                    "roll_dot_rad_s", "pitch_dot_rad_s", "yaw_dot_rad_s"]
+POSE_ACCEL_FIELDS = ["x_ddot_m_s2", "y_ddot_m_s2", "z_ddot_m_s2",
+                     "roll_ddot_rad_s2", "pitch_ddot_rad_s2", "yaw_ddot_rad_s2"]
+ERROR_FIELDS = ["x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg"]
+TWIST_FIELDS = ["vx_m_s", "vy_m_s", "vz_m_s", "wx_rad_s", "wy_rad_s", "wz_rad_s"]
+D_FIELDS = [f"D{i + 1}_N_m" for i in range(6)]
+
+
+def _per_wire(unit):
+    return [f"wire{i + 1}_{unit}" for i in range(8)]
+
+
+def _per_motor(unit):
+    return [f"motor{i + 1}_{unit}" for i in range(8)]
+
+
+def signal_groups(result, rig):
+    """The MCAP signal groups of a run (topic, fields with units, values)."""
+    s, t = result.signals, result.times
+    desired = s["desired_state"]
+    theory = theoretical_motor_velocity(rig, desired)
+    D_true = lumped_disturbance(rig, t, s["pose"], s["pose_rate"], s["torque_command"])
+    rows = [
+        ("/pose/desired", POSE_FIELDS, "desired pose X_d, W frame (z down), ZYX angles",
+         desired[:, :6]),
+        ("/pose_rate/desired", POSE_RATE_FIELDS, "desired pose rate", desired[:, 6:12]),
+        ("/pose_accel/desired", POSE_ACCEL_FIELDS, "desired pose acceleration",
+         desired[:, 12:]),
+        ("/pose/actual", POSE_FIELDS, "plant pose X (true)", s["pose"]),
+        ("/pose_rate/actual", POSE_RATE_FIELDS, "plant pose rate (true)", s["pose_rate"]),
+        ("/pose/measured", POSE_FIELDS, "pose as the sensor reports it",
+         s["measured_state"][:, :6]),
+        ("/pose_rate/measured", POSE_RATE_FIELDS, "pose rate as the sensor reports it",
+         s["measured_state"][:, 6:]),
+        ("/twist/actual", TWIST_FIELDS, "twist [v_WP; w_WP] in W", s["twist"]),
+        ("/pose_error", ERROR_FIELDS, "X - X_d, angles in deg",
+         pose_error_in_report_units(s["pose"], desired[:, :6])),
+        ("/pose_rate_error", POSE_RATE_FIELDS, "X_dot - X_d_dot", s["pose_rate"] - desired[:, 6:12]),
+        ("/motor/torque_command", _per_motor("N_m"), "controller torque command",
+         s["torque_command"]),
+        ("/motor/torque_applied", _per_motor("N_m"), "torque the drives apply (lag, saturation)",
+         s["applied_torque"]),
+        ("/motor/angle", _per_motor("rad"), "encoder angles (positive reels in)",
+         s["motor_angle"]),
+        ("/motor/velocity", _per_motor("rad_s"), "encoder velocities", s["motor_velocity"]),
+        ("/motor/velocity_theoretical", _per_motor("rad_s"),
+         "-(1/mu) J(X_d) G(X_d) X_d_dot", theory),
+        ("/motor/velocity_error", _per_motor("rad_s"), "encoder velocity - theoretical",
+         s["motor_velocity"] - theory),
+        ("/motor/angle_true", _per_motor("rad"), "true rotor angles", s["motor_angle_true"]),
+        ("/motor/velocity_true", _per_motor("rad_s"), "true rotor speeds",
+         s["motor_velocity_true"]),
+        ("/wire/length", _per_wire("m"), "geometric wire lengths A_i B_i", s["wire_lengths"]),
+        ("/wire/tension", _per_wire("N"), "wire tensions (plant)", s["tensions"]),
+        ("/wire/tension_command", _per_wire("N"), "tensions the controller asks for",
+         s["commanded_tension"]),
+        ("/disturbance/estimate", D_FIELDS, "observer estimate D_hat (eq. 25)",
+         s["disturbance_estimate"]),
+        ("/disturbance/actual", D_FIELDS,
+         "lumped disturbance of eq. (17) realised by the plant, X_ddot by differences",
+         D_true),
+        ("/disturbance/estimation_error", D_FIELDS, "D - D_hat",
+         D_true - s["disturbance_estimate"]),
+        ("/controller/sliding_surface", [f"s1_{i + 1}" for i in range(6)],
+         "s1 = e_dot + (kappa + Gamma) e", s["sliding_surface"]),
+        ("/controller/tension_feasible", ["feasible"],
+         "1 when the tension distribution stayed in [T_min, T_max]", s["tension_feasible"]),
+        ("/controller/friction_estimate", _per_motor("N_m"),
+         "Coulomb friction estimates of the compensation", s["friction_estimate"]),
+    ]
+    return [SignalGroup(topic=topic, field_names=list(fields), description=desc,
+                        times_s=t, values=np.asarray(values, dtype=float))
+            for topic, fields, desc, values in rows]
+
+
+def _json_safe(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def write_run_outputs(out_dir, result, rig, summary, metadata):
+    """Write ``summary.json`` and ``run.mcap`` into ``out_dir``.
+
+    The summary is written first, so a failure while writing the log never
+    loses the figures; the log itself is written atomically.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+    meta = {k: str(v) for k, v in metadata.items()}
+    meta["summary"] = json.dumps(_json_safe(summary))
+    write_run_mcap(out / "run.mcap", signal_groups(result, rig), meta)
+    return out / "summary.json", out / "run.mcap"
