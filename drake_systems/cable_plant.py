@@ -68,7 +68,7 @@ class CablePlant(LeafSystem):
         self._L_rest0 = L_home - wire_stretch_for_tension(rig, L_home, T0)
         self._mech_index = self.DeclareDiscreteState(self._initial_mechanism_state())
         self._outputs = {}
-        initial = self._derived_outputs(self._initial_mechanism_state(), np.zeros(6))
+        initial = self._derived_outputs(self._initial_mechanism_state(), rig.mu * T0)
         initial["tensions"] = T0.copy()
         for name, size in [("pose", 6), ("pose_rate", 6), ("twist", 6),
                            ("wire_lengths", 8), ("tensions", 8),

@@ -139,7 +139,7 @@ def build_controller_subsystem(rig, gains, initial_tensions):
     """Observer + controller as one Diagram, the unit that simulation and HIL share.
 
     Exported inputs: desired_state (18), measured_state (12), motor_velocity (8).
-    Exported outputs: motor_torque_command (8), disturbance_estimate (6),
+    Exported outputs: motor_torque_command (8), model_torque (8), disturbance_estimate (6),
     sliding_surface (6), commanded_tension (8), tension_feasible (1),
     friction_estimate (8).
     """
@@ -156,6 +156,7 @@ def build_controller_subsystem(rig, gains, initial_tensions):
     builder.ConnectInput(measured, observer.measured_state_input)
     builder.ExportInput(controller.motor_velocity_input, "motor_velocity")
     builder.ExportOutput(controller.motor_torque_command_output, "motor_torque_command")
+    builder.ExportOutput(controller.model_torque_output, "model_torque")
     builder.ExportOutput(observer.disturbance_estimate_output, "disturbance_estimate")
     builder.ExportOutput(controller.sliding_surface_output, "sliding_surface")
     builder.ExportOutput(controller.commanded_tension_output, "commanded_tension")

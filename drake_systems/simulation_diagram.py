@@ -42,7 +42,7 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
     Logged signal groups (names are the keys of ``loggers``): desired_state,
     measured_state, pose, pose_rate, twist, wire_lengths, tensions,
     motor_angle_true, motor_velocity_true, motor_angle, motor_velocity,
-    torque_command, applied_torque, disturbance_estimate, sliding_surface,
+    torque_command, model_torque, applied_torque, disturbance_estimate, sliding_surface,
     commanded_tension, tension_feasible, friction_estimate.
     """
     T0 = home_tensions(rig, gains)
@@ -77,6 +77,7 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
         "motor_angle": drives.motor_angle_output,
         "motor_velocity": drives.motor_velocity_output,
         "torque_command": controller.GetOutputPort("motor_torque_command"),
+        "model_torque": controller.GetOutputPort("model_torque"),
         "applied_torque": drives.applied_torque_output,
         "disturbance_estimate": controller.GetOutputPort("disturbance_estimate"),
         "sliding_surface": controller.GetOutputPort("sliding_surface"),

@@ -20,14 +20,22 @@ Tolerances
 The new code sums the same terms in a different order and replaces
 ``np.linalg.solve`` (LU with pivoting) by the adjugate inverse, so results
 agree to rounding, not bit for bit.  Every array is compared with
-``rtol = RTOL = 1e-10`` and ``atol = ATOL_REL * max|reference|`` (a few
-ulps of the array's own scale, so that entries that cancel to ~0 are
-compared in absolute terms).  The largest differences measured over these
-samples are ~1e-15 relative for the geometric kernels and model matrices
-and ~1e-13 for ten elastic sub-steps (wire tensions are k * stretch with
-stretch ~1e-4 of the wire length, which amplifies rounding of the lengths
-~1e4-fold); a changed formula, sign, ordering of the integrator updates or
-stick/slip decision shows up as differences of 1e-6 or more.
+``rtol = RTOL = 1e-10`` and ``atol = ATOL_REL * max|reference|`` with
+``ATOL_REL = 1e-12`` (relative to the array's own scale, so that entries
+that cancel to ~0 are compared in absolute terms).  The largest differences measured over these
+samples, relative to the array's largest entry, are 4e-15 for the geometric
+kernels, model matrices and rigid model, 5e-13 for the elastic wire
+tensions (k * stretch with stretch ~1e-4 of the wire length, which
+amplifies rounding of the lengths ~1e4-fold), 3e-13 after ten elastic
+sub-steps and 2e-12 after 500; every comparison uses under 5 % of its
+tolerance.  A changed formula, sign, ordering of the integrator updates or
+stick/slip decision shows up as differences of 1e-6 or more (positions
+updated with the old velocities: 4e-6 relative after ten sub-steps).
+
+The NaN/inf tests pin down the behaviour on degenerate input, which the
+scalarised code could otherwise change: IEEE nan/inf where the original
+divided arrays, and ``np.linalg.LinAlgError`` where numba's
+``np.linalg.solve`` rejected non-finite input.
 """
 
 import os
@@ -458,11 +466,13 @@ ATOL_REL = 1e-12
 
 
 def assert_equivalent(new, ref, what, rtol=RTOL, atol_rel=ATOL_REL):
-    """Same dtype and shape, equal to ``rtol`` and ``atol_rel * max|ref|``."""
+    """Same dtype and shape, equal to ``rtol`` and ``atol_rel * max|ref|``
+    (max over the finite entries; NaNs must be at the same places)."""
     new, ref = np.asarray(new), np.asarray(ref)
     assert new.dtype == ref.dtype, f"{what}: dtype {new.dtype} != {ref.dtype}"
     assert new.shape == ref.shape, f"{what}: shape {new.shape} != {ref.shape}"
-    scale = float(np.max(np.abs(ref))) if ref.size else 0.0
+    finite = np.abs(ref[np.isfinite(ref)]) if ref.dtype.kind == "f" else np.abs(ref)
+    scale = float(np.max(finite)) if finite.size else 0.0
     assert_allclose(new, ref, rtol=rtol, atol=atol_rel * scale, err_msg=what)
 
 
@@ -767,3 +777,63 @@ def test_rigid_kernels_match_reference(rig, poses, rng):
         assert_equivalent(new_s[R_X:R_X + 6], ref_s[R_X:R_X + 6], "rigid_step X")
         assert_equivalent(new_s[R_XD:R_XD + 6], ref_s[R_XD:R_XD + 6], "rigid_step X_dot")
         assert_allclose(s, s_before, rtol=0, atol=0, err_msg="rigid_step modified s")
+
+
+# ------------------------------------------------- degenerate inputs
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # numpy reference: 0/0, x/0
+def test_degenerate_inputs_give_the_same_nan_and_inf(rig, rng):
+    # The original divided arrays (IEEE: 0/0 -> nan, x/0 -> inf, no error);
+    # the scalarised kernels must not raise ZeroDivisionError instead.
+    # Wire 0 of zero length: A_0 on B_0 (dyadic numbers, so l_0 is exactly 0).
+    p_PA = rig.p_PA.copy()
+    p_WB = rig.p_WB.copy()
+    p_PA[0] = [0.25, 0.5, 0.125]
+    X = np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0])
+    p_WB[0] = [0.25, 0.5, -0.375]
+    Xd = random_rate(rng)
+    L, u, _ = K.wire_geometry(p_PA, p_WB, X)
+    assert L[0] == 0.0 and np.all(np.isnan(u[0])) and np.all(np.isfinite(u[1:]))
+    assert_tuple_equivalent(K.wire_geometry(p_PA, p_WB, X), wire_geometry(p_PA, p_WB, X),
+                            "wire_geometry, zero-length wire")
+    assert_equivalent(K.wire_jacobian_dot_kernel(p_PA, p_WB, X, Xd),
+                      wire_jacobian_dot_kernel(p_PA, p_WB, X, Xd),
+                      "wire_jacobian_dot_kernel, zero-length wire")
+    assert_tuple_equivalent(NM.model_matrices(p_PA, p_WB, *model_args(rig), X, Xd),
+                            model_matrices(p_PA, p_WB, *model_args(rig), X, Xd),
+                            "model_matrices, zero-length wire")
+    # zero quaternion: 0/0 in the normalisation
+    q0 = np.zeros(4)
+    w = np.array([0.1, 0.2, 0.3])
+    assert_equivalent(PD.quat_integrate_world(q0, w, 1e-4),
+                      quat_integrate_world(q0, w, 1e-4), "quat_integrate_world, q = 0")
+    # slip_speed = 0: theta_dot / 0 = +-inf, tanh = +-1
+    Xr, Xdr = random_pose(rig, rng), random_rate(rng)
+    tau = rig.mu * rng.uniform(5.0, 15.0, 8)
+    args = rigid_args(rig, np.zeros(6))[:-1] + (0.0,)
+    assert_tuple_equivalent(PD.rigid_accelerations(Xr, Xdr, tau, *args),
+                            rigid_accelerations(Xr, Xdr, tau, *args),
+                            "rigid_accelerations, slip_speed = 0")
+
+
+@pytest.mark.parametrize("block", [E_Q, E_V, E_W])
+def test_elastic_step_with_non_finite_state_raises_as_before(rig, rng, block):
+    # The original solved for w_dot with numba's np.linalg.solve, which raises
+    # LinAlgError("Array must not contain infs or NaNs.") when a NaN reaches
+    # it (checked against the numba-compiled reference; the plain numpy
+    # reference does not check).  The adjugate solve must raise the same.
+    s, tau, L_rest0, wrench_ext = elastic_case(rig, rng, "taut")
+    s[block] = np.nan
+    with pytest.raises(np.linalg.LinAlgError, match="infs or NaNs"):
+        PD.elastic_step(s, *elastic_args(rig, tau, L_rest0, wrench_ext, 10))
+
+
+@pytest.mark.parametrize("block", [E_TH, E_THD])
+def test_elastic_step_with_nan_drive_state_matches_reference(rig, rng, block):
+    # A NaN motor angle or speed does not reach the w_dot solve: the wire
+    # then counts as slack (stretch > 0 and max(0, nan) are False / 0), and
+    # the NaN stays in the drive state.  Same NaN pattern as the original.
+    s, tau, L_rest0, wrench_ext = elastic_case(rig, rng, "taut")
+    s[block] = np.nan
+    args = elastic_args(rig, tau, L_rest0, wrench_ext, 10)
+    assert_elastic_state_equivalent(PD.elastic_step(s, *args), elastic_step(s, *args),
+                                    "elastic_step with a NaN drive state")

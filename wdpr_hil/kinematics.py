@@ -38,7 +38,9 @@ CACHE = True
 # Small 3-vector helpers take and return scalars (numba keeps tuples of floats
 # in registers), and the ``*_into`` kernels write into arrays the caller
 # allocated once, so the compiled loops of the plant and the model allocate
-# nothing per wire or per sub-step.
+# nothing per wire or per sub-step.  Kernels whose scalar divisions replace
+# numpy array divisions use ``error_model="numpy"`` so that a zero divisor
+# gives inf/nan as before instead of raising ZeroDivisionError.
 
 @njit(cache=CACHE, inline="always")
 def cross3(ax, ay, az, bx, by, bz):
@@ -67,7 +69,15 @@ def solve3(M, b0, b1, b2):
     Cramer's rule with the adjugate (cofactor expansion along the first
     row); accurate to a few ulps times cond(M) for well-conditioned M such
     as an inertia matrix, and no allocation (unlike ``np.linalg.solve``).
+    Raises ``np.linalg.LinAlgError`` as ``np.linalg.solve`` does in numba:
+    for infs or NaNs in M or b, and for a singular M (here: det(M) == 0).
     """
+    finite = np.isfinite(b0) and np.isfinite(b1) and np.isfinite(b2)
+    for j in range(3):
+        for k in range(3):
+            finite = finite and np.isfinite(M[j, k])
+    if not finite:
+        raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
     c00 = M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]
     c01 = M[1, 2] * M[2, 0] - M[1, 0] * M[2, 2]
     c02 = M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]
@@ -78,6 +88,8 @@ def solve3(M, b0, b1, b2):
     c21 = M[0, 2] * M[1, 0] - M[0, 0] * M[1, 2]
     c22 = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
     det = M[0, 0] * c00 + M[0, 1] * c01 + M[0, 2] * c02
+    if det == 0.0:
+        raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
     # M^-1 = adj(M) / det, adj(M)[j, k] = c[k, j]
     return ((c00 * b0 + c10 * b1 + c20 * b2) / det,
             (c01 * b0 + c11 * b1 + c21 * b2) / det,
@@ -134,7 +146,7 @@ def euler_rate_matrix_dot_into(rpy, rpy_dot, Hd):
     Hd[2, 2] = 0.0
 
 
-@njit(cache=CACHE)
+@njit(cache=CACHE, error_model="numpy")
 def wire_vectors_into(p_PA, p_WB, px, py, pz, R, L, u, r):
     """Wire vectors of the platform at p_WP = (px, py, pz) m with rotation R.
 
@@ -170,7 +182,7 @@ def jacobian_from_geometry_into(u, r, J):
         J[i, 3], J[i, 4], J[i, 5] = -mx, -my, -mz
 
 
-@njit(cache=CACHE)
+@njit(cache=CACHE, error_model="numpy")
 def wire_jacobian_dot_into(L, u, r, X, Xd, Jd):
     """Write dJ/dt (n, 6) along the pose rate Xd into Jd, from the wire
     geometry (L, u, r) of pose X (see :func:`wire_jacobian_dot_kernel`)."""

@@ -36,6 +36,11 @@ In the form the observer and the controller use (the paper's eq. 16):
     A X_ddot + B X_dot + c_g = -J^T tau + D,   c_g = -mu w_g,
 
 where D collects mu N, mu w_e, -J^T tau_1, friction and all model errors.
+
+The kernels are scalarised numba code that allocates only its results and a
+little work space per call (see :mod:`wdpr_hil.kinematics`); the products
+with G and G_dot use their block structure (identity / zero translational
+blocks) instead of full 6x6 products.
 """
 
 import numpy as np

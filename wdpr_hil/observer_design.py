@@ -101,6 +101,7 @@ import math
 import os
 import re
 import tempfile
+import warnings
 from pathlib import Path
 
 import cvxpy as cp
@@ -114,6 +115,8 @@ from wdpr_hil.trajectory import load_trajectory
 SAMPLING_CONSTRAINTS = ("auto", "inertia", "norm")
 # Relative loss of lambda_min(P) the second design stage may trade for its objective.
 STAGE2_T_TOL = 1e-3
+# Samples that carry the bandwidth constraint at first (and most added per round).
+N_INITIAL_SAMPLES = 40
 
 
 # --------------------------------------------------------------------------
@@ -278,9 +281,15 @@ def _solve(problem):
     errors = []
     for solver in (cp.CLARABEL, cp.SCS):
         try:
-            problem.solve(solver=solver)
-        except cp.error.SolverError as exc:  # pragma: no cover - solver failure
-            errors.append(f"{solver}: {exc}")
+            with warnings.catch_warnings():
+                # "Solution may be inaccurate": the status says so, and callers
+                # report it
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=solver)
+        except BaseException as exc:  # noqa: BLE001 - includes a Rust panic of the solver
+            if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+                raise
+            errors.append(f"{solver}: {type(exc).__name__}: {exc}")
             continue
         if problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE,
                               cp.INFEASIBLE_INACCURATE, cp.UNBOUNDED):
@@ -323,7 +332,10 @@ def design_observer_P(rig, trajectory, Pi, eta, period_s, bandwidth_max_rad_s, *
         ``bandwidth_rad_s``, ``forward_euler_spectral_radius``,
         ``backward_euler_spectral_radius``, ``min_real_eig_K`` (see
         :func:`sampled_observer_radii`); ``eta``, ``bandwidth_max_rad_s``,
-        ``period_s``, ``solver``.
+        ``period_s``, ``solver``, ``constraint_samples`` (samples carrying the
+        "inertia" constraint), ``secondary_status``; when infeasible,
+        ``bandwidth_needed_rad_s_at_least`` (a necessary bound, from
+        lambda_min(P) >= eta / 2).
     """
     if constraint not in SAMPLING_CONSTRAINTS:
         raise ValueError(f"constraint must be one of {SAMPLING_CONSTRAINTS}")
@@ -360,14 +372,12 @@ def design_observer_P(rig, trajectory, Pi, eta, period_s, bandwidth_max_rad_s, *
     d = np.sqrt(np.diag(S[0]))
     D = np.diag(d)
     Zs = cp.Variable((6, 6), symmetric=True)
-    Z = D @ Zs @ D
     t = cp.Variable()
-    I6 = np.eye(6)
     Dinv = np.diag(1.0 / d)
-    # eq. (38), Schur form, congruence with blkdiag(D^-1, I)
-    Zs_sym = Zs
-    lmi = cp.bmat([[2 * Zs_sym - eta * Dinv @ Dinv, Zs_sym @ D],
-                   [D @ Zs_sym, np.diag(1.0 / Pi)]])
+    # eq. (38), Schur form [[2Z - eta I, Z], [Z, Pi^-1]] >= 0 (Z symmetric), in
+    # congruence with blkdiag(D^-1, I)
+    lmi = cp.bmat([[2 * Zs - eta * Dinv @ Dinv, Zs @ D],
+                   [D @ Zs, np.diag(1.0 / Pi)]])
     cons = [0.5 * (lmi + lmi.T) >> 0]
     # Z >= t I  <=>  Zs >= t D^-2
     cons.append(Zs - t * (Dinv @ Dinv) >> 0)
@@ -408,10 +418,11 @@ def design_observer_P(rig, trajectory, Pi, eta, period_s, bandwidth_max_rad_s, *
     n = len(S)
     if constraint == "inertia":
         lam_s = np.array([np.linalg.eigvalsh(M)[0] for M in Ms_all])
-        active = set(np.linspace(0, n - 1, min(n, 40)).astype(int).tolist())
+        active = set(np.linspace(0, n - 1, min(n, N_INITIAL_SAMPLES)).astype(int).tolist())
         active.add(int(np.argmin(lam_s)))
     else:
         active = set()
+    converged = True
     for _ in range(20):
         status, solver, Zs_opt, status2 = solve_on(sorted(active))
         if Zs_opt is None or constraint != "inertia":
@@ -420,16 +431,25 @@ def design_observer_P(rig, trajectory, Pi, eta, period_s, bandwidth_max_rad_s, *
         bad = [k for k in np.argsort(viol) if viol[k] < -1e-7 and k not in active]
         if not bad:
             break
-        active.update(int(k) for k in bad[:40])
+        active.update(int(k) for k in bad[:N_INITIAL_SAMPLES])
+    else:
+        converged = False
     result["solver"] = solver
     result["constraint_samples"] = len(active) if constraint == "inertia" else 0
+    result["cutting_planes_converged"] = converged
     if status2 is not None:
         result["secondary_status"] = status2
     if Zs_opt is None:
         result["status"] = status
+        # Necessary condition: eq. (38) implies 2 Z >= eta I + Z Pi Z >= eta I, so
+        # lambda_min(Z) >= eta / 2, which the bandwidth bound must leave room for.
+        denom = lam_min_S.min() if constraint == "inertia" else 1.0 / inv_norm.max()
+        if denom > 0:
+            result["bandwidth_needed_rad_s_at_least"] = float(eta / (2.0 * denom))
         return result
     P = D @ Zs_opt @ D
     P = 0.5 * (P + P.T)
+    P[np.abs(P) < 1e-12 * np.abs(P).max()] = 0.0  # solver round-off on decoupled axes
     result.update({"P": P, "status": status, "solver": solver,
                    "lambda_min_P": float(np.linalg.eigvalsh(P)[0]),
                    "min_eigenvalue_of_lmi": check_lmi(P, Pi, eta)["min_eigenvalue"]})
@@ -673,10 +693,9 @@ def _print_report(r, out_path, written):
       f"status {d['status']}")
     if d["P"] is not None:
         P = np.asarray(d["P"])
-        with np.printoptions(precision=5, suppress=False, linewidth=120):
-            p("  P =")
-            for row in P:
-                p("    [" + ", ".join(f"{x: .5g}" for x in row) + "]")
+        p("  P =")
+        for row in P:
+            p("    [" + ", ".join(f"{x: .5g}" for x in row) + "]")
         p(f"  lambda_min(P) = {d['lambda_min_P']:.4g}; eq. (38) min eig = "
           f"{d['min_eigenvalue_of_lmi']:.4g}; bandwidth = {d['bandwidth_rad_s']:.4g} rad/s; "
           f"forward Euler rho = {d['forward_euler_spectral_radius']:.6g}; "
@@ -685,6 +704,9 @@ def _print_report(r, out_path, written):
     else:
         p("  no P: the design is infeasible with this eta and bandwidth bound "
           "(nothing written)")
+        if "bandwidth_needed_rad_s_at_least" in d:
+            p(f"  (eq. 38 needs lambda_min(P) >= eta/2, so this constraint needs "
+              f"--bandwidth-max >= {d['bandwidth_needed_rad_s_at_least']:.4g} rad/s at least)")
     y = r["Y"]
     p(f"Y of eq. (50) for the gain set: "
       f"{'positive definite' if y['positive_definite'] else 'NOT positive definite'} "

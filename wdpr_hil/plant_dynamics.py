@@ -13,7 +13,11 @@ period (numba-compiled, so one Drake callback covers a whole period):
     Each drive rotor (M0, C0, Coulomb friction) is driven by the applied
     torque against mu T.  Coulomb friction is integrated implicitly (stick
     when the impulse of the other torques cannot overcome it), so it does not
-    need tiny steps.  Semi-implicit (symplectic) Euler.
+    need tiny steps.  Semi-implicit (symplectic) Euler: per sub-step the drive
+    and platform velocities from the forces at the old positions (implicit
+    Coulomb stick/slip per drive), then positions and quaternion with the new
+    velocities.  ``elastic_step`` allocates its work arrays once per call and
+    solves I_W w_dot = m - w x I_W w with the adjugate of the 3x3 I_W.
 
 ``bilateral_rigid``
     The paper's own assumption: rigid wires that can push as well as pull, so
@@ -91,7 +95,7 @@ def rotation_to_rpy(R):
     return out
 
 
-@njit(cache=CACHE)
+@njit(cache=CACHE, error_model="numpy")
 def quat_integrate_world_into(q, w, h, out):
     """Write q advanced by a world-frame angular velocity w (rad/s) over h (s)
     into out (4,); out may be q itself."""
@@ -262,7 +266,7 @@ def elastic_step(s, tau, n_sub, h, p_PA, p_WB, mass, I_P, gravity, wrench_ext,
     return s
 
 
-@njit(cache=CACHE)
+@njit(cache=CACHE, error_model="numpy")
 def rigid_accelerations(X, Xd, tau, p_PA, p_WB, mass, I_P, gravity_wrench, wrench_ext,
                         M0, C0, mu, coulomb, slip_speed):
     """X_ddot of the bilateral rigid model (consistent-sign eq. 16).

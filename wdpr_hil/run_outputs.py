@@ -33,7 +33,7 @@ def signal_groups(result, rig):
     s, t = result.signals, result.times
     desired = s["desired_state"]
     theory = theoretical_motor_velocity(rig, desired)
-    D_true = lumped_disturbance(rig, t, s["pose"], s["pose_rate"], s["torque_command"])
+    D_true = lumped_disturbance(rig, t, s["pose"], s["pose_rate"], s["model_torque"])
     rows = [
         ("/pose/desired", POSE_FIELDS, "desired pose X_d, W frame (z down), ZYX angles",
          desired[:, :6]),
@@ -52,6 +52,9 @@ def signal_groups(result, rig):
         ("/pose_rate_error", POSE_RATE_FIELDS, "X_dot - X_d_dot", s["pose_rate"] - desired[:, 6:12]),
         ("/motor/torque_command", _per_motor("N_m"), "controller torque command",
          s["torque_command"]),
+        ("/motor/torque_model", _per_motor("N_m"),
+         "part of the command the rigid model explains (fed to the observer)",
+         s["model_torque"]),
         ("/motor/torque_applied", _per_motor("N_m"), "torque the drives apply (lag, saturation)",
          s["applied_torque"]),
         ("/motor/angle", _per_motor("rad"), "encoder angles (positive reels in)",
@@ -71,7 +74,8 @@ def signal_groups(result, rig):
         ("/disturbance/estimate", D_FIELDS, "observer estimate D_hat (eq. 25)",
          s["disturbance_estimate"]),
         ("/disturbance/actual", D_FIELDS,
-         "lumped disturbance of eq. (17) realised by the plant, X_ddot by differences",
+         "disturbance of eq. (17) as the observer defines it (with the model torque: "
+         "what the friction compensation leaves), realised by the plant, X_ddot by differences",
          D_true),
         ("/disturbance/estimation_error", D_FIELDS, "D - D_hat",
          D_true - s["disturbance_estimate"]),

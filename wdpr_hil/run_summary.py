@@ -30,7 +30,7 @@ def lumped_disturbance(rig, times, pose, pose_rate, torque):
     cg = -rig.mu * rig.weight_wrench
     for k in range(n):
         X, Xd = np.ascontiguousarray(pose[k]), np.ascontiguousarray(pose_rate[k])
-        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Xd))):
+        if not all(np.all(np.isfinite(a)) for a in (X, Xd, Xdd[k], torque[k])):
             continue
         A, B, J, _ = model_matrices(rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2,
                                     rig.M0, rig.C0, rig.mu, X, Xd)
@@ -59,7 +59,8 @@ def summarize(result, rig, gains, trajectory, acceptance, duration_s, wire_model
     if not np.any(judged):
         judged = np.zeros_like(t, dtype=bool)
     def stat(fn, arr):
-        return float(fn(arr)) if arr.size else float("nan")
+        finite = arr[np.isfinite(arr)] if arr.size else arr
+        return float(fn(finite)) if finite.size else float("nan")
     e_j = error[judged]
     err_max = {a: stat(lambda x: np.max(np.abs(x)), e_j[:, i]) for i, a in enumerate(AXES)}
     err_rms = {a: stat(lambda x: np.sqrt(np.mean(x**2)), e_j[:, i])
