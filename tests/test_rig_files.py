@@ -192,12 +192,8 @@ def test_invalid_yaml_is_refused(tmp_path):
     assert str(path) in str(info.value)
 
 
-# ------------------------------------------------------------- known defects
-# strict xfail: these flip to XPASS (a failure) once the loader is fixed, so
-# the marker must then be removed.
+# ------------------------------------------------ defects found and fixed
 
-@pytest.mark.xfail(strict=True, reason="config_loading.load_typed reports wrong-type "
-                   "values as field '<value>', not the dotted field name")
 @pytest.mark.parametrize("change, field", [
     (_set("platform", "mass_kg", "heavy"), "platform.mass_kg"),
     (_set("drives", "encoder_counts_per_rev", 1.5), "drives.encoder_counts_per_rev"),
@@ -207,16 +203,11 @@ def test_wrong_type_names_the_field(tmp_path, raw, change, field):
     expect_config_error(path, field)
 
 
-@pytest.mark.xfail(strict=True, reason="config_loading._check_keys names a non-mapping "
-                   "section 'drives.' (trailing dot)")
 def test_non_mapping_section_names_the_section(tmp_path, raw):
     path = write_variant(tmp_path, raw, lambda d: d.update(drives=None))
     expect_config_error(path, "drives")
 
 
-@pytest.mark.xfail(strict=True, reason="rig.load_rig divides by a zero wire length at home "
-                   "(ZeroDivisionError from the kinematics kernel) instead of "
-                   "raising ConfigError")
 def test_zero_length_wire_at_home_is_refused(tmp_path, raw):
     def change(d):
         d["geometry"]["p_PA"][0] = [0.0, 0.0, 0.0]

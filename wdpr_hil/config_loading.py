@@ -28,9 +28,41 @@ class ConfigError(ValueError):
         super().__init__(f"{self.path}: field '{field}': {problem}")
 
 
+def _is_number(value):
+    """A YAML number; PyYAML leaves forms such as ``4.0e4`` as strings that Drake's
+    loader reads as floats, so those count too."""
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            return False
+        return True
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _check_value_type(path, field, value, hint):
+    """Raise ConfigError unless ``value`` fits the scalar or list type ``hint``."""
+    origin = typing.get_origin(hint)
+    if origin is list:
+        if not isinstance(value, list):
+            raise ConfigError(path, field, f"expected a list, got {type(value).__name__}")
+        (item,) = typing.get_args(hint)
+        for k, v in enumerate(value):
+            _check_value_type(path, f"{field}[{k}]", v, item)
+    elif hint is float and not _is_number(value):
+        raise ConfigError(path, field, f"expected a number, got {value!r}")
+    elif hint is int and not (isinstance(value, int) and not isinstance(value, bool)):
+        raise ConfigError(path, field, f"expected an integer, got {value!r}")
+    elif hint is bool and not isinstance(value, bool):
+        raise ConfigError(path, field, f"expected true or false, got {value!r}")
+    elif hint is str and not isinstance(value, str):
+        raise ConfigError(path, field, f"expected a string, got {value!r}")
+
+
 def _check_keys(path, raw, schema, prefix):
     if not isinstance(raw, dict):
-        raise ConfigError(path, prefix or "<top>", f"expected a mapping, got {type(raw).__name__}")
+        raise ConfigError(path, prefix.rstrip(".") or "<top>",
+                          f"expected a mapping, got {type(raw).__name__}")
     hints = typing.get_type_hints(schema)
     names = [f.name for f in dataclasses.fields(schema)]
     for key in raw:
@@ -42,10 +74,15 @@ def _check_keys(path, raw, schema, prefix):
         sub = hints[name]
         if dataclasses.is_dataclass(sub):
             _check_keys(path, raw[name], sub, prefix + name + ".")
+        else:
+            _check_value_type(path, prefix + name, raw[name], sub)
 
 
 def load_typed(path, schema):
     """Load ``path`` into an instance of the dataclass ``schema``.
+
+    Every field is checked against its type before Drake's typed load, so a
+    wrong type is reported with its dotted field name too.
 
     Raises
     ------

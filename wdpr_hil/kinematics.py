@@ -190,7 +190,7 @@ def wire_jacobian_dot_into(L, u, r, X, Xd, Jd):
     cy, sy = np.cos(X[5]), np.sin(X[5])
     # w = H(X) rpy_dot, the rows of H as in euler_rate_matrix
     rd, pd, yd = Xd[3], Xd[4], Xd[5]
-    wx = cp * cy * rd + -sy * pd
+    wx = cp * cy * rd - sy * pd
     wy = cp * sy * rd + cy * pd
     wz = -sp * rd + yd
     vx, vy, vz = Xd[0], Xd[1], Xd[2]

@@ -151,7 +151,7 @@ def model_matrices(p_PA, p_WB, mass, I_P, M0, C0, mu, X, Xd):
             jgd = J[i, 3] * Hd[0, k] + J[i, 4] * Hd[1, k] + J[i, 5] * Hd[2, k]
             JG[i, 3 + k] = jg
             E[i, 3 + k] = M0 * (jdg + jgd) + C0 * jg
-    # platform part mu M(X) = mu blkdiag(m I3, I_W H)
+    # platform part mu M(X) = mu blkdiag(m I3, I_W H), then the sums over wires
     inertia_world_into(R, I_P, I_W)
     matmul3_into(I_W, H, IH)
     A = np.empty((6, 6))

@@ -245,7 +245,7 @@ def elastic_step(s, tau, n_sub, h, p_PA, p_WB, mass, I_P, gravity, wrench_ext,
             mx += cx
             my += cy
             mz += cz
-        # w_dot = I_W^-1 (m - w x I_W w), I_W = R I_P R^T
+        # w_dot = I_W^-1 (m - w x I_W w), I_W = R I_P R^T (R of the old q)
         inertia_world_into(R, I_P, I_W)
         wx, wy, wz = s[E_W], s[E_W + 1], s[E_W + 2]
         Iwx, Iwy, Iwz = matvec3(I_W, wx, wy, wz)
