@@ -5,6 +5,7 @@ The independent checks rebuild A, B and the matrices from
 reusing the module's helpers.
 """
 
+import re
 import argparse
 import json
 import shutil
@@ -180,7 +181,8 @@ def test_write_P_into_gains_round_trip(tmp_path, design, table2):
 
 
 def test_write_P_keeps_trailing_comment_on_eta(tmp_path):
-    text = DESIGNED.read_text().replace("eta: 0.001\n", "eta: 0.001  # old value\n")
+    text = re.sub(r"^eta: .*$", "eta: 0.001  # old value", DESIGNED.read_text(), flags=re.M)
+    assert "eta: 0.001  # old value\n" in text
     src = tmp_path / "g.yaml"
     src.write_text(text)
     od.write_P_into_gains(src, 0.01 * np.eye(6), 0.5, src)

@@ -19,9 +19,27 @@ from wdpr_hil.kinematics import wire_jacobian
 from wdpr_hil.rig import load_rig
 
 
+def _numbers_as_floats(node):
+    """PyYAML (YAML 1.1) reads ``4.0e4`` (no exponent sign) as a string; turn
+    such strings back into floats so the dumped variants hold plain numbers."""
+    if isinstance(node, dict):
+        return {k: _numbers_as_floats(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_numbers_as_floats(v) for v in node]
+    if isinstance(node, str):
+        try:
+            return float(node)
+        except ValueError:
+            return node
+    return node
+
+
 @pytest.fixture(scope="module")
 def raw(rig_path):
-    return yaml.safe_load(rig_path.read_text())
+    data = _numbers_as_floats(yaml.safe_load(rig_path.read_text()))
+    assert data["wires"]["axial_stiffness_N"] == 4.0e4
+    assert isinstance(data["name"], str)
+    return data
 
 
 def write_variant(tmp_path, raw, change, name="bad_rig.yaml"):
