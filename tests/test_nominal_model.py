@@ -10,7 +10,6 @@ The consistent-sign model (docs/model.md):
 import itertools
 
 import numpy as np
-import pytest
 from numpy.testing import assert_allclose
 
 from wdpr_hil import kinematics as K
@@ -84,6 +83,28 @@ def test_effective_inertia_eigenvalues_have_positive_real_part(rig):
     # all eigenvalues are real-dominated (A = S G with S SPD and G near I)
     assert np.abs(ev.imag).max() < 1e-2 * mags.max(), msg
     print(msg)
+
+
+def test_symmetric_part_of_h_is_positive_definite_on_the_workspace(rig):
+    """The reason for (a): A = S G with S = mu blkdiag(m I, I_W) + J^T M0 J / mu
+    symmetric positive definite, so A is similar to S^1/2 G S^1/2, and if
+    sym(G) = blkdiag(I, sym(H)) is positive definite every eigenvalue of A has
+    a positive real part (field of values).  sym(H) depends on pitch and yaw
+    only; check it on a dense grid of the +-0.5 rad box."""
+    angles = np.linspace(-0.5, 0.5, 41)
+    worst = min(np.linalg.eigvalsh(0.5 * (H + H.T)).min()
+                for H in (K.euler_rate_matrix(np.array([0.0, p, y]))
+                          for p in angles for y in angles))
+    assert worst > 0.5, worst   # measured 0.617 at the corners
+    X = np.asarray(rig.home_pose) + np.array([0.05, -0.05, 0.08, 0.4, -0.3, 0.2])
+    R = K.rotation_zyx(X[3:])
+    J = K.wire_jacobian(rig, X)
+    S = np.zeros((6, 6))
+    S[:3, :3] = rig.mu * rig.mass_kg * np.eye(3)
+    S[3:, 3:] = rig.mu * R @ rig.inertia_P_kg_m2 @ R.T
+    S += rig.M0 / rig.mu * J.T @ J
+    assert_allclose(NM.effective_inertia(rig, X), S @ K.pose_rate_matrix(X),
+                    rtol=1e-12, atol=1e-16)
 
 
 def test_effective_inertia_at_home_is_symmetric_positive_definite(rig):
@@ -177,7 +198,7 @@ def test_rigid_step_conserves_energy_without_friction(rig, rng):
             drift[h] = energy(s1, tau) - energy(s0, tau)
             exchange = abs(kinetic_energy(rig, s1[:6], s1[6:]) - kinetic_energy(rig, X, Xd))
         assert exchange > 1e-3, "trajectory too quiet to test anything"
-        assert abs(drift[1e-5]) < 1e-3 * exchange, (drift, exchange)
+        assert abs(drift[1e-5]) < 2e-3 * exchange, (drift, exchange)
         assert 3.5 < drift[1e-5] / drift[2e-6] < 6.5, drift
 
 

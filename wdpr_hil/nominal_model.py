@@ -35,7 +35,8 @@ In the form the observer and the controller use (the paper's eq. 16):
 
     A X_ddot + B X_dot + c_g = -J^T tau + D,   c_g = -mu w_g,
 
-where D collects mu N, mu w_e, -J^T tau_1, friction and all model errors.
+where D collects -mu N, mu w_e, -J^T tau_1, friction and all model errors
+(the paper's tau_d = J^T tau_1 + mu N - mu w_e enters with the opposite sign).
 
 The kernels are scalarised numba code that allocates only its results and a
 little work space per call (see :mod:`wdpr_hil.kinematics`); the products
@@ -203,7 +204,7 @@ def coriolis_term(rig, X, X_dot):
 
 
 def inverse_dynamics_torque_residual(rig, X, X_dot, X_ddot, tau):
-    """Residual of eq. (16) with D = mu N: A X_ddot + B X_dot + c_g + mu N + J^T tau.
+    """Residual of eq. (16) with D = -mu N (no other disturbance): A X_ddot + B X_dot + c_g + mu N + J^T tau.
 
     Zero (to rounding) for a motion of the rigid, friction-free model driven
     by ``tau`` (N m); used by tests to check the plant against the model.
