@@ -4,7 +4,8 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from wdpr_hil.kinematics import cable_lengths, euler_rate_matrix
-from wdpr_hil.plant_dynamics import (E_P, E_Q, E_SIZE, E_TH, E_THD, R_SIZE, R_X, R_XD,
+from wdpr_hil.plant_dynamics import (E_P, E_Q, E_SIZE, E_TH, E_THD, E_V, E_W,
+                                     R_SIZE, R_X, R_XD,
                                      elastic_pose_and_rates, elastic_step,
                                      elastic_wire_state, rigid_accelerations,
                                      rigid_step, rigid_tensions, rpy_to_quat)
@@ -123,7 +124,7 @@ class CablePlant(LeafSystem):
             L, T, u, rr = elastic_wire_state(s, r.p_PA, r.p_WB, self._L_rest0, r.mu,
                                              r.wire_EA_N, r.wire_extra_length_m,
                                              r.wire_damping_N_s_m)
-            twist = np.concatenate([s[7:10], s[10:13]])
+            twist = s[E_V:E_W + 3].copy()
             theta, theta_d = s[E_TH:E_TH + 8], s[E_THD:E_THD + 8]
         else:
             X, Xd, Xdd = s[R_X:R_X + 6], s[R_XD:R_XD + 6], s[R_SIZE:R_SIZE + 6]

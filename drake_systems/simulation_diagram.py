@@ -2,7 +2,6 @@
 
 import dataclasses
 
-import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 

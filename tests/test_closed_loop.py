@@ -32,6 +32,13 @@ def pitch_run(tmp_path_factory):
     return out, run_cli(out, "pitch-test", "--target", "sim")
 
 
+@pytest.fixture(scope="module")
+def pitch_log(pitch_run):
+    """The pitch run's MCAP log, read once: (topic -> SignalGroup, metadata)."""
+    out, _ = pitch_run
+    return read_run_mcap(out / "run.mcap")
+
+
 def criterion(summary, prefix):
     (c,) = [c for c in summary["criteria"] if c["name"].startswith(prefix)]
     return c
@@ -71,9 +78,8 @@ def test_pitch_test_motor1_velocity_error_within_paper_bound(pitch_run):
     assert s["motor1_velocity_error_max_rad_s"] <= 0.1
 
 
-def test_motor1_velocity_error_is_small_away_from_reversals(pitch_run):
-    out, _ = pitch_run
-    groups, _ = read_run_mcap(out / "run.mcap")
+def test_motor1_velocity_error_is_small_away_from_reversals(pitch_log):
+    groups, _ = pitch_log
     t = groups["/motor/velocity_error"].times_s
     err = groups["/motor/velocity_error"].values[:, 0]
     theory = groups["/motor/velocity_theoretical"].values[:, 0]
@@ -82,7 +88,7 @@ def test_motor1_velocity_error_is_small_away_from_reversals(pitch_run):
     assert np.max(np.abs(err[away])) <= 0.1
 
 
-def test_mcap_has_every_signal_at_the_control_period(pitch_run):
+def test_mcap_has_every_signal_at_the_control_period(pitch_run, pitch_log):
     out, s = pitch_run
     expected_topics = {"/pose/desired", "/pose/actual", "/pose_rate/actual", "/pose_error",
                        "/motor/torque_command", "/motor/torque_applied", "/motor/angle",
@@ -93,14 +99,14 @@ def test_mcap_has_every_signal_at_the_control_period(pitch_run):
         reader = make_reader(f)
         summary = reader.get_summary()
         topics = {ch.topic: ch for ch in summary.channels.values()}
-        counts = {topics_id: n for topics_id, n in summary.statistics.channel_message_counts.items()}
+        counts = summary.statistics.channel_message_counts
         assert expected_topics <= set(topics)
         for topic in expected_topics:
             ch = topics[topic]
             assert ch.message_encoding == "json"
             assert summary.schemas[ch.schema_id].encoding == "jsonschema"
             assert counts[ch.id] == n_expected, topic
-    groups, metadata = read_run_mcap(out / "run.mcap")
+    groups, metadata = pitch_log
     assert metadata["target"] == "sim" and json.loads(metadata["summary"])["pass"] == s["pass"]
     # the logged pose error is the summary's
     e = groups["/pose_error"].values
@@ -109,9 +115,8 @@ def test_mcap_has_every_signal_at_the_control_period(pitch_run):
                                rtol=1e-9)
 
 
-def test_observer_tracks_the_realised_disturbance(pitch_run):
-    out, _ = pitch_run
-    groups, _ = read_run_mcap(out / "run.mcap")
+def test_observer_tracks_the_realised_disturbance(pitch_log):
+    groups, _ = pitch_log
     t = groups["/disturbance/actual"].times_s
     D = groups["/disturbance/actual"].values[:, 4]
     D_hat = groups["/disturbance/estimate"].values[:, 4]

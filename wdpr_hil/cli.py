@@ -6,7 +6,6 @@ import platform
 import shlex
 import sys
 from datetime import datetime, timezone
-from pathlib import Path
 
 DEFAULT_RIG = "rigs/wind_tunnel_8w.yaml"
 DEFAULT_GAINS = "rigs/gains/designed_sampled.yaml"

@@ -15,7 +15,7 @@ import numpy as np
 
 from wdpr_hil.config_loading import (ConfigError, load_typed, require_positive,
                                      require_shape)
-from wdpr_hil.kinematics import rotation_zyx, wire_jacobian_kernel
+from wdpr_hil.kinematics import jacobian_from_geometry, wire_geometry
 
 NUM_WIRES = 8
 
@@ -213,13 +213,12 @@ def load_rig(path) -> Rig:
         raise ConfigError(path, "wires.tension_min_N", "must be below wires.tension_max_N")
     if d.peak_torque_N_m < d.rated_torque_N_m:
         raise ConfigError(path, "drives.peak_torque_N_m", "must be >= drives.rated_torque_N_m")
-    l_home = p_WB - home[:3] - p_PA @ rotation_zyx(home[3:]).T
-    L_home = np.linalg.norm(l_home, axis=1)
+    L_home, u_home, r_home = wire_geometry(p_PA, p_WB, home)
     if np.any(L_home < 1e-6):
         raise ConfigError(path, "geometry.p_WB",
                           f"wire(s) {list(np.flatnonzero(L_home < 1e-6) + 1)} have zero length "
                           "at the home pose (attachment point on its pulley)")
-    J = wire_jacobian_kernel(p_PA, p_WB, home)
+    J = jacobian_from_geometry(u_home, r_home)
     sv = np.linalg.svd(J, compute_uv=False)
     if sv[-1] < g.min_jacobian_singular_value:
         raise ConfigError(

@@ -56,8 +56,6 @@ def summarize(result, rig, gains, trajectory, acceptance, duration_s, wire_model
     t = result.times
     error = pose_error_in_report_units(s["pose"], s["desired_state"][:, :6])
     judged = t >= acceptance.settle_s - 1e-9
-    if not np.any(judged):
-        judged = np.zeros_like(t, dtype=bool)
     def stat(fn, arr):
         finite = arr[np.isfinite(arr)] if arr.size else arr
         return float(fn(finite)) if finite.size else float("nan")
