@@ -138,7 +138,7 @@ class CablePlant(LeafSystem):
     def _advance_mechanism(self, context, discrete_state):
         r = self._rig
         tau = self.motor_torque_input.Eval(context)
-        s = context.get_discrete_state(self._mech_index).get_value()
+        s = context.get_discrete_state().value(self._mech_index)
         if self._wire_model == "elastic":
             s_new = elastic_step(s, tau, r.plant_substeps, self._h, r.p_PA, r.p_WB,
                                  r.mass_kg, r.inertia_P_kg_m2, r.gravity_W,
@@ -150,6 +150,6 @@ class CablePlant(LeafSystem):
             Xdd, _, _, _ = rigid_accelerations(x[R_X:R_X + 6], x[R_XD:R_XD + 6], tau,
                                                *self._rigid_args())
             s_new = np.concatenate([x, Xdd])
-        discrete_state.get_mutable_vector(self._mech_index).SetFromVector(s_new)
+        discrete_state.set_value(self._mech_index, s_new)
         for name, value in self._derived_outputs(s_new, tau).items():
-            discrete_state.get_mutable_vector(self._outputs[name]).SetFromVector(value)
+            discrete_state.set_value(self._outputs[name], value)

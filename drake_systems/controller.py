@@ -32,6 +32,7 @@ class NonlinearDisturbanceObserver(LeafSystem):
     def __init__(self, rig, gains):
         super().__init__()
         self._rig = rig
+        self._model = _model_args(rig)
         self._P = np.asarray(gains.P, dtype=float)
         self._kind = (law.OBS_FORWARD if gains.observer_discretisation == "forward_euler"
                       else law.OBS_BACKWARD)
@@ -48,11 +49,11 @@ class NonlinearDisturbanceObserver(LeafSystem):
     def _estimate(self, context, discrete_state):
         y = self.measured_state_input.Eval(context)
         tau = self.motor_torque_input.Eval(context)
-        z = context.get_discrete_state(self._z_index).get_value()
-        D_hat, z_next = law.observer_step(z, y[:6], y[6:], tau, *_model_args(self._rig),
+        z = context.get_discrete_state().value(self._z_index)
+        D_hat, z_next = law.observer_step(z, y[:6], y[6:], tau, *self._model,
                                           self._P, self._rig.period_s, self._kind)
-        discrete_state.get_mutable_vector(self._estimate_index).SetFromVector(D_hat)
-        discrete_state.get_mutable_vector(self._z_index).SetFromVector(z_next)
+        discrete_state.set_value(self._estimate_index, D_hat)
+        discrete_state.set_value(self._z_index, z_next)
 
 
 class BacksteppingSmcController(LeafSystem):
@@ -81,7 +82,7 @@ class BacksteppingSmcController(LeafSystem):
     def __init__(self, rig, gains, initial_tensions):
         super().__init__()
         self._rig = rig
-        self._gains = gains
+        self._model = _model_args(rig)
         g = gains
         self._args = (g.vartheta, g.chi, g.K_P, g.sliding_feedback_in_law,
                       law.SWITCH_SGN if g.switching == "sgn" else law.SWITCH_BOUNDARY,
@@ -122,17 +123,16 @@ class BacksteppingSmcController(LeafSystem):
         y = self.measured_state_input.Eval(context)
         D_hat = self.disturbance_estimate_input.Eval(context)
         theta_dot = self.motor_velocity_input.Eval(context)
-        friction = context.get_discrete_state(self._friction_index).get_value()
+        friction = context.get_discrete_state().value(self._friction_index)
         tau, tau_model, s1, T, feasible, friction_next = law.controller_step(
             y[:6], y[6:], d[:6], d[6:12], d[12:], D_hat, theta_dot, friction,
-            *_model_args(self._rig), *self._args)
-        discrete_state.get_mutable_vector(self._friction_index).SetFromVector(friction_next)
-        discrete_state.get_mutable_vector(self._torque_index).SetFromVector(tau)
-        discrete_state.get_mutable_vector(self._model_torque_index).SetFromVector(tau_model)
-        discrete_state.get_mutable_vector(self._s1_index).SetFromVector(s1)
-        discrete_state.get_mutable_vector(self._tension_index).SetFromVector(T)
-        discrete_state.get_mutable_vector(self._feasible_index).SetFromVector(
-            np.array([1.0 if feasible else 0.0]))
+            *self._model, *self._args)
+        discrete_state.set_value(self._friction_index, friction_next)
+        discrete_state.set_value(self._torque_index, tau)
+        discrete_state.set_value(self._model_torque_index, tau_model)
+        discrete_state.set_value(self._s1_index, s1)
+        discrete_state.set_value(self._tension_index, T)
+        discrete_state.set_value(self._feasible_index, np.array([1.0 if feasible else 0.0]))
 
 
 def build_controller_subsystem(rig, gains, initial_tensions):

@@ -65,21 +65,19 @@ class MotorDrives(LeafSystem):
 
     def _calc_applied_torque(self, context, output):
         target = self.saturate(self.torque_command_input.Eval(context))
-        start = context.get_discrete_state(self._torque_index).get_value()
+        start = context.get_discrete_state().value(self._torque_index)
         output.SetFromVector(target + (start - target) * self._mean_decay)
 
     def _calc_encoder_angle(self, context, output):
         output.SetFromVector(self._counts(context) * self._rad_per_count)
 
     def _calc_encoder_velocity(self, context, output):
-        previous = context.get_discrete_state(self._counts_index).get_value()
+        previous = context.get_discrete_state().value(self._counts_index)
         output.SetFromVector((self._counts(context) - previous) * self._rad_per_count
                              / self._rig.period_s)
 
     def _advance_drives(self, context, discrete_state):
         target = self.saturate(self.torque_command_input.Eval(context))
-        start = context.get_discrete_state(self._torque_index).get_value()
-        discrete_state.get_mutable_vector(self._torque_index).SetFromVector(
-            target + (start - target) * self._decay)
-        discrete_state.get_mutable_vector(self._counts_index).SetFromVector(
-            self._counts(context))
+        start = context.get_discrete_state().value(self._torque_index)
+        discrete_state.set_value(self._torque_index, target + (start - target) * self._decay)
+        discrete_state.set_value(self._counts_index, self._counts(context))

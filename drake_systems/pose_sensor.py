@@ -52,7 +52,7 @@ class PoseSensor(LeafSystem):
         k = int(round(context.get_time() / self._period))
         y = self._true_state(context)
         if self._latency > 0:
-            oldest = context.get_discrete_state(self._buffer_index).get_value()[:12]
+            oldest = context.get_discrete_state().value(self._buffer_index)[:12]
             if np.all(np.isfinite(oldest)):
                 y = oldest.copy()
             k -= self._latency
@@ -63,6 +63,6 @@ class PoseSensor(LeafSystem):
         output.SetFromVector(y)
 
     def _shift_buffer(self, context, discrete_state):
-        buf = context.get_discrete_state(self._buffer_index).get_value()
-        discrete_state.get_mutable_vector(self._buffer_index).SetFromVector(
-            np.concatenate([buf[12:], self._true_state(context)]))
+        buf = context.get_discrete_state().value(self._buffer_index)
+        discrete_state.set_value(self._buffer_index,
+                                 np.concatenate([buf[12:], self._true_state(context)]))
