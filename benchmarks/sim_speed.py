@@ -28,7 +28,7 @@ def controller_step_time(rig, gains, trajectory, repeats=2000):
         X, Xd, Xdd = trajectory.evaluate(k * rig.period_s)
         t0 = time.perf_counter()
         law.controller_step(X, Xd, X, Xd, Xdd, np.zeros(6), np.zeros(8), friction,
-                            *_model_args(rig), *args)
+                            np.zeros(9), *_model_args(rig), *args)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
 

@@ -90,8 +90,8 @@ class BacksteppingSmcController(LeafSystem):
                       law.MAP_PINV if g.torque_map == "pseudo_inverse" else law.MAP_TENSION,
                       g.tension_reference_N, rig.tension_min_N, rig.tension_max_N,
                       g.friction_slip_speed_rad_s, g.drive_damping_N_m_s_per_rad,
-                      g.friction_adaptation_N_m_per_rad, g.friction_compensation_max_N_m,
-                      rig.period_s)
+                      g.friction_adaptation_rate_per_s, g.friction_compensation_max_N_m,
+                      g.friction_adaptation_hold_s, rig.period_s)
         T0 = np.asarray(initial_tensions, dtype=float)
         self._torque_index = self.DeclareDiscreteState(rig.mu * T0)
         self._model_torque_index = self.DeclareDiscreteState(rig.mu * T0)
@@ -100,6 +100,7 @@ class BacksteppingSmcController(LeafSystem):
         self._feasible_index = self.DeclareDiscreteState(np.ones(1))
         self._friction_index = self.DeclareDiscreteState(
             np.full(8, g.friction_compensation_N_m))
+        self._reversal_index = self.DeclareDiscreteState(np.zeros(9))
         self.desired_state_input = self.DeclareVectorInputPort("desired_state", 18)
         self.measured_state_input = self.DeclareVectorInputPort("measured_state", 12)
         self.disturbance_estimate_input = self.DeclareVectorInputPort("disturbance_estimate", 6)
@@ -124,9 +125,11 @@ class BacksteppingSmcController(LeafSystem):
         D_hat = self.disturbance_estimate_input.Eval(context)
         theta_dot = self.motor_velocity_input.Eval(context)
         friction = context.get_discrete_state().value(self._friction_index)
-        tau, tau_model, s1, T, feasible, friction_next = law.controller_step(
-            y[:6], y[6:], d[:6], d[6:12], d[12:], D_hat, theta_dot, friction,
+        reversal = context.get_discrete_state().value(self._reversal_index)
+        tau, tau_model, s1, T, feasible, friction_next, reversal_next = law.controller_step(
+            y[:6], y[6:], d[:6], d[6:12], d[12:], D_hat, theta_dot, friction, reversal,
             *self._model, *self._args)
+        discrete_state.set_value(self._reversal_index, reversal_next)
         discrete_state.set_value(self._friction_index, friction_next)
         discrete_state.set_value(self._torque_index, tau)
         discrete_state.set_value(self._model_torque_index, tau_model)

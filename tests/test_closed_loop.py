@@ -5,6 +5,8 @@ designed gains on the elastic, unilateral plant, judged after 1 s.
 """
 
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -70,9 +72,10 @@ def test_pitch_test_meets_the_paper_bounds(pitch_run):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "motor #1 sticks at each velocity reversal: the controller's friction model is 20 % "
-    "below the plant's Coulomb friction, and the residual 0.002 N m takes ~25 ms of "
-    "feedback to overcome (0.19-0.30 rad/s). Between reversals the error is < 0.03 rad/s."))
+    "motor #1's speed error peaks at the velocity reversal at t = 4.71 s (0.14 rad/s): the "
+    "controller starts 20 % below the plant's Coulomb friction and its on-line friction "
+    "identification is within 2 % by then, but that reversal rings unless the friction "
+    "compensation is almost exact (0.05 rad/s with it exact). Elsewhere < 0.08 rad/s."))
 def test_pitch_test_motor1_velocity_error_within_paper_bound(pitch_run):
     _, s = pitch_run
     assert s["motor1_velocity_error_max_rad_s"] <= 0.1
@@ -115,8 +118,15 @@ def test_mcap_has_every_signal_at_the_control_period(pitch_run, pitch_log):
                                rtol=1e-9)
 
 
-def test_observer_tracks_the_realised_disturbance(pitch_log):
-    groups, _ = pitch_log
+def test_observer_tracks_the_realised_disturbance(tmp_path):
+    # With the friction identification off, 20 % of the drive friction is left for the
+    # observer (with it on, the residual falls to ~1e-4 N m, too little to judge tracking).
+    gains = Path("rigs/gains/designed_sampled.yaml").read_text()
+    gains = re.sub(r"^friction_adaptation_rate_per_s: .*$", "friction_adaptation_rate_per_s: 0.0",
+                   gains, flags=re.M)
+    (tmp_path / "gains.yaml").write_text(gains)
+    run_cli(tmp_path, "pitch-test", "--gains", str(tmp_path / "gains.yaml"), "--duration", "4")
+    groups, _ = read_run_mcap(tmp_path / "run.mcap")
     t = groups["/disturbance/actual"].times_s
     D = groups["/disturbance/actual"].values[:, 4]
     D_hat = groups["/disturbance/estimate"].values[:, 4]

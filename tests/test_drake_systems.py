@@ -544,15 +544,15 @@ def _controller_step_at_home_at_rest(rig, gains, torque_map):
     X, zero6, zero8 = rig.home_pose.copy(), np.zeros(6), np.zeros(8)
     return law.controller_step(
         X, zero6, X.copy(), zero6, zero6, zero6, zero8,
-        np.full(8, g.friction_compensation_N_m),
+        np.full(8, g.friction_compensation_N_m), np.zeros(9),
         rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2, rig.weight_wrench,
         rig.M0, rig.C0, rig.mu,
         g.vartheta, g.chi, g.K_P, g.sliding_feedback_in_law,
         law.SWITCH_SGN if g.switching == "sgn" else law.SWITCH_BOUNDARY,
         g.boundary_layer_width, torque_map, g.tension_reference_N,
         rig.tension_min_N, rig.tension_max_N, g.friction_slip_speed_rad_s,
-        g.drive_damping_N_m_s_per_rad, g.friction_adaptation_N_m_per_rad,
-        g.friction_compensation_max_N_m, rig.period_s)
+        g.drive_damping_N_m_s_per_rad, g.friction_adaptation_rate_per_s,
+        g.friction_compensation_max_N_m, g.friction_adaptation_hold_s, rig.period_s)
 
 
 def _commanded_tension_of_system(rig, gains):
@@ -572,7 +572,7 @@ def _commanded_tension_of_system(rig, gains):
 
 
 def test_pseudo_inverse_asks_for_negative_tensions_at_home(rig, gains):
-    tau, tau_model, s1, T, feasible, _ = _controller_step_at_home_at_rest(
+    tau, tau_model, s1, T, feasible, _, _ = _controller_step_at_home_at_rest(
         rig, gains, law.MAP_PINV)
     assert_allclose(s1, np.zeros(6), rtol=0, atol=0)
     # The minimum-norm torques hold the weight (-J^T T = -w_g) ...
@@ -588,7 +588,7 @@ def test_pseudo_inverse_asks_for_negative_tensions_at_home(rig, gains):
 
 def test_tension_distribution_keeps_tensions_in_bounds_at_home(rig, gains):
     assert gains.torque_map == "tension_distribution"
-    tau, tau_model, s1, T, feasible, _ = _controller_step_at_home_at_rest(
+    tau, tau_model, s1, T, feasible, _, _ = _controller_step_at_home_at_rest(
         rig, gains, law.MAP_TENSION)
     assert feasible
     assert np.all(T >= rig.tension_min_N) and np.all(T <= rig.tension_max_N)

@@ -28,12 +28,15 @@ need but the printed eq. (48) omits; it is on when
   Coulomb friction compensation f_hat_i tanh(th_r_dot_i / slip) and
   drive-mode damping K_d (th_rigid_dot - th_meas_dot), th_rigid_dot =
   -(1/mu) J G X_dot, which damps the rotor-against-wire oscillation the rigid
-  model ignores.  The friction estimates f_hat_i adapt (gradient law with
-  projection onto [0, f_max]):
-  f_hat_i <- f_hat_i + h gamma tanh(th_r_dot_i / slip) (th_r_dot_i - th_meas_dot_i),
-  i.e. they grow while drive i lags its reference in the direction of motion
-  (undercompensated friction, worst at each reversal where it sticks) and
-  shrink while it leads.
+  model ignores.  The friction level f_hat is identified on line from the
+  observer: what the compensation leaves shows in the estimate as
+  D_hat ~ J^T tanh(th_r_dot / slip) (f - f_hat) = phi (f - f_hat) (drives of
+  one Coulomb level f), so a normalised least-mean-squares step
+  f_hat <- f_hat + h r (phi . D_hat) / (phi . phi + floor), projected onto
+  [0, f_max], converges with rate r while the drives move.  After any drive's
+  reference speed changes sign the observer still holds the old friction for
+  about its time constant, so the identification pauses for ``reversal_hold``
+  seconds.
 
 Observer (sampled eq. 25)
 -------------------------
@@ -58,6 +61,10 @@ from wdpr_hil.nominal_model import model_matrices, platform_mass_matrix
 from wdpr_hil.tension_distribution import distribute_tensions
 
 SWITCH_SGN, SWITCH_BOUNDARY = 0, 1
+# Regularisation of the friction identification's normalisation, relative to
+# ||J||_F^2: the update fades out when few drives move (a numerical constant,
+# not a rig parameter).
+REGRESSOR_FLOOR = 0.05
 MAP_PINV, MAP_TENSION = 0, 1
 OBS_FORWARD, OBS_BACKWARD = 0, 1
 
@@ -76,17 +83,19 @@ def switching_term(s1, width, kind):
 
 @njit(cache=CACHE)
 def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_comp,
-                    p_PA, p_WB, mass, I_P, weight_wrench, M0, C0, mu,
+                    reversal_state, p_PA, p_WB, mass, I_P, weight_wrench, M0, C0, mu,
                     vartheta, chi, K_P, use_kp, switch_kind, width, torque_map,
                     T_ref, T_min, T_max, slip_speed, drive_damping,
-                    adaptation_gain, friction_max, h):
+                    adaptation_rate, friction_max, reversal_hold, h):
     """One sample of the control law.
 
     Parameters are the measured pose X and pose rate Xd (m, rad, m/s, rad/s),
     the desired pose and its two derivatives, the observer estimate D_hat
     (N m), the drives' measured speeds (rad/s), the current per-drive
-    Coulomb friction estimates (8,) N m, the nominal model and gains, and
-    the control period h (s).
+    Coulomb friction estimates (8,) N m, the reversal state (9,) of the
+    friction identification ([sign of each drive's reference speed at the last
+    sample, time since any of them changed sign in s]), the nominal model and
+    gains, and the control period h (s).
 
     Returns
     -------
@@ -101,6 +110,7 @@ def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, frictio
         pseudo-inverse map reports mu^-1 tau, the rigid-model tension)
     feasible : bool, tension distribution found T within bounds
     friction_next : (8,) friction estimates for the next sample, N m
+    reversal_next : (9,) reversal state for the next sample
     """
     e = X - Xdes
     e_d = Xd - Xdes_d
@@ -114,7 +124,7 @@ def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, frictio
     if torque_map == MAP_PINV:
         F = A @ Xr_dd + B @ Xr_d - mu * weight_wrench + F_fb
         tau = -np.linalg.pinv(J.T) @ F
-        return tau, tau.copy(), s1, tau / mu, True, friction_comp.copy()
+        return tau, tau.copy(), s1, tau / mu, True, friction_comp.copy(), reversal_state.copy()
     JG = J @ G
     Jd = wire_jacobian_dot_kernel(p_PA, p_WB, X, Xd)
     Gd = pose_rate_matrix_dot(X, Xd)
@@ -127,13 +137,24 @@ def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, frictio
     direction = np.tanh(th_r_d / slip_speed)
     tau = tau_model + friction_comp * direction
     friction_next = friction_comp.copy()
-    if adaptation_gain > 0.0:
-        friction_next += h * adaptation_gain * direction * (th_r_d - theta_dot_meas)
+    reversal_next = reversal_state.copy()
+    signs = np.sign(th_r_d)
+    if np.any(signs != reversal_state[:8]):
+        reversal_next[8] = 0.0
+    else:
+        reversal_next[8] += h
+    reversal_next[:8] = signs
+    if adaptation_rate > 0.0 and reversal_next[8] >= reversal_hold:
+        # D_hat ~ phi (f - f_hat) with phi = J^T tanh(th_r_dot / slip) when the drives
+        # share one Coulomb level f: normalised least-mean-squares step on f_hat.
+        phi = J.T @ direction
+        floor = REGRESSOR_FLOOR * np.sum(J * J)
+        friction_next += h * adaptation_rate * (phi @ D_hat) / (phi @ phi + floor)
         friction_next = np.minimum(friction_max, np.maximum(0.0, friction_next))
     if drive_damping > 0.0:
         th_rigid_d = -(JG @ Xd) / mu
         tau += drive_damping * (th_rigid_d - theta_dot_meas)
-    return tau, tau_model, s1, T, feasible, friction_next
+    return tau, tau_model, s1, T, feasible, friction_next, reversal_next
 
 
 @njit(cache=CACHE)

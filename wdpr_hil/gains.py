@@ -42,8 +42,10 @@ class GainsConfig:
     tension_reference_N: float = 0.0
     # The controller's initial estimate of each drive's Coulomb friction, N m (0: none).
     friction_compensation_N_m: float = 0.0
-    # Adaptation gain of the friction estimates, N m per rad (0: fixed estimates).
-    friction_adaptation_N_m_per_rad: float = 0.0
+    # Rate of the friction identification from the observer's estimate, 1/s (0: fixed estimates).
+    friction_adaptation_rate_per_s: float = 0.0
+    # Identification pauses this long after any drive's reference speed changes sign, s.
+    friction_adaptation_hold_s: float = 0.0
     # Upper bound of the adapted friction estimates, N m.
     friction_compensation_max_N_m: float = 0.0
     # Speed below which the friction compensation fades out (tanh), rad/s.
@@ -75,7 +77,8 @@ class Gains:
     torque_map: str
     tension_reference_N: float
     friction_compensation_N_m: float
-    friction_adaptation_N_m_per_rad: float
+    friction_adaptation_rate_per_s: float
+    friction_adaptation_hold_s: float
     friction_compensation_max_N_m: float
     friction_slip_speed_rad_s: float
     drive_damping_N_m_s_per_rad: float
@@ -115,9 +118,10 @@ def load_gains(path) -> Gains:
     for field, value in [("friction_compensation_N_m", c.friction_compensation_N_m),
                          ("drive_damping_N_m_s_per_rad", c.drive_damping_N_m_s_per_rad),
                          ("tension_reference_N", c.tension_reference_N),
-                         ("friction_adaptation_N_m_per_rad",
-                          c.friction_adaptation_N_m_per_rad),
+                         ("friction_adaptation_rate_per_s",
+                          c.friction_adaptation_rate_per_s),
                          ("friction_compensation_max_N_m", c.friction_compensation_max_N_m),
+                         ("friction_adaptation_hold_s", c.friction_adaptation_hold_s),
                          ("eta", c.eta)]:
         if not np.isfinite(value) or value < 0:
             raise ConfigError(path, field, f"must be finite and >= 0, got {value}")
@@ -140,7 +144,8 @@ def load_gains(path) -> Gains:
         torque_map=_choice(path, "torque_map", c.torque_map, TORQUE_MAPS),
         tension_reference_N=float(c.tension_reference_N),
         friction_compensation_N_m=float(c.friction_compensation_N_m),
-        friction_adaptation_N_m_per_rad=float(c.friction_adaptation_N_m_per_rad),
+        friction_adaptation_rate_per_s=float(c.friction_adaptation_rate_per_s),
+        friction_adaptation_hold_s=float(c.friction_adaptation_hold_s),
         friction_compensation_max_N_m=float(c.friction_compensation_max_N_m),
         friction_slip_speed_rad_s=float(c.friction_slip_speed_rad_s),
         drive_damping_N_m_s_per_rad=float(c.drive_damping_N_m_s_per_rad),

@@ -31,10 +31,13 @@ boundary_layer_width: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
 torque_map: tension_distribution
 # Reference tension of the distribution, N.
 tension_reference_N: 10.0
-# Controller's estimate of drive Coulomb friction, N m (80 % of the rig's 0.01: a deliberate model error).
+# Controller's initial estimate of drive Coulomb friction, N m (80 % of the rig's 0.01: a deliberate model error
+# that the on-line identification below removes while the rig moves).
 friction_compensation_N_m: 0.008
-# Adaptation gain of the friction estimates, N m per rad (0: off; 0.2 and 1.0 drifted, see docs/controller_design.md).
-friction_adaptation_N_m_per_rad: 0.0
+# Rate of the friction identification from the observer's estimate, 1/s (2.0 overshoots, see docs/controller_design.md).
+friction_adaptation_rate_per_s: 1.0
+# Identification pauses after a reversal while the observer's estimate still holds the old sign, s (~ its time constant).
+friction_adaptation_hold_s: 0.1
 # Upper bound of the adapted friction estimates, N m (twice the datasheet-based estimate).
 friction_compensation_max_N_m: 0.02
 # Friction compensation fades below this speed, rad/s.

@@ -33,8 +33,10 @@ torque_map: pseudo_inverse
 tension_reference_N: 10.0
 # The paper has no friction model, N m.
 friction_compensation_N_m: 0.0
-# No friction adaptation, N m per rad.
-friction_adaptation_N_m_per_rad: 0.0
+# No friction identification, 1/s.
+friction_adaptation_rate_per_s: 0.0
+# Unused without identification, s.
+friction_adaptation_hold_s: 0.0
 # Bound of the friction estimate, N m.
 friction_compensation_max_N_m: 0.0
 # Unused without friction compensation, rad/s.

@@ -1,0 +1,35 @@
+"""The controller identifies the drives' Coulomb friction on line from the observer.
+
+The designed gains start from 0.008 N m; the plant's friction is set above and
+below it, and after 8 s of the pitch test the estimate must have closed most of
+the gap (it converges with rate 1/s, pausing 0.1 s after each reversal).
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from wdpr_hil.acceptance import load_acceptance
+from wdpr_hil.gains import load_gains
+from wdpr_hil.sim_run import run_simulation
+from wdpr_hil.trajectory import load_trajectory
+
+
+@pytest.mark.parametrize("plant_friction_N_m", [0.006, 0.012])
+def test_friction_estimate_converges_to_the_plant_friction(rig, plant_friction_N_m):
+    gains = load_gains("rigs/gains/designed_sampled.yaml")
+    assert gains.friction_adaptation_rate_per_s > 0
+    trajectory = load_trajectory("rigs/trajectories/pitch_sine.yaml")
+    acceptance = load_acceptance("rigs/acceptance/paper_section6.yaml")
+    plant = dataclasses.replace(rig, coulomb_N_m=plant_friction_N_m)
+    result = run_simulation(plant, gains, trajectory, 8.0, acceptance, progress=None)
+    assert result.stop_reason == "completed"
+    estimate = result.signals["friction_estimate"]
+    start_gap = abs(gains.friction_compensation_N_m - plant_friction_N_m)
+    end_gap = np.abs(estimate[-1] - plant_friction_N_m)
+    assert np.all(end_gap < 0.25 * start_gap), estimate[-1]
+    np.testing.assert_allclose(estimate[-1], plant_friction_N_m, rtol=0.1)
+    # one common level for the 8 drives, always within the projection bounds
+    np.testing.assert_allclose(estimate, estimate[:, :1] * np.ones((1, 8)), rtol=0, atol=1e-15)
+    assert np.all(estimate >= 0) and np.all(estimate <= gains.friction_compensation_max_N_m)
