@@ -4,6 +4,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from wdpr_hil.kinematics import cable_lengths, euler_rate_matrix
+from wdpr_hil.period_jitter import PeriodJitter
 from wdpr_hil.plant_dynamics import (E_P, E_Q, E_SIZE, E_TH, E_THD, E_V, E_W,
                                      R_SIZE, R_X, R_XD,
                                      elastic_pose_and_rates, elastic_step,
@@ -48,9 +49,14 @@ class CablePlant(LeafSystem):
         (the paper's eq. 16 with drive Coulomb friction).
     external_wrench : (6,) constant wrench [f; m] on the platform about P in
         W, N and N m (aerodynamic load; zero by default).
+    period_jitter : wdpr_hil.period_jitter.PeriodJitter, optional
+        Jitter of the control loop's sample instants: period k of the
+        mechanism lasts h + j_{k+1} - j_k s instead of h (none by default).
+        The offset of the current instant is kept in the discrete state.
     """
 
-    def __init__(self, rig, initial_tensions, wire_model="elastic", external_wrench=None):
+    def __init__(self, rig, initial_tensions, wire_model="elastic", external_wrench=None,
+                 period_jitter=None):
         super().__init__()
         if wire_model not in WIRE_MODELS:
             raise ValueError(f"wire_model must be one of {WIRE_MODELS}, got {wire_model!r}")
@@ -68,6 +74,9 @@ class CablePlant(LeafSystem):
         self._L_home = L_home
         self._L_rest0 = L_home - wire_stretch_for_tension(rig, L_home, T0)
         self._mech_index = self.DeclareDiscreteState(self._initial_mechanism_state())
+        self._jitter = PeriodJitter() if period_jitter is None else period_jitter
+        # offset j_k (s) of the sample instant the mechanism state belongs to
+        self._jitter_index = self.DeclareDiscreteState(1)
         self._outputs = {}
         initial = self._derived_outputs(self._initial_mechanism_state(), rig.mu * T0)
         initial["tensions"] = T0.copy()
@@ -135,18 +144,31 @@ class CablePlant(LeafSystem):
         return {"pose": X, "pose_rate": Xd, "twist": twist, "wire_lengths": L,
                 "tensions": T, "motor_angle": theta, "motor_velocity": theta_d}
 
+    def _substep_length(self, context, discrete_state):
+        """Sub-step (s) of the period that starts now: h / n without jitter, else
+        (h + j_{k+1} - j_k) / n, storing j_{k+1} in the discrete state."""
+        if not self._jitter.active:
+            return self._h
+        r = self._rig
+        k = int(round(context.get_time() / r.period_s))
+        j_now = context.get_discrete_state().value(self._jitter_index)[0]
+        j_next = self._jitter.offset(k + 1, r.period_s)
+        discrete_state.set_value(self._jitter_index, [j_next])
+        return (r.period_s + j_next - j_now) / r.plant_substeps
+
     def _advance_mechanism(self, context, discrete_state):
         r = self._rig
         tau = self.motor_torque_input.Eval(context)
         s = context.get_discrete_state().value(self._mech_index)
+        h = self._substep_length(context, discrete_state)
         if self._wire_model == "elastic":
-            s_new = elastic_step(s, tau, r.plant_substeps, self._h, r.p_PA, r.p_WB,
+            s_new = elastic_step(s, tau, r.plant_substeps, h, r.p_PA, r.p_WB,
                                  r.mass_kg, r.inertia_P_kg_m2, r.gravity_W,
                                  self._wrench_ext, r.M0, r.C0, r.mu, r.coulomb_N_m,
                                  self._L_rest0, r.wire_EA_N, r.wire_extra_length_m,
                                  r.wire_damping_N_s_m)
         else:
-            x = rigid_step(s[:R_SIZE], tau, r.plant_substeps, self._h, *self._rigid_args())
+            x = rigid_step(s[:R_SIZE], tau, r.plant_substeps, h, *self._rigid_args())
             Xdd, _, _, _ = rigid_accelerations(x[R_X:R_X + 6], x[R_XD:R_XD + 6], tau,
                                                *self._rigid_args())
             s_new = np.concatenate([x, Xdd])

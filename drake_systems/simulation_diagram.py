@@ -68,25 +68,45 @@ def add_loggers(builder, ports, period_s):
 
 
 def add_drives_and_plant(builder, rig, initial_tensions, wire_model="elastic",
-                         external_wrench=None):
+                         external_wrench=None, period_jitter=None):
     """Add the 8 drives and the mechanism, connected, to ``builder``.
 
     This is the part of the loop that the rig emulator runs on its own (and
     that the CAN bridge replaces in a HIL Diagram).  Returns (drives, plant);
-    ``drives.torque_command_input`` is left unconnected.
+    ``drives.torque_command_input`` is left unconnected.  ``period_jitter``
+    (a :class:`wdpr_hil.period_jitter.PeriodJitter`) jitters the mechanism's periods.
     """
     T0 = np.asarray(initial_tensions, dtype=float)
     drives = builder.AddNamedSystem("motor_drives", MotorDrives(rig, rig.mu * T0))
     plant = builder.AddNamedSystem(
-        "cable_plant", CablePlant(rig, T0, wire_model, external_wrench))
+        "cable_plant", CablePlant(rig, T0, wire_model, external_wrench, period_jitter))
     builder.Connect(drives.applied_torque_output, plant.motor_torque_input)
     builder.Connect(plant.motor_angle_output, drives.rotor_angle_input)
     return drives, plant
 
 
+def _require_same_mechanism(rig, plant_rig):
+    """Refuse a plant rig with another geometry, transmission or control period than the
+    controller's rig: those are not uncertain parameters but another machine."""
+    same = (np.array_equal(rig.p_PA, plant_rig.p_PA) and np.array_equal(rig.p_WB, plant_rig.p_WB)
+            and np.array_equal(rig.home_pose, plant_rig.home_pose) and rig.mu == plant_rig.mu
+            and rig.period_s == plant_rig.period_s)
+    if not same:
+        raise ValueError("the plant rig must have the controller rig's geometry, home pose, "
+                         "transmission and control period")
+
+
 def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
-                             external_wrench=None, jacobian_table=None):
+                             external_wrench=None, jacobian_table=None, plant_rig=None,
+                             period_jitter=None):
     """Build the closed loop with loggers at the control period.
+
+    The controller's model is ``rig``; the drives, the mechanism and the pose
+    sensor are ``plant_rig`` (default ``rig``): a rig whose masses, stiffness,
+    friction or sensor noise differ from the nominal ones the controller knows
+    (robustness campaigns).  Both must share the geometry and the control period.
+    ``external_wrench`` (6,) N, N m is the aerodynamic load on the plant and
+    ``period_jitter`` jitters its control periods.
 
     Logged signal groups (names are the keys of ``loggers``): desired_state,
     measured_state, pose, pose_rate, twist, wire_lengths, tensions,
@@ -94,12 +114,17 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
     torque_command, model_torque, applied_torque, disturbance_estimate, sliding_surface,
     commanded_tension, tension_feasible, friction_estimate.
     """
-    T0 = home_tensions(rig, gains)
+    plant_rig = rig if plant_rig is None else plant_rig
+    _require_same_mechanism(rig, plant_rig)
+    # the plant starts at rest at home, held by the tensions of its own weight; the
+    # controller starts from the tensions its nominal model expects there
     builder = DiagramBuilder()
-    source, controller = add_trajectory_and_controller(builder, rig, gains, trajectory, T0,
-                                                       jacobian_table)
-    drives, plant = add_drives_and_plant(builder, rig, T0, wire_model, external_wrench)
-    sensor = builder.AddNamedSystem("pose_sensor", PoseSensor(rig.sensor, rig.period_s))
+    source, controller = add_trajectory_and_controller(
+        builder, rig, gains, trajectory, home_tensions(rig, gains), jacobian_table)
+    drives, plant = add_drives_and_plant(builder, plant_rig, home_tensions(plant_rig, gains),
+                                         wire_model, external_wrench, period_jitter)
+    sensor = builder.AddNamedSystem("pose_sensor",
+                                    PoseSensor(plant_rig.sensor, plant_rig.period_s))
 
     builder.Connect(controller.GetOutputPort("motor_torque_command"),
                     drives.torque_command_input)

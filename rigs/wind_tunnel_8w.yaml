@@ -71,6 +71,22 @@ wires:
   tension_min_N: 5.0
   # Highest tension a controller may command, N (estimate: under half the rated torque / mu = 162 N).
   tension_max_N: 60.0
+  # Shortest wire length A_i B_i the drum can reel in to, m (estimate: a stop 0.15 m before the pulley).
+  length_min_m: 0.15
+  # Longest wire length A_i B_i the drum can pay out, m (estimate: 1.5 m of wire on each drum;
+  # the home lengths are 0.66-0.88 m).
+  length_max_m: 1.50
+
+body:
+  # The aircraft model as capsules for the wire-body clearance check, in P: each row is a
+  # segment [x0, y0, z0, x1, y1, z1] and its radius, m (estimate from the attachment points
+  # of Table 1 and the 0.45 m x 0.16 m body of Section 5: a fuselage of 20 mm diameter along
+  # x, a wing of 10 mm thickness spanning 0.16 m at x = 0, a 4 mm horizontal tail at the rear
+  # attachment points).
+  capsules_P:
+    - [-0.225,  0.000, 0.0,  0.225, 0.000, 0.0, 0.010]
+    - [ 0.000, -0.080, 0.0,  0.000, 0.080, 0.0, 0.005]
+    - [-0.208, -0.078, 0.0, -0.208, 0.078, 0.0, 0.002]
 
 control:
   # Control period, s (paper Section 6 runs the IMAC loop; 1 kHz assumed).
@@ -82,6 +98,21 @@ control:
   # at 1 ms, 2.1e-4 m at the start of a paced 5-ms run; one drum slipping 10 mm of wire
   # gives 1.26e-3 m, so slips above about 8 mm are caught).
   pose_residual_max_m: 0.001
+
+preflight:
+  # Time between the instants the pre-flight check samples along a trajectory, s.
+  sample_period_s: 0.01
+  # Aerodynamic load on the model, [f; m about P] in W, N and N m (0: wind off, as in Section 6).
+  aero_wrench_W: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+  # Smallest distance allowed between two wires, or between a wire and the body, m
+  # (estimate: 5 mm, a few wire diameters).
+  clearance_m: 0.005
+  # Length of each wire next to its attachment point left out of the clearance check, m
+  # (the wire leaves the body there; wires 1 and 6 attach 2 mm apart).
+  attachment_exclusion_m: 0.02
+  # Largest condition number of J allowed along a trajectory (estimate: the paper's
+  # geometry has 18-27 along both trajectories of Section 6).
+  max_jacobian_condition_number: 50.0
 
 sensor:
   # Position noise of the vision measurement, m (ideal by default).

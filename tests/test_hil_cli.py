@@ -66,3 +66,42 @@ def test_fault_plan_parses_the_cli_spelling(specs, expected):
 def test_fault_plan_rejects_bad_specs(spec):
     with pytest.raises(ValueError):
         FaultPlan.parse([spec])
+
+
+SIX_DOF = str(ROOT / "rigs" / "trajectories" / "six_dof_sine.yaml")
+
+
+def test_hil_run_of_a_trajectory_failing_its_preflight_check_is_refused(tmp_path, capsys):
+    """No rig is needed to see the refusal: it comes before the bus is opened."""
+    code = cli.main(["pitch-test", "--target", "hil", "--trajectory", SIX_DOF,
+                     "--can-interface", "virtual", "--can-channel", uuid.uuid4().hex,
+                     "--connect-timeout", "0.5", "--out", str(tmp_path / "out"), "--quiet"])
+    assert code == 6
+    err = capsys.readouterr().err
+    assert "pre-flight check of six_dof_sine: FAIL" in err and "--force" in err
+    assert "wrench_feasible" in err          # the explanation is printed
+    assert not (tmp_path / "out").exists()
+
+
+def test_forced_hil_run_starts_and_says_so_in_its_summary(tmp_path, capsys):
+    """The pitch test on a rig file whose conditioning limit (10) is below the pitch
+    test's cond(J) of 18-20: the check fails, --force starts the run anyway."""
+    from hil_support import virtual_rig
+    from conftest import read_summary
+    strict = rig_file_variant(tmp_path, preflight={"max_jacobian_condition_number": 10.0})
+    table = tmp_path / "table.npz"
+    assert cli.main(["tables", "build", "--rig", str(strict), "--trajectory",
+                     str(ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"),
+                     "--out", str(table)]) == 0
+    out = tmp_path / "out"
+    with virtual_rig(strict, tmp_path, "lockstep") as rig_handle:
+        code = cli.main(["pitch-test", "--target", "hil", "--mode", "lockstep", "--rig",
+                         str(strict), "--jacobian-table", str(table), "--duration", "0.2",
+                         "--force", "--no-report", "--can-interface", rig_handle.interface,
+                         "--can-channel", rig_handle.channel, "--out", str(out), "--quiet"])
+    assert code == 0
+    assert "(starting anyway: --force)" in capsys.readouterr().err
+    summary = read_summary(out)
+    assert summary["preflight"] == {**summary["preflight"], "pass": False, "forced": True,
+                                    "failed": ["jacobian_condition"]}
+    assert summary["simulated_s"] > 0.19

@@ -1,6 +1,7 @@
 """Command line of the harness: ``wdpr-hil <command> ...``."""
 
 import argparse
+import dataclasses
 import json
 import platform
 import shlex
@@ -8,6 +9,8 @@ import sys
 from datetime import datetime, timezone
 
 import can
+
+from wdpr_hil.preflight_command import EXIT_CHECK_FAILED, PreflightRefused, check_before_run
 
 DEFAULT_RIG = "rigs/wind_tunnel_8w.yaml"
 DEFAULT_GAINS = "rigs/gains/designed_sampled.yaml"
@@ -38,6 +41,13 @@ def _add_run_arguments(parser, trajectory_default=None):
                              "rig and trajectory")
     parser.add_argument("--period", type=float, default=None,
                         help="control period override, s (default: the rig's)")
+    parser.add_argument("--campaign", default=None,
+                        help="simulation only: draw the plant's parameters as run "
+                             "--campaign-run of this campaign file (`wdpr-hil campaign`)")
+    parser.add_argument("--campaign-seed", type=int, default=None,
+                        help="seed of that campaign (default: the campaign file's)")
+    parser.add_argument("--campaign-run", type=int, default=None,
+                        help="index of the campaign run to reproduce")
 
 
 def _add_hil_arguments(parser):
@@ -61,6 +71,9 @@ def _add_hil_arguments(parser):
                              "CAP_SYS_NICE; default 0: normal scheduling)")
     parser.add_argument("--connect-timeout", type=float, default=10.0,
                         help="HIL: seconds to wait for the rig to answer (default 10)")
+    parser.add_argument("--force", action="store_true",
+                        help="HIL: start even though the trajectory fails its pre-flight "
+                             "check (`wdpr-hil check-trajectory`); recorded in the summary")
 
 
 def _software_versions():
@@ -78,12 +91,13 @@ def _software_versions():
 # The options of simulate / pitch-test that a reproducing command spells out (--out and
 # --quiet are left to the person running it again).
 RUN_OPTIONS = ["target", "rig", "gains", "trajectory", "acceptance", "duration", "wire_model",
-               "period", "jacobian_table", "can_interface", "can_channel", "mode",
-               "inject_fault", "fault_seed", "connect_timeout", "realtime_priority"]
+               "period", "jacobian_table", "campaign", "campaign_seed", "campaign_run",
+               "can_interface", "can_channel", "mode", "inject_fault", "fault_seed",
+               "connect_timeout", "realtime_priority", "force"]
 
 
 HIL_OPTIONS = {"can_interface", "can_channel", "mode", "inject_fault", "fault_seed",
-               "connect_timeout", "realtime_priority"}
+               "connect_timeout", "realtime_priority", "force"}
 
 
 def reproducing_command(args, duration, target):
@@ -92,9 +106,13 @@ def reproducing_command(args, duration, target):
     words = ["wdpr-hil", args.command]
     for name in RUN_OPTIONS:
         value = duration if name == "duration" else getattr(args, name, None)
-        if value is None or value == [] or (target != "hil" and name in HIL_OPTIONS):
+        if (value is None or value == [] or value is False
+                or (target != "hil" and name in HIL_OPTIONS)):
             continue
         flag = "--" + name.replace("_", "-")
+        if value is True:
+            words.append(flag)
+            continue
         for item in value if isinstance(value, list) else [value]:
             words += [flag, repr(item) if isinstance(item, float) else str(item)]
     return " ".join(shlex.quote(w) for w in words + ["--out", "NEW_DIR"])
@@ -119,6 +137,40 @@ def _jacobian_table(args, rig, trajectory, target):
         return table, str(path)
 
 
+@dataclasses.dataclass
+class _Variation:
+    """The plant of a simulation: the rig's own, or a campaign run's draw."""
+
+    plant_rig: object = None
+    external_wrench: object = None
+    period_jitter: object = None
+    seed: object = None
+    parameters: object = None
+    campaign_sha256: object = None
+
+
+def _campaign_variation(args, rig, target):
+    """The plant a simulation runs: the rig (with its aerodynamic load), or with
+    --campaign the parameters of run --campaign-run drawn as the campaign drew them."""
+    campaign_options = (args.campaign, args.campaign_seed, args.campaign_run)
+    if args.campaign is None:
+        if any(o is not None for o in campaign_options):
+            raise ValueError("--campaign-seed and --campaign-run need --campaign")
+        return _Variation(external_wrench=rig.aero_wrench_W)
+    if target != "sim":
+        raise ValueError("--campaign draws a simulated plant: only with --target sim")
+    if args.campaign_run is None or args.campaign_run < 0:
+        raise ValueError("--campaign needs --campaign-run K (K >= 0)")
+    from wdpr_hil.campaign_config import draw_parameters, load_campaign, plant_for
+    campaign = load_campaign(args.campaign)
+    seed = campaign.seed if args.campaign_seed is None else args.campaign_seed
+    parameters = draw_parameters(campaign, rig, args.campaign_run, seed)
+    plant = plant_for(rig, parameters)
+    return _Variation(plant_rig=plant.plant_rig, external_wrench=plant.external_wrench,
+                      period_jitter=plant.period_jitter, seed=seed, parameters=parameters,
+                      campaign_sha256=campaign.sha256)
+
+
 def run_simulation_command(args, target="sim"):
     """simulate / pitch-test: run (sim or HIL), summarise, write outputs."""
     from wdpr_hil.acceptance import load_acceptance
@@ -136,6 +188,9 @@ def run_simulation_command(args, target="sim"):
     duration = args.duration if args.duration is not None else trajectory.duration_s
     if not duration > 0:
         raise SystemExit("error: --duration must be > 0")
+    variation = _campaign_variation(args, rig, target)
+    preflight = check_before_run(rig, gains, trajectory, duration, hil=target == "hil",
+                                 force=getattr(args, "force", False))
     table, table_path = _jacobian_table(args, rig, trajectory, target)
     progress = None if args.quiet else sys.stderr
     bus = None
@@ -160,11 +215,23 @@ def run_simulation_command(args, target="sim"):
         print(f"wdpr-hil: {trajectory.name} for {duration:g} s, rig {rig.name}, gains "
               f"{gains.name}, {args.wire_model} wires, {target}", file=sys.stderr)
         result = run_simulation(rig, gains, trajectory, duration, acceptance, args.wire_model,
-                                progress=progress, jacobian_table=table)
+                                progress=progress, jacobian_table=table,
+                                external_wrench=variation.external_wrench,
+                                plant_rig=variation.plant_rig,
+                                period_jitter=variation.period_jitter)
         wire_model = args.wire_model
     summary = summarize(result, rig, gains, trajectory, acceptance, duration,
                         wire_model, target=target)
     summary["jacobian_table"] = table_path
+    summary["preflight"] = preflight
+    if target == "sim":   # the load the simulated plant carried (on the rig: the wind's)
+        summary["aero_wrench_W"] = [float(v) for v in variation.external_wrench]
+    if args.campaign is not None:
+        summary["campaign_run"] = {"campaign": args.campaign,
+                                   "campaign_sha256": variation.campaign_sha256,
+                                   "seed": variation.seed,
+                                   "index": args.campaign_run,
+                                   "parameters": variation.parameters}
     if bus is not None:
         summary["bus"] = bus
     metadata = {"command": " ".join(shlex.quote(a) for a in ["wdpr-hil", *args.argv]),
@@ -259,6 +326,15 @@ def build_parser():
     p.add_argument("--label", action="append", default=None,
                    help="label of each run, in order (default: the folder names)")
     p.set_defaults(handler=_compare_command)
+    from wdpr_hil.campaign_command import add_campaign_arguments
+    p = sub.add_parser("campaign", help="robustness campaign: N simulations with the rig's "
+                                        "uncertain parameters drawn, on Dask")
+    add_campaign_arguments(p)
+    from wdpr_hil.preflight_command import add_check_trajectory_arguments
+    p = sub.add_parser("check-trajectory",
+                       help="pre-flight check of a trajectory on a rig: wrench feasibility, "
+                            "drive limits, drum travel, interference, conditioning")
+    add_check_trajectory_arguments(p)
     from wdpr_hil.jacobian_tables import add_tables_arguments
     p = sub.add_parser("tables", help="offline Jacobian tables")
     add_tables_arguments(p)
@@ -290,6 +366,9 @@ def main(argv=None):
             ValueError) as err:
         print(f"wdpr-hil: error: {err}", file=sys.stderr)
         return 2
+    except PreflightRefused as err:
+        print(f"wdpr-hil: refused: {err}", file=sys.stderr)
+        return EXIT_CHECK_FAILED
     except BusOverloadError as err:
         print(f"wdpr-hil: refused: {err}", file=sys.stderr)
         return 3

@@ -40,15 +40,83 @@ def _is_number(value):
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+class TaggedMapping(dict):
+    """A YAML mapping written with a type tag (``!Gaussian {mean: 1, stddev: 0.1}``),
+    as Drake's loader reads the alternatives of a variant (``typing.Union``) field."""
+
+    def __init__(self, tag, mapping):
+        super().__init__(mapping)
+        self.tag = tag
+
+
+class _TagTolerantLoader(yaml.SafeLoader):
+    """A safe loader that keeps ``!Tag`` mappings as :class:`TaggedMapping`."""
+
+
+def _construct_tagged(loader, suffix, node):
+    """A ``!suffix`` mapping as a :class:`TaggedMapping` (other tagged nodes are refused)."""
+    if not isinstance(node, yaml.MappingNode):
+        raise yaml.constructor.ConstructorError(
+            None, None, f"the tag !{suffix} must mark a mapping", node.start_mark)
+    return TaggedMapping(suffix, loader.construct_mapping(node, deep=True))
+
+
+_TagTolerantLoader.add_multi_constructor("!", _construct_tagged)
+
+
+def _schema_fields(cls):
+    """{name: type} of the fields of a dataclass, or of a Drake schema class
+    (``__fields__``)."""
+    if dataclasses.is_dataclass(cls):
+        hints = typing.get_type_hints(cls)
+        return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
+    return {f.name: f.type for f in getattr(cls, "__fields__", ())}
+
+
+def _check_variant(path, field, value, options):
+    """Raise ConfigError unless ``value`` is one of the ``typing.Union`` ``options``:
+    a plain scalar for a scalar option, or a mapping tagged with an option's class name
+    holding exactly that class's fields."""
+    if isinstance(value, TaggedMapping):
+        by_name = {o.__name__: o for o in options if isinstance(o, type)}
+        if value.tag not in by_name:
+            raise ConfigError(path, field, f"unknown type tag !{value.tag}; expected one of "
+                              + ", ".join(f"!{n}" for n in by_name if n not in ("float", "int",
+                                                                               "str", "bool")))
+        fields = _schema_fields(by_name[value.tag])
+        for key in value:
+            if key not in fields:
+                raise ConfigError(path, f"{field}.{key}",
+                                  f"unknown field of !{value.tag} (fields: {', '.join(fields)})")
+        for name, hint in fields.items():
+            if name not in value:
+                raise ConfigError(path, f"{field}.{name}", f"missing in !{value.tag}")
+            _check_value_type(path, f"{field}.{name}", value[name], hint)
+        return
+    for option in options:
+        if option in (float, int, str, bool):
+            try:
+                _check_value_type(path, field, value, option)
+            except ConfigError:
+                continue
+            return
+    raise ConfigError(path, field, f"expected a number or a tagged distribution, got {value!r}")
+
+
 def _check_value_type(path, field, value, hint):
-    """Raise ConfigError unless ``value`` fits the scalar or list type ``hint``."""
+    """Raise ConfigError unless ``value`` fits the scalar, list or variant type ``hint``."""
     origin = typing.get_origin(hint)
-    if origin is list:
+    if origin is typing.Union:
+        _check_variant(path, field, value, typing.get_args(hint))
+    elif origin is list:
         if not isinstance(value, list):
             raise ConfigError(path, field, f"expected a list, got {type(value).__name__}")
         (item,) = typing.get_args(hint)
         for k, v in enumerate(value):
             _check_value_type(path, f"{field}[{k}]", v, item)
+    elif isinstance(value, TaggedMapping):
+        raise ConfigError(path, field, f"the type tag !{value.tag} has no meaning here: "
+                                       f"expected {getattr(hint, '__name__', hint)}")
     elif hint is float and not _is_number(value):
         raise ConfigError(path, field, f"expected a number, got {value!r}")
     elif hint is int and not (isinstance(value, int) and not isinstance(value, bool)):
@@ -60,9 +128,15 @@ def _check_value_type(path, field, value, hint):
 
 
 def _check_keys(path, raw, schema, prefix):
+    """Raise ConfigError unless ``raw`` has exactly the fields of dataclass ``schema``,
+    each of its type (recursively)."""
     if not isinstance(raw, dict):
         raise ConfigError(path, prefix.rstrip(".") or "<top>",
                           f"expected a mapping, got {type(raw).__name__}")
+    if isinstance(raw, TaggedMapping):
+        raise ConfigError(path, prefix.rstrip(".") or "<top>",
+                          f"the type tag !{raw.tag} has no meaning here (tags select a "
+                          "distribution of a variant field)")
     hints = typing.get_type_hints(schema)
     names = [f.name for f in dataclasses.fields(schema)]
     for key in raw:
@@ -94,7 +168,7 @@ def load_typed(path, schema):
     if not path.is_file():
         raise ConfigError(path, "<file>", "no such file")
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml.load(path.read_text(), Loader=_TagTolerantLoader)
     except yaml.YAMLError as err:
         raise ConfigError(path, "<file>", f"not valid YAML: {err}") from None
     _check_keys(path, raw, schema, "")

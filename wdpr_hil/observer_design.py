@@ -107,6 +107,7 @@ from pathlib import Path
 import numpy as np
 
 from wdpr_hil.gains import load_gains
+from wdpr_hil.json_values import json_safe
 from wdpr_hil.nominal_model import model_matrices
 from wdpr_hil.rig import load_rig
 from wdpr_hil.trajectory import load_trajectory
@@ -626,22 +627,6 @@ def add_design_observer_arguments(parser):
     return parser
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
-
-
 def design_observer_report(rig_path, gains_path, trajectory_path, bandwidth_max,
                            eta_factor=1.1) -> dict:
     """Everything ``design-observer`` prints, as a dict (nothing written)."""
@@ -733,7 +718,7 @@ def design_observer_main(args) -> int:
         write_P_into_gains(args.gains, d["P"], r["eta_design"], out_path)
     r["written"] = str(out_path) if written else None
     if getattr(args, "json", False):
-        print(json.dumps(_jsonable(r)))
+        print(json.dumps(json_safe(r)))
     else:
         _print_report(r, out_path, written)
     return 0 if written else 1

@@ -65,6 +65,28 @@ def _target_text(record):
             f"{bus.get('variant')} at {rates}")
 
 
+def preflight_text(entry):
+    """The summary's ``preflight`` entry in words (older logs have none)."""
+    if not entry:
+        return "not recorded"
+    if entry["pass"]:
+        return "PASS"
+    text = "FAIL: " + ", ".join(entry.get("failed", []))
+    fraction = entry.get("wrench_infeasible_fraction")
+    if fraction:
+        text += f" (wrench infeasible over {100 * fraction:.1f} % of the samples)"
+    return text + (" - started anyway (--force)" if entry.get("forced") else "")
+
+
+def plant_text(campaign_run):
+    """Which plant ran: the rig file's, or a campaign run's draw."""
+    if not campaign_run:
+        return "the rig file's parameters"
+    return (f"run {campaign_run['index']} of campaign {campaign_run['campaign']} (seed "
+            f"{campaign_run['seed']}): " + ", ".join(
+                f"{k} = {v}" for k, v in campaign_run["parameters"].items()))
+
+
 def identity_rows(record):
     """(label, value) rows: what ran, where and with which software."""
     s, m = record.summary, record.metadata
@@ -80,6 +102,8 @@ def identity_rows(record):
             ("control period", f"{1e3 * s['control_period_s']:g} ms"),
             ("duration", f"{s['duration_s']:g} s asked, {s['simulated_s']:g} s run"),
             ("stop reason", s["stop_reason"]),
+            ("pre-flight check", preflight_text(s.get("preflight"))),
+            ("plant", plant_text(s.get("campaign_run"))),
             ("Jacobian table", s.get("jacobian_table") or "none (computed online)"),
             ("date (UTC)", m.get("date_utc", "")),
             ("wall time", f"{s['wall_time_s']:.1f} s (realtime factor "

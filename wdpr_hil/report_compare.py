@@ -173,7 +173,8 @@ def build_comparison(records, labels):
         H.section("Overlaid traces", *[H.figure(f) for f in figures],
                   section_id="main-figures"),
     ])
-    return H.page("Comparison: " + ", ".join(labels), body), figures
+    return H.page("Comparison: " + ", ".join(labels), body,
+                  origin="from the runs' logs (<code>wdpr-hil compare</code>)."), figures
 
 
 def write_comparison(paths, out_dir, labels=None):

@@ -66,12 +66,18 @@ def details(summary, text):
     return f"<details><summary>{escape(summary)}</summary><pre>{escape(text)}</pre></details>"
 
 
-def page(title, body):
-    """The whole page, from the package's template."""
+RUN_LOG_ORIGIN = ("from the run log alone (<code>wdpr-hil report RUN.mcap --out DIR</code> "
+                  "makes the same page).")
+
+
+def page(title, body, origin=RUN_LOG_ORIGIN):
+    """The whole page, from the package's template; ``origin`` (HTML) says in the
+    footer what the page was made from."""
     template = Template(resources.files("wdpr_hil").joinpath("templates/report.html")
                         .read_text(encoding="utf-8"))
     try:
         version = importlib.metadata.version("wdpr-hil")
     except importlib.metadata.PackageNotFoundError:
         version = "(not installed)"
-    return template.substitute(title=escape(title), body=body, version=escape(version))
+    return template.substitute(title=escape(title), body=body, version=escape(version),
+                               origin=origin)

@@ -76,6 +76,31 @@ class WireConfig:
     tension_min_N: float = 0.0
     # Highest tension a controller may command, N.
     tension_max_N: float = 0.0
+    # Shortest wire length A_i B_i the drum can reel in to, m.
+    length_min_m: float = 0.0
+    # Longest wire length A_i B_i the drum can pay out, m.
+    length_max_m: float = 0.0
+
+
+@dataclasses.dataclass
+class BodyConfig:
+    # Capsules making up the end effector for clearance checks, in P: rows of
+    # [x0, y0, z0, x1, y1, z1, radius], m.
+    capsules_P: list[list[float]] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class PreflightConfig:
+    # Time between the instants the pre-flight check samples, s.
+    sample_period_s: float = 0.0
+    # Aerodynamic wrench on the platform, [f; m about P] in W, N and N m.
+    aero_wrench_W: list[float] = dataclasses.field(default_factory=list)
+    # Smallest distance allowed between two wires or a wire and the body, m.
+    clearance_m: float = 0.0
+    # Length of each wire next to its attachment point left out of the clearance check, m.
+    attachment_exclusion_m: float = 0.0
+    # Largest condition number of J allowed along a trajectory.
+    max_jacobian_condition_number: float = 0.0
 
 
 @dataclasses.dataclass
@@ -139,6 +164,10 @@ class RigConfig:
     drives: DriveConfig = dataclasses.field(default_factory=DriveConfig)
     # The 8 wires (all equal).
     wires: WireConfig = dataclasses.field(default_factory=WireConfig)
+    # Shape of the end effector (clearance checks).
+    body: BodyConfig = dataclasses.field(default_factory=BodyConfig)
+    # Limits and loads of the pre-flight trajectory check.
+    preflight: PreflightConfig = dataclasses.field(default_factory=PreflightConfig)
     # Sampling of the loop.
     control: ControlConfig = dataclasses.field(default_factory=ControlConfig)
     # Pose measurement (vision system).
@@ -174,9 +203,14 @@ class Rig:
     wire_damping_N_s_m: float
     tension_min_N: float
     tension_max_N: float
+    wire_length_min_m: float
+    wire_length_max_m: float
+    body_capsules_P: np.ndarray  # (k, 7): segment ends in P and radius, m
+    aero_wrench_W: np.ndarray   # (6,) N, N m, about P in W
     period_s: float
     plant_substeps: int
     pose_residual_max_m: float
+    preflight: PreflightConfig
     sensor: SensorConfig
     can: CanConfig
     dbc_path: str               # absolute path of the CAN database
@@ -241,6 +275,11 @@ def load_rig(path) -> Rig:
             ("drives.max_speed_rad_s", d.max_speed_rad_s),
             ("wires.axial_stiffness_N", w.axial_stiffness_N),
             ("wires.tension_max_N", w.tension_max_N),
+            ("wires.length_min_m", w.length_min_m),
+            ("wires.length_max_m", w.length_max_m),
+            ("preflight.sample_period_s", cfg.preflight.sample_period_s),
+            ("preflight.max_jacobian_condition_number",
+             cfg.preflight.max_jacobian_condition_number),
             ("control.period_s", c.period_s),
             ("control.plant_substeps", c.plant_substeps),
             ("control.pose_residual_max_m", c.pose_residual_max_m),
@@ -252,12 +291,23 @@ def load_rig(path) -> Rig:
             ("wires.pulley_to_drum_length_m", w.pulley_to_drum_length_m),
             ("wires.damping_N_s_per_m", w.damping_N_s_per_m),
             ("wires.tension_min_N", w.tension_min_N),
+            ("preflight.clearance_m", cfg.preflight.clearance_m),
+            ("preflight.attachment_exclusion_m", cfg.preflight.attachment_exclusion_m),
             ("sensor.position_noise_m", cfg.sensor.position_noise_m),
             ("sensor.attitude_noise_rad", cfg.sensor.attitude_noise_rad),
             ("sensor.latency_periods", cfg.sensor.latency_periods)]:
         pos[field] = require_positive(path, field, value, allow_zero=True)
     if w.tension_min_N >= w.tension_max_N:
         raise ConfigError(path, "wires.tension_min_N", "must be below wires.tension_max_N")
+    if w.length_min_m >= w.length_max_m:
+        raise ConfigError(path, "wires.length_min_m", "must be below wires.length_max_m")
+    capsules = np.asarray(cfg.body.capsules_P, dtype=float) if cfg.body.capsules_P else None
+    if capsules is None or capsules.ndim != 2:
+        raise ConfigError(path, "body.capsules_P", "expected rows of 7 numbers, at least one")
+    capsules = require_shape(path, "body.capsules_P", capsules, (capsules.shape[0], 7))
+    if np.any(capsules[:, 6] <= 0):
+        raise ConfigError(path, "body.capsules_P", "every capsule radius (7th number) must be > 0")
+    aero = require_shape(path, "preflight.aero_wrench_W", cfg.preflight.aero_wrench_W, (6,))
     if d.peak_torque_N_m < d.rated_torque_N_m:
         raise ConfigError(path, "drives.peak_torque_N_m", "must be >= drives.rated_torque_N_m")
     L_home, u_home, r_home = wire_geometry(p_PA, p_WB, home)
@@ -292,9 +342,12 @@ def load_rig(path) -> Rig:
                wire_damping_N_s_m=pos["wires.damping_N_s_per_m"],
                tension_min_N=pos["wires.tension_min_N"],
                tension_max_N=pos["wires.tension_max_N"],
+               wire_length_min_m=pos["wires.length_min_m"],
+               wire_length_max_m=pos["wires.length_max_m"],
+               body_capsules_P=capsules, aero_wrench_W=aero,
                period_s=pos["control.period_s"], plant_substeps=int(c.plant_substeps),
                pose_residual_max_m=pos["control.pose_residual_max_m"],
-               sensor=cfg.sensor, can=cfg.can, dbc_path=dbc_path, config=cfg)
+               preflight=cfg.preflight, sensor=cfg.sensor, can=cfg.can, dbc_path=dbc_path, config=cfg)
 
 
 CAN_VARIANTS = ("fd", "classic")

@@ -65,8 +65,9 @@ class RigMechanism:
 
     def __init__(self, rig, initial_tensions, wire_model="elastic"):
         builder = DiagramBuilder()
+        # the emulated mechanism carries the rig file's aerodynamic load, as a simulation
         self.drives, self.plant = add_drives_and_plant(builder, rig, initial_tensions,
-                                                       wire_model)
+                                                       wire_model, rig.aero_wrench_W)
         builder.ExportInput(self.drives.torque_command_input, "torque_command")
         self.diagram = builder.Build()
         self.diagram.set_name("rig_mechanism")

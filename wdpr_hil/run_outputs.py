@@ -1,12 +1,12 @@
 """Write a run's outputs: ``summary.json`` and ``run.mcap`` (every signal of the loop)."""
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 from drake_systems.can_bridge import LINK_STATUS_FIELDS
+from wdpr_hil.json_values import json_safe
 from wdpr_hil.mcap_log import SignalGroup, write_run_mcap
 from wdpr_hil.run_summary import (lumped_disturbance, pose_error_in_report_units,
                                   theoretical_motor_velocity)
@@ -106,16 +106,6 @@ def signal_groups(result, rig):
             for topic, fields, desc, values in rows if values is not None]
 
 
-def _json_safe(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_json_safe(v) for v in value]
-    return value
-
-
 def attachment_name(path):
     """An input file's name in the log: relative to the working folder when inside it."""
     path = Path(path).resolve()
@@ -137,9 +127,9 @@ def write_run_outputs(out_dir, result, rig, summary, metadata, input_files=None)
     input_files = input_files or {}
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+    (out / "summary.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
     meta = {k: str(v) for k, v in metadata.items()}
-    meta["summary"] = json.dumps(_json_safe(summary))
+    meta["summary"] = json.dumps(json_safe(summary))
     names = {role: attachment_name(f) for role, f in input_files.items()}
     meta["input_files"] = json.dumps(names)
     attachments = {names[role]: Path(f).read_bytes() for role, f in input_files.items()}

@@ -108,8 +108,12 @@ def logged_signals(loggers, context):
 
 def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="elastic",
                    external_wrench=None, check_every_s=0.05, progress=sys.stderr,
-                   progress_every_s=1.0, jacobian_table=None):
+                   progress_every_s=1.0, jacobian_table=None, plant_rig=None,
+                   period_jitter=None):
     """Simulate ``duration_s`` seconds; stop early (cleanly) on divergence.
+
+    ``plant_rig``, ``external_wrench`` (6,) N, N m and ``period_jitter`` make the
+    plant differ from the controller's rig (see ``build_simulation_diagram``).
 
     Any exception inside the simulator is caught and reported in
     ``stop_reason``; the signals logged up to that moment are returned.
@@ -117,7 +121,8 @@ def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="e
     ``jacobian_table`` (optional) makes the controller use the offline table.
     """
     sd = build_simulation_diagram(rig, gains, trajectory, wire_model, external_wrench,
-                                  jacobian_table=jacobian_table)
+                                  jacobian_table=jacobian_table, plant_rig=plant_rig,
+                                  period_jitter=period_jitter)
     simulator = Simulator(sd.diagram)
     context = simulator.get_mutable_context()
     plant_context = sd.plant.GetMyContextFromRoot(context)

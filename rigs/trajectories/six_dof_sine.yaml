@@ -1,5 +1,6 @@
 # The paper's 6-DOF simulation trajectory, eq. (54): 0.2 sin t on x, y, z and (pi/6) sin t on every angle.
-# Not statically wrench-feasible with positive tensions for part of its period (see DESIGN.md).
+# Not statically wrench-feasible with positive tensions for part of its period, and wires 5/6 and
+# 2/3 pass through each other: `wdpr-hil check-trajectory` fails it (see docs/preflight.md).
 name: six_dof_sine
 # Pose about which the axes oscillate, m and rad (eq. 54).
 offset: [0.0, 0.0, -0.582, 0.0, 0.0, 0.0]

@@ -1,0 +1,194 @@
+"""Campaign files, the per-run draws and the plant they make (no simulation here)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from conftest import ROOT
+from wdpr_hil.campaign_config import (InvalidDraw, draw_parameters, load_campaign, plant_for,
+                                      run_seed)
+from wdpr_hil.config_loading import ConfigError
+from wdpr_hil.period_jitter import PeriodJitter
+
+CAMPAIGN_PATH = ROOT / "rigs" / "campaigns" / "wind_tunnel_8w_uncertainty.yaml"
+
+
+@pytest.fixture(scope="module")
+def campaign():
+    return load_campaign(CAMPAIGN_PATH)
+
+
+def campaign_variant(tmp_path, replace):
+    """A copy of the shipped campaign file with text replaced ({old: new})."""
+    text = CAMPAIGN_PATH.read_text()
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "campaign.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_shipped_campaign_loads_with_drake_distributions(campaign):
+    d = campaign.distributions()
+    assert d["mass_scale"] == "Uniform(min=0.97, max=1.03)"
+    assert d["aero_wrench_W"].startswith("[Gaussian(mean=0.2, stddev=0.05), 0,")
+    assert campaign.seed == 20261215 and len(campaign.sha256) == 64
+
+
+@pytest.mark.parametrize("old, new, field, words", [
+    ("mass_scale: !Uniform {min: 0.97, max: 1.03}", "mass_scale: !Gauss {mean: 1.0}",
+     "mass_scale", "unknown type tag !Gauss"),
+    ("mass_scale: !Uniform {min: 0.97, max: 1.03}",
+     "mass_scale: !Gaussian {mean: 1.0, stdev: 0.1}", "mass_scale.stdev", "unknown field"),
+    ("mass_scale: !Uniform {min: 0.97, max: 1.03}", "mass_scale: !Uniform {min: 0.97}",
+     "mass_scale.max", "missing"),
+    ("mass_scale: !Uniform {min: 0.97, max: 1.03}", "mass_scale: !Uniform {min: 1.1, max: 1.0}",
+     "mass_scale", "min <= max"),
+    ("inertia_scale: !Uniform {min: 0.7, max: 1.3}", "inertia_scale: !Uniform {min: 0.0, max: 1.3}",
+     "inertia_scale", "must be > 0"),
+    ("period_jitter_s: !Uniform {min: 0.0, max: 2.0e-5}",
+     "period_jitter_s: !Gaussian {mean: -1.0e-5, stddev: 1.0e-6}", "period_jitter_s",
+     "mean at -1e-05"),
+    ("position_noise_m: !Uniform {min: 0.0, max: 1.0e-5}", "position_noise_m: small",
+     "position_noise_m", "expected a number or a tagged distribution"),
+    ("  - !Gaussian {mean: 0.2, stddev: 0.05}\n", "", "aero_wrench_W", "expected 6 components"),
+    ("viscous_friction_scale", "viscous_friction_factor", "viscous_friction_factor",
+     "unknown field"),
+])
+def test_bad_campaign_files_name_the_file_and_field(tmp_path, old, new, field, words):
+    path = campaign_variant(tmp_path, {old: new})
+    with pytest.raises(ConfigError) as err:
+        load_campaign(path)
+    assert err.value.field == field
+    assert str(path) in str(err.value) and words in str(err.value)
+
+
+def test_draws_depend_on_seed_and_index_alone(campaign, rig):
+    forward = [draw_parameters(campaign, rig, k) for k in range(6)]
+    backward = [draw_parameters(campaign, rig, k) for k in reversed(range(6))][::-1]
+    assert forward == backward
+    assert len({p["mass_kg"] for p in forward}) == 6       # runs differ
+    assert draw_parameters(campaign, rig, 3, seed=campaign.seed + 1) != forward[3]
+    assert run_seed(1, 2) != run_seed(2, 1) and run_seed(1, 2, 3) != run_seed(1, 2, 4)
+
+
+def test_changing_one_distribution_leaves_the_other_draws_alone(tmp_path, campaign, rig):
+    """Each parameter has its own random stream: a run drawn again after an edit of
+    one field of the file differs in that field only."""
+    edited = load_campaign(campaign_variant(tmp_path, {
+        "wire_stiffness_scale: !Uniform {min: 0.7, max: 1.3}": "wire_stiffness_scale: 1.0"}))
+    for k in range(5):
+        before, after = draw_parameters(campaign, rig, k), draw_parameters(edited, rig, k)
+        assert after["wire_axial_stiffness_N"] == rig.wire_EA_N
+        assert {n: v for n, v in before.items() if n != "wire_axial_stiffness_N"} == \
+            {n: v for n, v in after.items() if n != "wire_axial_stiffness_N"}
+
+
+def test_draws_follow_the_declared_distributions(campaign, rig):
+    draws = [draw_parameters(campaign, rig, k) for k in range(2000)]
+    mass_scale = np.array([p["mass_kg"] for p in draws]) / rig.mass_kg
+    assert mass_scale.min() >= 0.97 and mass_scale.max() <= 1.03
+    # uniform on [0.97, 1.03]: mean 1, std 0.06 / sqrt(12); tolerances ~4 standard errors
+    assert_allclose(mass_scale.mean(), 1.0, atol=4 * 0.0173 / np.sqrt(2000))
+    assert_allclose(mass_scale.std(), 0.06 / np.sqrt(12), rtol=0.06)
+    drag = np.array([p["aero_wrench_W"][0] for p in draws])
+    assert_allclose(drag.mean(), 0.2, atol=4 * 0.05 / np.sqrt(2000))
+    assert_allclose(drag.std(), 0.05, rtol=0.07)
+    assert all(p["aero_wrench_W"][1] == 0.0 for p in draws)     # a plain number is fixed
+    inertia = np.array([p["inertia_diag_kg_m2"] for p in draws])
+    ratio = inertia / np.diag(rig.inertia_P_kg_m2)
+    assert_allclose(ratio[:, 0], ratio[:, 2], rtol=1e-12)       # one factor for all three
+
+
+def test_plant_for_perturbs_the_plant_only(campaign, rig):
+    p = draw_parameters(campaign, rig, 5)
+    v = plant_for(rig, p)
+    assert v.plant_rig.mass_kg == p["mass_kg"] and v.plant_rig.wire_EA_N == p["wire_axial_stiffness_N"]
+    assert_allclose(np.diag(v.plant_rig.inertia_P_kg_m2), p["inertia_diag_kg_m2"], rtol=0)
+    assert v.plant_rig.coulomb_N_m == p["coulomb_friction_N_m"]
+    assert v.plant_rig.C0 == p["viscous_friction_N_m_s_per_rad"]
+    assert v.plant_rig.sensor.position_noise_m == p["position_noise_m"]
+    assert v.plant_rig.sensor.seed == p["noise_seed"]
+    assert v.period_jitter == PeriodJitter(std_s=p["period_jitter_s"], seed=p["jitter_seed"])
+    assert p["jitter_seed"] != p["noise_seed"]     # independent noise and jitter
+    assert_allclose(v.external_wrench, p["aero_wrench_W"], rtol=0)
+    # the geometry, transmission and period are the nominal rig's
+    assert v.plant_rig.p_PA is rig.p_PA and v.plant_rig.mu == rig.mu
+    assert v.plant_rig.period_s == rig.period_s
+
+
+@pytest.mark.parametrize("name, value", [("mass_kg", -0.1), ("wire_axial_stiffness_N", 0.0),
+                                         ("coulomb_friction_N_m", -1e-3),
+                                         ("period_jitter_s", -1e-6)])
+def test_unphysical_draws_are_refused_by_name(campaign, rig, name, value):
+    p = dict(draw_parameters(campaign, rig, 0), **{name: value})
+    with pytest.raises(InvalidDraw, match=name):
+        plant_for(rig, p)
+
+
+def test_period_jitter_offsets_are_reproducible_bounded_and_start_on_time():
+    period = 1e-3
+    jitter = PeriodJitter(std_s=2e-3, seed=7)     # far above the period: clipping shows
+    offsets = np.array([jitter.offset(k, period) for k in range(1, 400)])
+    assert np.all(np.abs(offsets) <= period / 2) and np.any(np.abs(offsets) == period / 2)
+    assert_allclose(offsets, [jitter.offset(k, period) for k in range(1, 400)], rtol=0)
+    assert jitter.offset(0, period) == 0.0
+    assert PeriodJitter().offset(5, period) == 0.0 and not PeriodJitter().active
+    with pytest.raises(ValueError):
+        PeriodJitter(std_s=-1.0)
+
+
+def test_jitter_stretches_the_mechanism_periods_without_accumulating(rig):
+    """The mechanism runs h + j_{k+1} - j_k per period.  A platform falling freely on
+    slack wires gains g times the elapsed time in speed (exactly, in the integrator),
+    so its speed after n periods measures the mechanism's time: n h + j_n, the
+    nominal time plus the last offset only.  Zero jitter changes nothing."""
+    from pydrake.systems.analysis import Simulator
+    from drake_systems.cable_plant import CablePlant
+
+    # rest lengths ~2 cm longer than the wires at home: slack for the 50-ms fall (1.2 cm)
+    slack_tension = np.full(8, -1000.0)
+
+    def fall_speed(jitter, steps):
+        plant = CablePlant(rig, slack_tension, "elastic", None, jitter)
+        sim = Simulator(plant)
+        ctx = sim.get_mutable_context()
+        plant.motor_torque_input.FixValue(ctx, np.zeros(8))
+        sim.AdvanceTo(steps * rig.period_s)
+        assert np.all(plant.tensions_output.Eval(ctx) == 0.0)     # still slack
+        return plant.pose_rate_output.Eval(ctx)[2]
+
+    steps = 50
+    nominal = fall_speed(None, steps)
+    assert_allclose(nominal, rig.gravity_W[2] * steps * rig.period_s, rtol=1e-12)
+    assert fall_speed(PeriodJitter(std_s=0.0, seed=3), steps) == nominal
+    jitter = PeriodJitter(std_s=2e-4, seed=3)
+    elapsed = steps * rig.period_s + jitter.offset(steps, rig.period_s)
+    assert abs(elapsed - steps * rig.period_s) > 1e-5
+    assert_allclose(fall_speed(jitter, steps), rig.gravity_W[2] * elapsed, rtol=1e-12)
+
+
+def test_the_plant_rig_drives_the_plant_and_the_nominal_rig_the_controller(campaign, rig):
+    """At t = 0 the plant hangs on the tensions of its drawn weight while the
+    controller's commanded tensions are those of its nominal model; a plant with
+    another geometry is refused."""
+    from drake_systems.simulation_diagram import build_simulation_diagram, home_tensions
+    from wdpr_hil.gains import load_gains
+    from wdpr_hil.trajectory import load_trajectory
+    gains = load_gains(ROOT / "rigs" / "gains" / "designed_sampled.yaml")
+    trajectory = load_trajectory(ROOT / "rigs" / "trajectories" / "pitch_sine.yaml")
+    heavy = dataclasses.replace(rig, mass_kg=1.5 * rig.mass_kg)
+    sd = build_simulation_diagram(rig, gains, trajectory, plant_rig=heavy)
+    context = sd.diagram.CreateDefaultContext()
+    plant_tensions = sd.plant.tensions_output.Eval(sd.plant.GetMyContextFromRoot(context))
+    commanded = sd.controller.GetOutputPort("commanded_tension").Eval(
+        sd.controller.GetMyContextFromRoot(context))
+    assert_allclose(plant_tensions, home_tensions(heavy, gains), rtol=1e-12)
+    assert_allclose(commanded, home_tensions(rig, gains), rtol=1e-12)
+    assert not np.allclose(home_tensions(heavy, gains), home_tensions(rig, gains), rtol=1e-3)
+    moved = dataclasses.replace(rig, p_WB=rig.p_WB + 0.01)
+    with pytest.raises(ValueError, match="geometry"):
+        build_simulation_diagram(rig, gains, trajectory, plant_rig=moved)
