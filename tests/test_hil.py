@@ -17,7 +17,7 @@ import can
 import numpy as np
 import pytest
 
-from hil_support import RIG_FACTORIES, ROOT
+from hil_support import RIG_FACTORIES, ROOT, rig_file_variant
 from wdpr_hil import cli
 from drake_systems.can_bridge import LINK_STATUS_FIELDS
 from drake_systems.simulation_diagram import home_tensions
@@ -37,6 +37,7 @@ GAINS = ROOT / "rigs" / "gains" / "designed_sampled.yaml"
 PITCH = ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"
 ACCEPTANCE = ROOT / "rigs" / "acceptance" / "paper_section6.yaml"
 CONNECT_TIMEOUT_S = 60.0  # the emulator process imports Drake first (slow in UML)
+LOCKSTEP_WAIT_S = 2.0     # lock-step wait for a peer's frame in the run that must lose none
 
 
 def _groups(path):
@@ -69,10 +70,20 @@ def hil_pitch_run_dir(hil_transport, tmp_path_factory):
     """The 10-s pitch test, lock-step, through the CLI as a lab engineer runs it:
     (its output folder, the emulator's log path, the emulator's output)."""
     out = tmp_path_factory.mktemp(f"hil_pitch_{hil_transport}")
-    with RIG_FACTORIES[hil_transport](RIG, out, "lockstep") as rig_handle:
-        code = cli.main(["pitch-test", "--target", "hil", "--mode", "lockstep",
+    # The test asserts that lock-step loses no frame.  The one-CPU user-mode-linux guest
+    # sometimes leaves a process unscheduled for 0.15-0.3 s (measured), longer than the
+    # rig file's 0.2-s lock-step wait; the rig file of this run waits up to 2 s.
+    rig_path = rig_file_variant(out, can={"lockstep_timeout_s": LOCKSTEP_WAIT_S})
+    table = out / "jacobian_table.npz"
+    assert cli.main(["tables", "build", "--rig", str(rig_path), "--trajectory", str(PITCH),
+                     "--out", str(table)]) == 0
+    with RIG_FACTORIES[hil_transport](rig_path, out, "lockstep") as rig_handle:
+        code = cli.main(["pitch-test", "--target", "hil", "--mode", "lockstep", "--rig",
+                         str(rig_path), "--jacobian-table", str(table),
                          "--can-interface", rig_handle.interface,
-                         "--can-channel", rig_handle.channel, "--out", str(out), "--quiet"])
+                         "--can-channel", rig_handle.channel,
+                         "--connect-timeout", str(CONNECT_TIMEOUT_S), "--out", str(out),
+                         "--quiet"])
     emulator_output = rig_handle.output()
     assert code == 0, emulator_output
     return out, rig_handle.log_path, emulator_output
