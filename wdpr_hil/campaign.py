@@ -91,6 +91,17 @@ def _status(result, duration_s):
     return "diverged" if result.diverged else "stopped"
 
 
+def crashed_record(inputs, index, parameters, worker):
+    """The record of run ``index`` before it ran: crashed, with no criteria; a run that
+    gets further fills it in."""
+    return {"index": int(index), "seed": inputs.seed, "status": "crashed", "pass": False,
+            "stop_reason": "", "parameters": parameters, "criteria": [], "figures": {},
+            "simulated_s": 0.0, "wall_time_s": 0.0, "worker": worker,
+            "reproduce": f"{inputs.reproduce_prefix} --campaign-run {int(index)} "
+                         "--out NEW_DIR",
+            "error": None}
+
+
 def run_member(inputs, index, parameters):
     """Run ``index`` of the campaign with its drawn ``parameters`` (see
     :func:`wdpr_hil.campaign_config.draw_parameters`): simulate, judge.  Never raises
@@ -104,12 +115,7 @@ def run_member(inputs, index, parameters):
         worker, reproduce, error.
     """
     start = time.perf_counter()
-    record = {"index": int(index), "seed": inputs.seed, "status": "crashed", "pass": False,
-              "stop_reason": "", "parameters": parameters, "criteria": [], "figures": {},
-              "simulated_s": 0.0, "wall_time_s": 0.0, "worker": _worker_name(),
-              "reproduce": f"{inputs.reproduce_prefix} --campaign-run {int(index)} "
-                           "--out NEW_DIR",
-              "error": None}
+    record = crashed_record(inputs, index, parameters, _worker_name())
     try:
         variation = plant_for(inputs.rig, parameters)
         result = run_simulation(inputs.rig, inputs.gains, inputs.trajectory, inputs.duration_s,
@@ -138,14 +144,10 @@ def run_member(inputs, index, parameters):
 def lost_run_record(inputs, index, parameters, err):
     """The record of a run whose task Dask gave up on (its worker died, say); the run is
     retried on ``--resume``."""
-    return json_safe({
-        "index": int(index), "seed": inputs.seed, "status": "crashed", "pass": False,
-        "stop_reason": f"crashed: the task failed in Dask ({type(err).__name__}: {err})",
-        "parameters": parameters,
-        "criteria": [], "figures": {}, "simulated_s": 0.0, "wall_time_s": 0.0,
-        "worker": None, "reproduce": f"{inputs.reproduce_prefix} --campaign-run {int(index)} "
-                                     "--out NEW_DIR",
-        "error": "".join(traceback.format_exception(err)), "retry_on_resume": True})
+    record = crashed_record(inputs, index, parameters, worker=None)
+    record.update(stop_reason=f"crashed: the task failed in Dask ({type(err).__name__}: {err})",
+                  error="".join(traceback.format_exception(err)), retry_on_resume=True)
+    return json_safe(record)
 
 
 # ------------------------------------------------------------------ records on disk

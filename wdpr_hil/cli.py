@@ -1,7 +1,6 @@
 """Command line of the harness: ``wdpr-hil <command> ...``."""
 
 import argparse
-import dataclasses
 import json
 import platform
 import shlex
@@ -137,26 +136,17 @@ def _jacobian_table(args, rig, trajectory, target):
         return table, str(path)
 
 
-@dataclasses.dataclass
-class _Variation:
-    """The plant of a simulation: the rig's own, or a campaign run's draw."""
-
-    plant_rig: object = None
-    external_wrench: object = None
-    period_jitter: object = None
-    seed: object = None
-    parameters: object = None
-    campaign_sha256: object = None
-
-
-def _campaign_variation(args, rig, target):
-    """The plant a simulation runs: the rig (with its aerodynamic load), or with
-    --campaign the parameters of run --campaign-run drawn as the campaign drew them."""
-    campaign_options = (args.campaign, args.campaign_seed, args.campaign_run)
+def _plant_of_run(args, rig, target):
+    """(plant, campaign_run) of a simulation: the rig with its aerodynamic load and no
+    jitter, or with --campaign the plant of run --campaign-run drawn as the campaign drew
+    it, and the summary's ``campaign_run`` entry (None without --campaign)."""
+    from wdpr_hil.campaign_config import PlantVariation
+    from wdpr_hil.period_jitter import PeriodJitter
     if args.campaign is None:
-        if any(o is not None for o in campaign_options):
+        if args.campaign_seed is not None or args.campaign_run is not None:
             raise ValueError("--campaign-seed and --campaign-run need --campaign")
-        return _Variation(external_wrench=rig.aero_wrench_W)
+        return PlantVariation(plant_rig=rig, external_wrench=rig.aero_wrench_W,
+                              period_jitter=PeriodJitter()), None
     if target != "sim":
         raise ValueError("--campaign draws a simulated plant: only with --target sim")
     if args.campaign_run is None or args.campaign_run < 0:
@@ -165,10 +155,9 @@ def _campaign_variation(args, rig, target):
     campaign = load_campaign(args.campaign)
     seed = campaign.seed if args.campaign_seed is None else args.campaign_seed
     parameters = draw_parameters(campaign, rig, args.campaign_run, seed)
-    plant = plant_for(rig, parameters)
-    return _Variation(plant_rig=plant.plant_rig, external_wrench=plant.external_wrench,
-                      period_jitter=plant.period_jitter, seed=seed, parameters=parameters,
-                      campaign_sha256=campaign.sha256)
+    return plant_for(rig, parameters), {
+        "campaign": args.campaign, "campaign_sha256": campaign.sha256, "seed": seed,
+        "index": args.campaign_run, "parameters": parameters}
 
 
 def run_simulation_command(args, target="sim"):
@@ -188,7 +177,7 @@ def run_simulation_command(args, target="sim"):
     duration = args.duration if args.duration is not None else trajectory.duration_s
     if not duration > 0:
         raise SystemExit("error: --duration must be > 0")
-    variation = _campaign_variation(args, rig, target)
+    plant, campaign_run = _plant_of_run(args, rig, target)
     preflight = check_before_run(rig, gains, trajectory, duration, hil=target == "hil",
                                  force=getattr(args, "force", False))
     table, table_path = _jacobian_table(args, rig, trajectory, target)
@@ -216,22 +205,17 @@ def run_simulation_command(args, target="sim"):
               f"{gains.name}, {args.wire_model} wires, {target}", file=sys.stderr)
         result = run_simulation(rig, gains, trajectory, duration, acceptance, args.wire_model,
                                 progress=progress, jacobian_table=table,
-                                external_wrench=variation.external_wrench,
-                                plant_rig=variation.plant_rig,
-                                period_jitter=variation.period_jitter)
+                                external_wrench=plant.external_wrench,
+                                plant_rig=plant.plant_rig, period_jitter=plant.period_jitter)
         wire_model = args.wire_model
     summary = summarize(result, rig, gains, trajectory, acceptance, duration,
                         wire_model, target=target)
     summary["jacobian_table"] = table_path
     summary["preflight"] = preflight
     if target == "sim":   # the load the simulated plant carried (on the rig: the wind's)
-        summary["aero_wrench_W"] = [float(v) for v in variation.external_wrench]
-    if args.campaign is not None:
-        summary["campaign_run"] = {"campaign": args.campaign,
-                                   "campaign_sha256": variation.campaign_sha256,
-                                   "seed": variation.seed,
-                                   "index": args.campaign_run,
-                                   "parameters": variation.parameters}
+        summary["aero_wrench_W"] = [float(v) for v in plant.external_wrench]
+    if campaign_run is not None:
+        summary["campaign_run"] = campaign_run
     if bus is not None:
         summary["bus"] = bus
     metadata = {"command": " ".join(shlex.quote(a) for a in ["wdpr-hil", *args.argv]),
