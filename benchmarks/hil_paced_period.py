@@ -4,8 +4,8 @@ Runs ``wdpr-hil emulate-rig --mode paced`` and ``wdpr-hil pitch-test --target hi
 --mode paced`` as two processes over SocketCAN for each period asked, and prints,
 per period: whether the run completed, the deadline misses, the periods that
 ran without fresh feedback, the period jitter (median / p99 / max), the CAN
-round trip, and the pitch error.  Needs a kernel vcan: on a machine without one
-run it inside user-mode-linux::
+round trip, and the pitch error (max and RMS).  Needs a kernel vcan: on a
+machine without one run it inside user-mode-linux::
 
     python3 -m wdpr_hil.uml_vcan -- python3 benchmarks/hil_paced_period.py
 
@@ -59,7 +59,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     print(f"{'period ms':>9} {'done':>5} {'periods':>7} {'missed':>6} {'no fb':>6} "
           f"{'jit med us':>10} {'jit p99 us':>10} {'jit max ms':>10} {'rtt med us':>10} "
-          f"{'pitch deg':>9}  stop")
+          f"{'pitch max':>9} {'pitch rms':>9}  stop  (pitch error in deg, after 1 s)")
     held = []
     for period in args.periods:
         with tempfile.TemporaryDirectory() as tmp:
@@ -76,13 +76,13 @@ def main(argv=None):
         def us(key, scale=1e6):
             v = bus.get(key)
             return float("nan") if v is None else v * scale
-        pitch = summary["pose_error_max"]["pitch_deg"]
-        pitch = float("nan") if pitch is None else pitch
+        pitch, pitch_rms = (float("nan") if v is None else v for v in (
+            summary["pose_error_max"]["pitch_deg"], summary["pose_error_rms"]["pitch_deg"]))
         print(f"{period * 1e3:9.1f} {str(done):>5} {bus['periods']:7d} "
               f"{bus['deadline_misses']:6d} {bus['periods_without_feedback']:6d} "
               f"{us('period_jitter_median_s'):10.0f} {us('period_jitter_p99_s'):10.0f} "
               f"{us('period_jitter_max_s', 1e3):10.2f} {us('round_trip_median_s'):10.0f} "
-              f"{pitch:9.4f}  {summary['stop_reason'][:70]}")
+              f"{pitch:9.4f} {pitch_rms:9.4f}  {summary['stop_reason'][:70]}")
     print("fastest period held (completed, < 1 % deadline misses): "
           + (f"{min(held) * 1e3:g} ms" if held else "none of those tried"))
     return 0

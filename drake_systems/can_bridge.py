@@ -25,7 +25,8 @@ class CanBridge(LeafSystem):
     is estimated from the 8 encoder counts by forward kinematics (least
     squares, warm-started from the last pose, wire stretch compensated with
     the commanded tensions) and the pose rate from the wire-length rates.  A
-    period without fresh feedback holds the last values; the link raises
+    period without fresh feedback carries the pose and the motor angles forward at
+    their last rates (velocities and torques held); the link raises
     :class:`wdpr_hil.host_link.RigLinkError` (drives disabled first) when
     feedback stays missing or the rig faults, and so does the bridge when the 8 encoder
     lengths fit no pose (``control.pose_residual_max_m``); that ends the run.
@@ -112,6 +113,17 @@ class CanBridge(LeafSystem):
                            f"(forward kinematics {why}): a slipping drum, a broken wire or "
                            "encoder; drives disabled")
 
+    def _predict_missing_period(self, old, discrete_state):
+        """A period without fresh feedback: carry the pose and the motor angles one
+        period forward at their last rates (a frozen pose would tell the controller the
+        model stopped while the reference moved on)."""
+        h = self._rig.period_s
+        state = old.value(self._state_index)
+        discrete_state.set_value(self._state_index,
+                                 np.concatenate([state[:6] + h * state[6:], state[6:]]))
+        discrete_state.set_value(self._angle_index, old.value(self._angle_index)
+                                 + h * old.value(self._velocity_index))
+
     def _exchange_with_rig(self, context, discrete_state):
         tau = self.motor_torque_command_input.Eval(context)
         sample_time = context.get_time() - 0.5 * self._rig.period_s
@@ -122,6 +134,7 @@ class CanBridge(LeafSystem):
         round_trip = st.round_trip_s[-1] if len(st.round_trip_s) > n_rtt else np.nan
         old = context.get_discrete_state()
         if fb is None:
+            self._predict_missing_period(old, discrete_state)
             status = old.value(self._status_index).copy()
             status[_FRESH], status[_PERIOD_WALL], status[_ROUND_TRIP] = 0.0, period_wall, \
                 round_trip

@@ -6,12 +6,27 @@ user-mode-linux (one virtual CPU for both processes) one period of harness plus
 emulator costs about 2-3.5 ms, so 1-3 ms periods miss their deadlines there and
 5 ms is the fastest that holds (``benchmarks/hil_paced_period.py`` measures it).
 The paper's gains need a period of 2 ms or less; at 5 ms the test uses
-``designed_sampled_5ms`` and checks the loop against the simulation of the same
-period, not against the paper's 1 kHz bounds.  Paced, rig and harness run on
-clocks of their own, so the feedback the controller gets is up to a period older
-than in lock-step: the simulation it is held against has one period of sensor
-latency (measured at 5 ms over 4 s: paced HIL 0.18 deg pitch error, that
-simulation 0.15 deg, without the latency 0.013 deg).
+``designed_sampled_5ms`` and checks the loop against simulations of the same
+period, not against the paper's 1 kHz bounds.
+
+Paced, rig and harness run on clocks of their own.  While both keep time, the
+feedback the controller reads is the rig's answer to the command just sent, or,
+when the rig's tick falls outside the quarter period the harness waits, the one
+before: zero or one period of sensor latency, depending on the clocks' phase.
+When the machine leaves a process unscheduled, the rig falls behind and catches up
+with two periods on one held command, and the harness carries its estimate over
+periods without feedback; each such glitch shows as a spike of 0.1-0.4 deg lasting
+a few periods.  So the largest pitch error measures the machine's scheduling, not
+the loop, and the test compares the RMS pitch error after the settling second,
+which a few glitches barely move, with the simulation whose feedback is always two
+periods old: one period later than a paced loop gets at its worst phase.  A paced
+loop that tracks worse than that has a systematic extra period of delay, i.e. its
+pacing is broken.  Measured at 5 ms over 4 s (simulation RMS / max pitch error,
+deg): no latency 0.004 / 0.013, one period 0.108 / 0.152, two periods 0.215 /
+0.303, three periods 0.58 / 1.65; the six of ten paced runs in the guest that
+completed: RMS 0.023-0.066, max 0.15-0.40, with 16-77 periods without fresh
+feedback (over the in-process ``virtual`` bus natively: RMS 0.006-0.053, max
+0.048-0.39).
 
 Even at 5 ms the guest's single CPU now and then leaves one process unscheduled
 for 10-20 ms, three or four periods, and a 3-period watchdog trips: about half of
@@ -76,8 +91,12 @@ def test_paced_hil_pitch_test_keeps_real_time(tmp_path):
     assert bus["rig_checksum_errors"] == 0 and bus["bad_checksum"] == 0
     if completed:
         assert periods == pytest.approx(DURATION_S / PACED_PERIOD_S, abs=2)
-        # the pose measured one period late
-        rig = rig_file_variant(tmp_path, sensor={"latency_periods": 1})
+        # the pose measured two periods late: one period more than a paced loop's worst
+        rig = rig_file_variant(tmp_path, sensor={"latency_periods": 2})
         sim = _run(tmp_path, "sim", ["--rig", str(rig)])
         assert sim["stop_reason"] == "completed"
-        assert hil["pose_error_max"]["pitch_deg"] <= 2.0 * sim["pose_error_max"]["pitch_deg"]
+        print(f"pitch error RMS / max (deg): paced HIL {hil['pose_error_rms']['pitch_deg']:.4f}"
+              f" / {hil['pose_error_max']['pitch_deg']:.4f}, simulation with two periods of "
+              f"latency {sim['pose_error_rms']['pitch_deg']:.4f} / "
+              f"{sim['pose_error_max']['pitch_deg']:.4f}")
+        assert hil["pose_error_rms"]["pitch_deg"] < sim["pose_error_rms"]["pitch_deg"]

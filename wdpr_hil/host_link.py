@@ -455,7 +455,7 @@ class HostLink:
         """One control period at run time ``t`` (s): send ``torque`` (8,) N m, get feedback.
 
         Returns the fresh RigFeedback, or None when this period's feedback is
-        missing (the caller holds the last one).  Raises RigLinkError, after
+        missing (the caller predicts it from the last one).  Raises RigLinkError, after
         disabling the drives, when feedback is missing for
         ``feedback_timeout_periods`` periods in a row (paced: for that many
         periods of wall time) or the rig reports any state but ENABLED.
