@@ -58,11 +58,15 @@ def test_every_run_is_recorded_with_its_drawn_parameters(local_campaign, rig):
         assert r["status"] == "completed" and r["stop_reason"] == "completed"
         assert {c["id"] for c in r["criteria"]} >= {"pitch_error", "motor1_velocity_error"}
         assert r["simulated_s"] == pytest.approx(RUN_S)
+        # the drawn plant (a few per cent off the nominal) can follow the trajectory
+        assert r["plant_preflight"]["pass"] is True and r["plant_preflight"]["failed"] == []
+        assert r["plant_preflight"]["tension_margin_min_N"] > 0
     # the work was spread over the two worker processes the command started
     assert len({r["worker"] for r in runs.values()}) == 2
     assert done.stderr.count("left)") == SAMPLES     # one progress line per finished run
     passed = sum(r["pass"] for r in runs.values())
-    assert f"{passed} of {SAMPLES} finished runs pass" in done.stdout
+    assert (f"{passed} of {SAMPLES} finished runs pass ({SAMPLES} asked); {SAMPLES} of "
+            f"{SAMPLES} drawn plants pass the pre-flight check") in done.stdout
 
 
 def test_table_and_summary_page_cover_every_run(local_campaign):
@@ -91,6 +95,7 @@ def test_a_record_reproduces_with_its_command(local_campaign, tmp_path):
     summary = read_summary(again)
     assert summary["campaign_run"]["index"] == 2
     assert summary["campaign_run"]["parameters"] == record["parameters"]
+    assert summary["campaign_run"]["plant_preflight"] == record["plant_preflight"]
     assert summary["campaign_run"]["campaign_sha256"] == load_campaign(CAMPAIGN_PATH).sha256
     assert summary["aero_wrench_W"] == record["parameters"]["aero_wrench_W"]
     assert len(summary["criteria"]) == len(record["criteria"])
@@ -114,8 +119,9 @@ def test_a_folder_holding_a_campaign_is_not_overwritten(local_campaign):
 
 def test_crashing_and_diverging_runs_are_recorded_and_the_campaign_goes_on(tmp_path):
     """A mass scale drawn around 0 (negative masses crash their runs: no physical plant)
-    and a lift of 0 or 200 N (more than the wires can take: those runs diverge): every
-    run gets a record with its parameters, and the campaign finishes."""
+    and a lift of 0 or 200 N (more than the wires can take: those runs diverge, and the
+    pre-flight check of their drawn plant says so): every run gets a record with its
+    parameters, and the campaign finishes."""
     path = campaign_variant(tmp_path, {
         "mass_scale: !Uniform {min: 0.97, max: 1.03}":
             "mass_scale: !Gaussian {mean: 1.0, stddev: 0.6}",
@@ -134,11 +140,14 @@ def test_crashing_and_diverging_runs_are_recorded_and_the_campaign_goes_on(tmp_p
     for r in crashed:
         assert r["status"] == "crashed" and r["pass"] is False
         assert "InvalidDraw" in r["stop_reason"] and "mass_kg" in r["error"]
-        assert r["criteria"] == []
+        assert r["criteria"] == [] and r["plant_preflight"] is None
     for r in lifted:
         assert r["status"] == "diverged" and r["pass"] is False
         assert r["stop_reason"].startswith("diverged: ") and r["simulated_s"] < 0.5
         assert r["criteria"]         # judged up to the divergence
+        check = r["plant_preflight"]
+        assert check["pass"] is False and "wrench_feasible" in check["failed"]
+        assert check["wrench_infeasible_fraction"] == 1.0 and check["tension_margin_min_N"] < 0
 
 
 def test_ctrl_c_keeps_finished_runs_and_resume_completes_the_campaign(tmp_path):

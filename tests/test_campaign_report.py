@@ -2,7 +2,8 @@
 
 Ten runs asked, eight finished (5 and 9 missing): four pass, two fail on the
 motor #1 velocity error, one diverged (its values None), one crashed (no
-criteria, an error text).  The worst-run rule ranks them 3 (crashed),
+criteria, an error text).  The drawn plants of runs 2 and 6 fail their pre-flight
+check; the crashed run 3 has none.  The worst-run rule ranks them 3 (crashed),
 2 (diverged), 8 and 6 (failing, value / limit 1.8 and 1.3), then 1 (the passing
 run closest to a limit: 0.8).
 """
@@ -34,6 +35,9 @@ DIVERGED_REASON = "diverged: pose error 0.4 rad > 0.35 rad <limit> at t = 3.2 s"
 CRASH_REASON = "crashed: ValueError: <bad> & worse"
 CRASH_TEXT = "Traceback (most recent call last):\n  ...\nValueError: <bad> & worse"
 WORST_ORDER = [3, 2, 8, 6, 1]
+INFEASIBLE_PLANTS = (2, 6)
+PLANT_PREFLIGHT_COLUMNS = ["plant_preflight_pass", "plant_preflight_failed",
+                           "plant_wrench_infeasible_fraction", "plant_tension_margin_min_N"]
 
 
 def criteria(values, completed=True):
@@ -61,6 +65,14 @@ def parameters(index, rng):
     return p
 
 
+def plant_preflight(index):
+    """The drawn plant's pre-flight entry of run ``index``."""
+    feasible = index not in INFEASIBLE_PLANTS
+    return {"pass": feasible, "failed": [] if feasible else ["wrench_feasible", "torque_peak"],
+            "wrench_infeasible_fraction": 0.0 if feasible else 0.125 * index,
+            "tension_margin_min_N": 10.0 - index}
+
+
 def run_record(index, status, values=None, rng=None, stop_reason="completed"):
     completed = status == "completed"
     crit = [] if status == "crashed" else criteria(values or {}, completed)
@@ -69,7 +81,8 @@ def run_record(index, status, values=None, rng=None, stop_reason="completed"):
             "figures": {}, "simulated_s": 10.0 if completed else 3.2,
             "wall_time_s": 8.0 + index / 10, "worker": "tcp://127.0.0.1:40211",
             "reproduce": f"wdpr-hil simulate --campaign-run {index} --out 'run <{index}>'",
-            "error": CRASH_TEXT if status == "crashed" else None}
+            "error": CRASH_TEXT if status == "crashed" else None,
+            "plant_preflight": None if status == "crashed" else plant_preflight(index)}
 
 
 def make_runs():
@@ -130,7 +143,8 @@ def test_runs_table_has_a_row_per_run_and_every_column(report):
         reader = csv.DictReader(f)
         rows = list(reader)
     idents = ["completed"] + list(LIMITS)
-    assert reader.fieldnames == (["index", "status", "pass", "stop_reason"] + flat_names(runs)
+    assert reader.fieldnames == (["index", "status", "pass", "stop_reason"]
+                                 + PLANT_PREFLIGHT_COLUMNS + flat_names(runs)
                                  + [c for i in idents for c in (i, f"{i}_pass")]
                                  + ["simulated_s", "wall_time_s", "worker", "reproduce"])
     by_index = {r["index"]: r for r in runs}
@@ -144,6 +158,15 @@ def test_runs_table_has_a_row_per_run_and_every_column(report):
         assert float(row["mass_kg"]) == run["parameters"]["mass_kg"]
         assert float(row["inertia_diag_kg_m2[2]"]) == run["parameters"]["inertia_diag_kg_m2"][2]
         assert int(row["sensor_seed"]) == run["parameters"]["sensor_seed"]
+        check = run["plant_preflight"]
+        if check is None:
+            assert all(row[c] == "" for c in PLANT_PREFLIGHT_COLUMNS)
+        else:
+            assert row["plant_preflight_pass"] == str(check["pass"])
+            assert row["plant_preflight_failed"].split() == check["failed"]
+            assert float(row["plant_wrench_infeasible_fraction"]) == \
+                check["wrench_infeasible_fraction"]
+            assert float(row["plant_tension_margin_min_N"]) == check["tension_margin_min_N"]
         crit = {c["id"]: c for c in run["criteria"]}
         for ident in idents:
             c = crit.get(ident)
@@ -176,6 +199,18 @@ def test_pass_rate_and_outcomes(report):
                       "stopped": 0, "crashed": sum(r["status"] == "crashed" for r in runs)}
     assert counts == {"completed, pass": 4, "completed, fail": 2, "diverged": 1, "stopped": 0,
                       "crashed": 1}
+
+
+def test_drawn_plants_failing_their_preflight_check_are_counted(report):
+    runs, _, page, _ = report
+    checked = [r for r in runs if r["plant_preflight"] is not None]
+    failed = [r for r in checked if not r["pass"]]
+    assert len(checked) == 7 and sorted(r["index"] for r in failed) == [2, 6, 8]
+    assert page.texts["plant-preflight"] == (
+        "5 of 7 drawn plants pass the pre-flight check (their masses, friction and "
+        "aerodynamic load against the wire tension bounds and the drives' limits); 2 of the "
+        "3 failed runs among them had a plant that fails it; not checked: 1 (crashed before "
+        "the check, or recorded by an older version).")
 
 
 def test_missing_runs_are_reported(report):

@@ -1,12 +1,13 @@
 """Robustness campaigns on Dask: N simulations with drawn plant parameters.
 
 Every run is one Dask task, :func:`run_member`, that draws its parameters
-from (campaign seed, run index) (:mod:`wdpr_hil.campaign_config`), simulates
-the closed loop with the nominal controller against the drawn plant and
-returns a JSON-ready record.  The driver, :func:`run_campaign`, writes each
-record to ``DIR/runs/run_NNNNN.json`` (atomically) as soon as it arrives, so
-an interrupted campaign keeps every finished run and ``--resume`` runs only
-the missing ones.  The table (``runs.csv``) and the summary page
+from (campaign seed, run index) (:mod:`wdpr_hil.campaign_config`), runs the
+pre-flight check on the drawn plant, simulates the closed loop with the
+nominal controller against the drawn plant and returns a JSON-ready record.
+The driver, :func:`run_campaign`, writes each record to
+``DIR/runs/run_NNNNN.json`` (atomically) as soon as it arrives, so an
+interrupted campaign keeps every finished run and ``--resume`` runs only the
+missing ones.  The table (``runs.csv``) and the summary page
 (``index.html``) are made from the records on disk at the end, and also when
 the campaign is interrupted.
 
@@ -28,6 +29,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from wdpr_hil.campaign_config import draw_parameters, plant_for
+from wdpr_hil.preflight import check_trajectory
 from wdpr_hil.run_outputs import json_safe
 from wdpr_hil.run_summary import run_completed, summarize
 from wdpr_hil.sim_run import run_simulation
@@ -96,28 +98,56 @@ def crashed_record(inputs, index, parameters, worker):
     gets further fills it in."""
     return {"index": int(index), "seed": inputs.seed, "status": "crashed", "pass": False,
             "stop_reason": "", "parameters": parameters, "criteria": [], "figures": {},
-            "simulated_s": 0.0, "wall_time_s": 0.0, "worker": worker,
+            "plant_preflight": None, "simulated_s": 0.0, "wall_time_s": 0.0, "worker": worker,
             "reproduce": f"{inputs.reproduce_prefix} --campaign-run {int(index)} "
                          "--out NEW_DIR",
             "error": None}
 
 
+def plant_preflight(variation, trajectory, tension_reference_N, duration_s):
+    """The pre-flight check of a drawn plant: can the trajectory be followed with every
+    tension in bounds and the drives within their limits, with the plant's drawn mass,
+    inertia, friction and aerodynamic load?  (The campaign's own check is of the nominal
+    rig, which is what the controller assumes.)
+
+    Parameters
+    ----------
+    variation : wdpr_hil.campaign_config.PlantVariation
+    trajectory : wdpr_hil.trajectory.Trajectory
+    tension_reference_N : the controller's reference tension, N
+    duration_s : checked span, s
+
+    Returns
+    -------
+    dict
+        The check's summary entry: ``pass``, ``failed`` (criterion ids),
+        ``wrench_infeasible_fraction``, ``tension_margin_min_N`` (N).
+    """
+    return check_trajectory(variation.plant_rig, trajectory, tension_reference_N,
+                            duration_s=duration_s,
+                            aero_wrench_W=variation.external_wrench).summary_entry()
+
+
 def run_member(inputs, index, parameters):
     """Run ``index`` of the campaign with its drawn ``parameters`` (see
-    :func:`wdpr_hil.campaign_config.draw_parameters`): simulate, judge.  Never raises
-    for a failing run: a crash is a record with ``status`` "crashed" and the traceback.
+    :func:`wdpr_hil.campaign_config.draw_parameters`): check the drawn plant before
+    flight, simulate, judge.  Never raises for a failing run: a crash is a record with
+    ``status`` "crashed" and the traceback.
 
     Returns
     -------
     dict
         The run record (see ``docs/campaigns.md``): index, seed, status, pass,
-        stop_reason, parameters, criteria, figures, simulated_s, wall_time_s,
-        worker, reproduce, error.
+        stop_reason, parameters, criteria, figures, plant_preflight, simulated_s,
+        wall_time_s, worker, reproduce, error.
     """
     start = time.perf_counter()
     record = crashed_record(inputs, index, parameters, _worker_name())
     try:
         variation = plant_for(inputs.rig, parameters)
+        record["plant_preflight"] = plant_preflight(variation, inputs.trajectory,
+                                                    inputs.gains.tension_reference_N,
+                                                    inputs.duration_s)
         result = run_simulation(inputs.rig, inputs.gains, inputs.trajectory, inputs.duration_s,
                                 inputs.acceptance, inputs.wire_model,
                                 external_wrench=variation.external_wrench, progress=None,

@@ -104,7 +104,7 @@ def _finish(args, records, interrupted):
     from pathlib import Path
 
     from wdpr_hil.campaign import CAMPAIGN_FILE
-    from wdpr_hil.campaign_report import write_campaign_report
+    from wdpr_hil.campaign_report import plant_preflight_counts, write_campaign_report
     campaign = json.loads((Path(args.out) / CAMPAIGN_FILE).read_text())
     runs = [records[k] for k in sorted(records)]
     try:
@@ -115,7 +115,9 @@ def _finish(args, records, interrupted):
               "them again with the same command and --resume", file=sys.stderr)
         return EXIT_REPORT_FAILED
     passed = sum(1 for r in runs if r["pass"])
+    checked, feasible, _, _ = plant_preflight_counts(runs)
     print(f"  {passed} of {len(runs)} finished runs pass ({campaign['samples']} asked); "
+          f"{feasible} of {checked} drawn plants pass the pre-flight check; "
           f"wrote {page} and {Path(args.out) / 'runs.csv'}")
     if interrupted:
         print(f"wdpr-hil: campaign interrupted: {len(runs)} of {campaign['samples']} runs are "

@@ -117,12 +117,21 @@ def csv_cell(value):
     return str(value)
 
 
+# The run table's columns of the drawn plant's pre-flight check: (column, entry key).
+PLANT_PREFLIGHT_COLUMNS = (("plant_preflight_pass", "pass"),
+                           ("plant_preflight_failed", "failed"),
+                           ("plant_wrench_infeasible_fraction", "wrench_infeasible_fraction"),
+                           ("plant_tension_margin_min_N", "tension_margin_min_N"))
+
+
 def runs_table_header(runs):
-    """The CSV columns: index, status, pass, stop_reason, the parameters, ``<id>`` and
-    ``<id>_pass`` of every criterion, simulated_s, wall_time_s, worker, reproduce."""
+    """The CSV columns: index, status, pass, stop_reason, the drawn plant's pre-flight
+    check (:data:`PLANT_PREFLIGHT_COLUMNS`), the parameters, ``<id>`` and ``<id>_pass``
+    of every criterion, simulated_s, wall_time_s, worker, reproduce."""
     criteria = [col for ident in criterion_ids(runs) for col in (ident, f"{ident}_pass")]
-    header = (["index", "status", "pass", "stop_reason"] + parameter_names(runs) + criteria
-              + ["simulated_s", "wall_time_s", "worker", "reproduce"])
+    header = (["index", "status", "pass", "stop_reason"]
+              + [column for column, _ in PLANT_PREFLIGHT_COLUMNS] + parameter_names(runs)
+              + criteria + ["simulated_s", "wall_time_s", "worker", "reproduce"])
     clashes = sorted({c for c in header if header.count(c) > 1})
     if clashes:
         raise ValueError(f"campaign table: column names used twice: {', '.join(clashes)}")
@@ -133,6 +142,10 @@ def runs_table_row(run):
     """{column: value} of one run record (see :func:`runs_table_header`)."""
     row = {key: run.get(key) for key in ("index", "status", "pass", "stop_reason",
                                          "simulated_s", "wall_time_s", "worker", "reproduce")}
+    check = run.get("plant_preflight") or {}
+    for column, key in PLANT_PREFLIGHT_COLUMNS:
+        value = check.get(key)
+        row[column] = " ".join(value) if isinstance(value, list) else value
     row.update(flat_parameters(run))
     for ident, c in criteria_by_id(run).items():
         row[ident], row[f"{ident}_pass"] = c.get("value"), c.get("pass")
@@ -461,6 +474,29 @@ def percent(part, whole):
     return f"{100.0 * part / whole:.1f} %" if whole else "n/a"
 
 
+def plant_preflight_counts(runs):
+    """(checked, feasible, failed, explained): the runs whose drawn plant was checked
+    before flight, those whose plant passes, the checked runs that fail their criteria,
+    and those of them whose plant fails the check."""
+    checked = [r for r in runs if r.get("plant_preflight")]
+    failed = [r for r in checked if not r["pass"]]
+    return (len(checked), sum(bool(r["plant_preflight"]["pass"]) for r in checked),
+            len(failed), sum(not r["plant_preflight"]["pass"] for r in failed))
+
+
+def plant_preflight_text(runs):
+    """How many drawn plants pass their pre-flight check, and how many of the failed
+    runs had a plant that fails it (a paragraph)."""
+    checked, feasible, failed, explained = plant_preflight_counts(runs)
+    unchecked = len(runs) - checked
+    return (f'<p id="plant-preflight">{feasible} of {checked} drawn plants pass the '
+            "pre-flight check (their masses, friction and aerodynamic load against the "
+            f"wire tension bounds and the drives' limits); {explained} of the "
+            f"{failed} failed runs among them had a plant that fails it"
+            + (f"; not checked: {unchecked} (crashed before the check, or recorded by an "
+               "older version)" if unchecked else "") + ".</p>")
+
+
 def outcome_section(campaign, runs):
     """The pass rate, the runs per outcome and, when runs are missing, which."""
     passed = sum(bool(r["pass"]) for r in runs)
@@ -471,6 +507,7 @@ def outcome_section(campaign, runs):
              f'({percent(passed, len(runs))})</p>',
              H.table(["outcome", "runs", "share"], rows, table_id="outcomes",
                      numeric_columns=(1, 2))]
+    parts.append(plant_preflight_text(runs))
     missing = missing_indices(campaign, runs)
     if missing:
         parts.append(f'<p class="warning" id="missing-runs">{len(missing)} of '

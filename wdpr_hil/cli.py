@@ -180,6 +180,10 @@ def run_simulation_command(args, target="sim"):
     plant, campaign_run = _plant_of_run(args, rig, target)
     preflight = check_before_run(rig, gains, trajectory, duration, hil=target == "hil",
                                  force=getattr(args, "force", False))
+    if campaign_run is not None:   # and the drawn plant's, as the campaign recorded it
+        from wdpr_hil.campaign import plant_preflight
+        campaign_run["plant_preflight"] = plant_preflight(plant, trajectory,
+                                                          gains.tension_reference_N, duration)
     table, table_path = _jacobian_table(args, rig, trajectory, target)
     progress = None if args.quiet else sys.stderr
     bus = None
