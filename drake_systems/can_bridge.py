@@ -11,6 +11,7 @@ LINK_STATUS_FIELDS = [
     "host_feedback_lost", "host_feedback_late", "host_bad_checksum", "host_bad_frames",
     "period_wall_s", "round_trip_s", "pose_residual_m", "fk_iterations"]
 _FRESH = LINK_STATUS_FIELDS.index("fresh")
+_COUNTER = LINK_STATUS_FIELDS.index("feedback_counter")
 _PERIOD_WALL = LINK_STATUS_FIELDS.index("period_wall_s")
 _ROUND_TRIP = LINK_STATUS_FIELDS.index("round_trip_s")
 
@@ -124,6 +125,18 @@ class CanBridge(LeafSystem):
         discrete_state.set_value(self._angle_index, old.value(self._angle_index)
                                  + h * old.value(self._velocity_index))
 
+    def _speed_at_sample(self, fb, old):
+        """The drives' speeds (8,) rad/s at the sample instant.
+
+        Their count-difference speeds are period means, half a period old: extrapolate
+        linearly from the last used ones, which are ``s`` rig periods older (``s`` from
+        the feedback counters: 1 normally, more after periods without feedback or when
+        the rig ran several periods between two exchanges).
+        """
+        spacing = (fb.counter - int(old.value(self._status_index)[_COUNTER])) % 256 or 1
+        previous = old.value(self._velocity_index)
+        return fb.velocity_rad_s + (0.5 / spacing) * (fb.velocity_rad_s - previous)
+
     def _exchange_with_rig(self, context, discrete_state):
         tau = self.motor_torque_command_input.Eval(context)
         sample_time = context.get_time() - 0.5 * self._rig.period_s
@@ -143,10 +156,7 @@ class CanBridge(LeafSystem):
         X_last = old.value(self._state_index)[:6]
         tensions = (self.commanded_tension_input.Eval(context) if self._compensate_stretch
                     else None)
-        # The drives' count-difference speeds are period means, half a period old:
-        # extrapolate them linearly to the sample instant for the pose rate.
-        previous = old.value(self._velocity_index)
-        velocity_now = 1.5 * fb.velocity_rad_s - 0.5 * previous
+        velocity_now = self._speed_at_sample(fb, old)
         X, Xd, residual, iterations = self._estimator.estimate(
             fb.position_counts, velocity_now, X_last, tensions)
         self._check_pose_solution(sample_time, residual, iterations)

@@ -2,6 +2,7 @@
 an existing scheduler, and reproducing a run from its record."""
 
 import csv
+import dataclasses
 import json
 import os
 import signal
@@ -9,12 +10,16 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
 from conftest import ROOT, read_summary
 from test_campaign_config import CAMPAIGN_PATH, campaign_variant
-from wdpr_hil.campaign_config import draw_parameters, load_campaign
+from wdpr_hil.campaign import plant_preflight
+from wdpr_hil.campaign_config import PlantVariation, draw_parameters, load_campaign
+from wdpr_hil.period_jitter import PeriodJitter
+from wdpr_hil.trajectory import load_trajectory
 
 PITCH = "rigs/trajectories/pitch_sine.yaml"
 RUN_S = 0.3          # simulated seconds per run: the machinery, not the controller, is tested
@@ -148,6 +153,20 @@ def test_crashing_and_diverging_runs_are_recorded_and_the_campaign_goes_on(tmp_p
         check = r["plant_preflight"]
         assert check["pass"] is False and "wrench_feasible" in check["failed"]
         assert check["wrench_infeasible_fraction"] == 1.0 and check["tension_margin_min_N"] < 0
+
+
+def test_a_plant_check_that_cannot_be_computed_is_recorded_not_raised(rig):
+    """The drawn plant's pre-flight check must never cost its run: an error in the check
+    is an entry with no verdict and the error text."""
+    trajectory = load_trajectory(ROOT / PITCH)
+    fine = PlantVariation(plant_rig=rig, external_wrench=np.zeros(6),
+                          period_jitter=PeriodJitter())
+    entry = plant_preflight(fine, trajectory, 10.0, 0.5)
+    assert entry["pass"] is True and entry["tension_margin_min_N"] > 0
+    broken = dataclasses.replace(fine, external_wrench=np.array([np.nan, 0, 0, 0, 0, 0]))
+    entry = plant_preflight(broken, trajectory, 10.0, 0.5)
+    assert entry["pass"] is None and entry["failed"] == []
+    assert entry["error"].startswith("ValueError: aero wrench must be 6 finite numbers")
 
 
 def test_ctrl_c_keeps_finished_runs_and_resume_completes_the_campaign(tmp_path):

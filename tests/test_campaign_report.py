@@ -209,8 +209,16 @@ def test_drawn_plants_failing_their_preflight_check_are_counted(report):
     assert page.texts["plant-preflight"] == (
         "5 of 7 drawn plants pass the pre-flight check (their masses, friction and "
         "aerodynamic load against the wire tension bounds and the drives' limits); 2 of the "
-        "3 failed runs among them had a plant that fails it; not checked: 1 (crashed before "
-        "the check, or recorded by an older version).")
+        "3 failed runs among them had a plant that fails it; not checked: 1 (crashed or lost "
+        "before the check, the check itself failed, or recorded by an older version).")
+    # a record of an older version has no entry, and a check that raised has no verdict
+    older = [{k: v for k, v in r.items() if k != "plant_preflight"} if r["index"] == 6
+             else dict(r, plant_preflight={"pass": None, "error": "ValueError: x"})
+             if r["index"] == 0 else r for r in runs]
+    text = ReportPage(build_campaign_page(CAMPAIGN, older)).texts["plant-preflight"]
+    assert text.startswith("4 of 5 drawn plants pass the pre-flight check")
+    assert "; 1 of the 2 failed runs among them had a plant that fails it; not checked: 3 (" \
+        in text
 
 
 def test_missing_runs_are_reported(report):

@@ -3,8 +3,12 @@
 The link replays the feedback of a constant pitch rate (0.5 rad/s about the home
 pose), with one period's feedback missing.  The bridge must carry the pose and the
 motor angles forward at their last rates over that period: holding them would leave
-the estimate one period of motion (0.5 mrad at the rig's 1 ms) behind the rig.
+the estimate one period of motion (0.5 mrad at the rig's 1 ms) behind the rig.  On
+the fresh period after the gap, the drives' speeds must be extrapolated over the two
+rig periods that separate them from the last ones used.
 """
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -21,8 +25,11 @@ from wdpr_hil.pose_estimation import EncoderPoseEstimator
 PITCH_RATE_RAD_S = 0.5
 HOME_TENSION_N = 10.0   # the estimator's reference tensions (no stretch compensation)
 # encoder quantisation (2^20 counts/rev) leaves up to 3.7e-7 rad of pose error
-# (tests/test_pose_estimation.py); the estimate's rate error is of the same order / h
+# (tests/test_pose_estimation.py)
 POSE_ATOL = 2e-6
+# the estimator ignores the wires' stretch rate: the drums reel (1 - T / EA) of the
+# geometric length rate, so its pose rate is that much slow, relatively (2.5e-4 here)
+RATE_RTOL_PER_STRAIN = 1.5
 
 
 class ScriptedLink:
@@ -47,17 +54,20 @@ def _pose_at(rig, t):
     return X
 
 
+def _motor_angles(rig, estimator, t):
+    """(8,) motor angles, rad, of the constant pitch-rate motion at run time t (s)."""
+    L = K.cable_lengths(rig, _pose_at(rig, t))
+    L_rest = L - wire_stretch_for_tension(rig, L, estimator.reference_tensions)
+    return (estimator.L_rest0 - L_rest) / estimator.mu
+
+
 def _feedback(rig, estimator, t, counter):
-    """The rig's feedback at run time t (s) of the constant pitch-rate motion."""
-    X = _pose_at(rig, t)
-    L = K.cable_lengths(rig, X)
-    T = estimator.reference_tensions
-    L_rest = L - wire_stretch_for_tension(rig, L, T)
-    theta = (estimator.L_rest0 - L_rest) / estimator.mu
+    """The rig's feedback at run time t (s) of the constant pitch-rate motion: encoder
+    counts, and speeds as the drives give them (the mean over the last period)."""
+    h = rig.period_s
+    theta = _motor_angles(rig, estimator, t)
     counts = np.round(theta * estimator.counts_per_rev / (2.0 * np.pi)).astype(np.int64)
-    X_dot = np.zeros(6)
-    X_dot[4] = PITCH_RATE_RAD_S
-    velocity = -(K.wire_jacobian(rig, X) @ K.pose_rate_matrix(X) @ X_dot) / estimator.mu
+    velocity = (theta - _motor_angles(rig, estimator, t - h)) / h
     zeros = np.zeros(NUM_AXES)
     return RigFeedback(counter=counter, position_counts=counts, velocity_rad_s=velocity,
                        applied_torque_N_m=zeros + counter, drive_status=zeros.astype(int),
@@ -65,13 +75,23 @@ def _feedback(rig, estimator, t, counter):
                        commands_lost=0, checksum_errors=0, counter_errors=0, bad_frames=0)
 
 
-@pytest.fixture
-def bridge_run(rig):
-    """Run the bridge over fresh, missing, fresh feedback; outputs after each period."""
+def _estimator(rig):
+    return EncoderPoseEstimator.for_rig(rig, np.full(8, HOME_TENSION_N))
+
+
+def _fresh_missing_fresh(rig, estimator, speed_change=1.0):
+    """Feedback of periods 1 and 3 (period 2's missing); period 3's drive speeds are
+    ``speed_change`` times the motion's."""
     h = rig.period_s
-    estimator = EncoderPoseEstimator.for_rig(rig, np.full(8, HOME_TENSION_N))
+    last = _feedback(rig, estimator, 3 * h, 3)
+    last = dataclasses.replace(last, velocity_rad_s=speed_change * last.velocity_rad_s)
+    return [_feedback(rig, estimator, h, 1), None, last]
+
+
+def run_bridge(rig, estimator, replies):
+    """The bridge's outputs after each period of ``replies``."""
+    h = rig.period_s
     first = _feedback(rig, estimator, 0.0, 0)
-    replies = [_feedback(rig, estimator, h, 1), None, _feedback(rig, estimator, 3 * h, 3)]
     link = ScriptedLink(replies)
     bridge = CanBridge(rig, link, estimator, first, rig.home_pose, compensate_stretch=False)
     context = bridge.CreateDefaultContext()
@@ -87,7 +107,14 @@ def bridge_run(rig):
             ("velocity", bridge.motor_velocity_output),
             ("torque", bridge.applied_torque_output),
             ("status", bridge.link_status_output)]})
-    return rig, replies, outputs
+    return outputs
+
+
+@pytest.fixture
+def bridge_run(rig):
+    """Run the bridge over fresh, missing, fresh feedback; outputs after each period."""
+    replies = _fresh_missing_fresh(rig, _estimator(rig))
+    return rig, replies, run_bridge(rig, _estimator(rig), replies)
 
 
 def test_fresh_feedback_gives_the_rigs_pose_and_rate(bridge_run):
@@ -95,7 +122,8 @@ def test_fresh_feedback_gives_the_rigs_pose_and_rate(bridge_run):
     h = rig.period_s
     for k in (0, 2):
         assert_allclose(outputs[k]["state"][:6], _pose_at(rig, (k + 1) * h), atol=POSE_ATOL)
-        assert_allclose(outputs[k]["state"][10], PITCH_RATE_RAD_S, rtol=1e-3)
+        assert_allclose(outputs[k]["state"][10], PITCH_RATE_RAD_S,
+                        rtol=RATE_RTOL_PER_STRAIN * HOME_TENSION_N / rig.wire_EA_N)
         assert_allclose(outputs[k]["velocity"], replies[k].velocity_rad_s, rtol=0, atol=0)
         assert outputs[k]["status"][LINK_STATUS_FIELDS.index("fresh")] == 1.0
 
@@ -118,3 +146,21 @@ def test_missing_feedback_carries_the_pose_and_angles_forward(bridge_run):
     assert_allclose(missing["state"][6:], before["state"][6:], rtol=0, atol=0)
     assert missing["status"][LINK_STATUS_FIELDS.index("fresh")] == 0.0
     assert missing["status"][LINK_STATUS_FIELDS.index("feedback_counter")] == 1
+
+
+def test_speeds_after_a_gap_are_extrapolated_over_the_counters_spacing(rig):
+    """The drives' speeds are period means, half a period before the sample; the bridge
+    extrapolates them from the last used ones, here two rig periods older (the counters
+    1 and 3): v3 + (0.5 / 2) (v3 - v1), not v3 + 0.5 (v3 - v1)."""
+    estimator = _estimator(rig)
+    replies = _fresh_missing_fresh(rig, estimator, speed_change=1.2)
+    outputs = run_bridge(rig, estimator, replies)
+    v1, v3 = replies[0].velocity_rad_s, replies[2].velocity_rad_s
+    X_before = outputs[1]["state"][:6]      # the warm start: the predicted pose
+
+    def pose_rate(speeds):
+        return estimator.estimate(replies[2].position_counts, speeds, X_before)[1]
+    assert_allclose(outputs[2]["state"][6:], pose_rate(v3 + 0.25 * (v3 - v1)),
+                    rtol=0, atol=1e-15)
+    one_period = pose_rate(v3 + 0.5 * (v3 - v1))
+    assert abs(one_period[4] - outputs[2]["state"][10]) > 0.01 * PITCH_RATE_RAD_S

@@ -108,7 +108,8 @@ def plant_preflight(variation, trajectory, tension_reference_N, duration_s):
     """The pre-flight check of a drawn plant: can the trajectory be followed with every
     tension in bounds and the drives within their limits, with the plant's drawn mass,
     inertia, friction and aerodynamic load?  (The campaign's own check is of the nominal
-    rig, which is what the controller assumes.)
+    rig, which is what the controller assumes.)  A check that cannot be computed is an
+    entry with ``pass`` None and the ``error``; the run is simulated anyway.
 
     Parameters
     ----------
@@ -123,9 +124,13 @@ def plant_preflight(variation, trajectory, tension_reference_N, duration_s):
         The check's summary entry: ``pass``, ``failed`` (criterion ids),
         ``wrench_infeasible_fraction``, ``tension_margin_min_N`` (N).
     """
-    return check_trajectory(variation.plant_rig, trajectory, tension_reference_N,
-                            duration_s=duration_s,
-                            aero_wrench_W=variation.external_wrench).summary_entry()
+    try:
+        return check_trajectory(variation.plant_rig, trajectory, tension_reference_N,
+                                duration_s=duration_s,
+                                aero_wrench_W=variation.external_wrench).summary_entry()
+    except Exception as err:  # noqa: BLE001 - the check failing must not cost the run
+        return {"pass": None, "failed": [], "wrench_infeasible_fraction": None,
+                "tension_margin_min_N": None, "error": f"{type(err).__name__}: {err}"}
 
 
 def run_member(inputs, index, parameters):

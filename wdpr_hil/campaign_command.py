@@ -109,13 +109,13 @@ def _finish(args, records, interrupted):
     runs = [records[k] for k in sorted(records)]
     try:
         page = write_campaign_report(campaign, runs, args.out)
+        checked, feasible, _, _ = plant_preflight_counts(runs)
     except Exception as err:  # noqa: BLE001 - the records are safe on disk
         print(f"wdpr-hil: the campaign's table or page failed ({type(err).__name__}: {err}); "
               f"the {len(runs)} run records in {Path(args.out) / 'runs'} are complete: make "
               "them again with the same command and --resume", file=sys.stderr)
         return EXIT_REPORT_FAILED
     passed = sum(1 for r in runs if r["pass"])
-    checked, feasible, _, _ = plant_preflight_counts(runs)
     print(f"  {passed} of {len(runs)} finished runs pass ({campaign['samples']} asked); "
           f"{feasible} of {checked} drawn plants pass the pre-flight check; "
           f"wrote {page} and {Path(args.out) / 'runs.csv'}")

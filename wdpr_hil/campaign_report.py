@@ -478,7 +478,7 @@ def plant_preflight_counts(runs):
     """(checked, feasible, failed, explained): the runs whose drawn plant was checked
     before flight, those whose plant passes, the checked runs that fail their criteria,
     and those of them whose plant fails the check."""
-    checked = [r for r in runs if r.get("plant_preflight")]
+    checked = [r for r in runs if (r.get("plant_preflight") or {}).get("pass") is not None]
     failed = [r for r in checked if not r["pass"]]
     return (len(checked), sum(bool(r["plant_preflight"]["pass"]) for r in checked),
             len(failed), sum(not r["plant_preflight"]["pass"] for r in failed))
@@ -493,8 +493,9 @@ def plant_preflight_text(runs):
             "pre-flight check (their masses, friction and aerodynamic load against the "
             f"wire tension bounds and the drives' limits); {explained} of the "
             f"{failed} failed runs among them had a plant that fails it"
-            + (f"; not checked: {unchecked} (crashed before the check, or recorded by an "
-               "older version)" if unchecked else "") + ".</p>")
+            + (f"; not checked: {unchecked} (crashed or lost before the check, the check "
+               "itself failed, or recorded by an older version)" if unchecked else "")
+            + ".</p>")
 
 
 def outcome_section(campaign, runs):
