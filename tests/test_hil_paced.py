@@ -35,7 +35,8 @@ deg): simulation without latency 0.002 / 0.004 / 0.013, one period late 0.111 /
 over the in-process ``virtual`` bus natively: median 0.004-0.010, RMS 0.006-0.053,
 max 0.048-0.39 (with two CPU hogs beside them, 87-116 periods without fresh
 feedback: median 0.008-0.022, RMS 0.043-0.058); paced runs in the guest: max
-0.15-0.65.
+0.15-0.65, and in the one completed run whose median was taken, median 0.0047,
+RMS 0.023, max 0.155 (28 periods without fresh feedback).
 
 Even at 5 ms the guest's single CPU now and then leaves one process unscheduled
 for 10-20 ms, three or four periods, and a 3-period watchdog trips: a quarter of
