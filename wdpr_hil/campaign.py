@@ -30,7 +30,7 @@ from pathlib import Path
 
 from wdpr_hil.campaign_config import draw_parameters, plant_for
 from wdpr_hil.preflight import check_trajectory
-from wdpr_hil.run_outputs import json_safe
+from wdpr_hil.json_values import json_safe
 from wdpr_hil.run_summary import run_completed, summarize
 from wdpr_hil.sim_run import run_simulation
 
@@ -378,7 +378,6 @@ def run_campaign(inputs, campaign, samples, out_dir, identity, scheduler=None, w
                 except Exception as err:  # noqa: BLE001 - a lost task is recorded, not fatal
                     record = lost_run_record(inputs, k, drawn[k], err)
                 write_json_atomically(run_path(out_dir, k), record)
-                records[k] = record
                 _progress(done, len(todo), record, started, progress)
     except KeyboardInterrupt:
         interrupted = True

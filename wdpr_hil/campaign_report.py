@@ -188,7 +188,7 @@ def outcome_counts(runs):
     counts = {label: sum(outcome(r, status, verdict) for r in runs)
               for label, status, verdict in OUTCOMES}
     known = {status for _, status, _ in OUTCOMES}
-    for status in ordered_union([[r["status"] for r in sorted_runs(runs)]]):
+    for status in distinct(r["status"] for r in sorted_runs(runs)):
         if status not in known:
             counts[status] = sum(r["status"] == status for r in runs)
     return counts

@@ -31,7 +31,7 @@ import numpy as np
 
 from wdpr_hil.segment_distance import segment_distance, signed_line_distance
 from wdpr_hil.json_values import json_safe
-from wdpr_hil.wrench_feasibility import (MARGIN_TOLERANCE_N, controller_tensions, drive_torques,
+from wdpr_hil.wrench_feasibility import (controller_tensions, drive_torques, margin_feasible,
                                          max_margin_tensions, motor_rates, required_wrench,
                                          sample_kinematics, static_wrench, wires_at_bounds)
 
@@ -146,9 +146,9 @@ def _cause(solved, margin_N, static_margin_N):
     the same pose), 'static_workspace' (infeasible even at rest) or 'solver_failure'."""
     if not solved or not math.isfinite(static_margin_N):
         return "solver_failure"
-    if margin_N >= -MARGIN_TOLERANCE_N:
+    if margin_feasible(margin_N):
         return "feasible"
-    return "inertial_wrench" if static_margin_N >= -MARGIN_TOLERANCE_N else "static_workspace"
+    return "inertial_wrench" if margin_feasible(static_margin_N) else "static_workspace"
 
 
 def _instant(k, sampled, lp, static_margin_N, rig, trajectory):
@@ -186,7 +186,7 @@ def _interval_causes(spans, lp, static, times):
     infeasible = ~lp.feasible
     margin = np.nan_to_num(lp.margin_N, nan=-np.inf)
     for span, (a, b) in zip(spans, runs(infeasible)):
-        span["static_infeasible_samples"] = int(sum(not static[i] >= -MARGIN_TOLERANCE_N
+        span["static_infeasible_samples"] = int(sum(not margin_feasible(static[i])
                                                       for i in range(a, b + 1)))
         k = a + int(margin[a:b + 1].argmin())
         span["margin_min_N"] = float(margin[k])

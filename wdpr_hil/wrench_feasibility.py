@@ -55,6 +55,12 @@ BOUND_TOLERANCE_FRACTION = 1e-6
 MARGIN_TOLERANCE_N = 1e-6
 
 
+def margin_feasible(margin_N):
+    """Whether LP margins (N, scalar or array) count as feasible: s* >= -MARGIN_TOLERANCE_N
+    (NaN, a solver failure, does not)."""
+    return np.asarray(margin_N) >= -MARGIN_TOLERANCE_N
+
+
 @dataclasses.dataclass(frozen=True)
 class SampledKinematics:
     """Wire geometry and Jacobians at n sampled poses (see :func:`sample_kinematics`).
@@ -161,7 +167,7 @@ class MarginSolution:
     @property
     def feasible(self):
         """(n,) bool: s* >= -MARGIN_TOLERANCE_N (a solver failure counts as infeasible)."""
-        return self.solved & (np.nan_to_num(self.margin_N, nan=-np.inf) >= -MARGIN_TOLERANCE_N)
+        return self.solved & margin_feasible(self.margin_N)
 
 
 def _block_lp(J, w, T_min, T_max):
@@ -262,6 +268,12 @@ def wires_at_bounds(tensions_N, margin_N, T_min, T_max):
 
 def controller_tensions(J, w, T_ref, T_min, T_max):
     """The controller's tension distribution at each sample.
+
+    Given the wrench the motion needs (``required_wrench``: with the Coriolis term N and
+    the aerodynamic load), this is the distribution at perfect tracking.  In the loop
+    the controller hands it its own law's wrench instead, M X_ddot - w_g + F_fb / mu
+    (``control_law``), where N and the load reach it only through the feedback and the
+    disturbance estimate.
 
     Parameters
     ----------
