@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def time_campaign(workers, samples, duration, trajectory, out):
-    command = [sys.executable, "-m", "wdpr_hil.cli", "campaign", "--trajectory", trajectory,
+    command = [sys.executable, "-m", "wdpr_hil.cli.app", "campaign", "--trajectory", trajectory,
                "--samples", str(samples), "--duration", str(duration), "--workers",
                str(workers), "--out", str(out), "--quiet"]
     start = time.perf_counter()

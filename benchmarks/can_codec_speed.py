@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from wdpr_hil.can_protocol import (  # noqa: E402
+from wdpr_hil.can.protocol import (  # noqa: E402
     CommandAssembler, Control, FaultReason, FeedbackAssembler, ImacProtocol, RigFeedback,
     RigState, TorqueCommand, default_dbc_path)
 

@@ -7,7 +7,7 @@ ran without fresh feedback, the period jitter (median / p99 / max), the CAN
 round trip, and the pitch error (max and RMS).  Needs a kernel vcan: on a
 machine without one run it inside user-mode-linux::
 
-    python3 -m wdpr_hil.uml_vcan -- python3 benchmarks/hil_paced_period.py
+    python3 -m wdpr_hil.cli.uml_vcan -- python3 benchmarks/hil_paced_period.py
 
 Options: ``--periods 0.001 0.002 ...`` (s), ``--duration S`` (simulated s per
 run), ``--channel vcan0``, ``--gains G`` (a gain set for slower periods, e.g.
@@ -27,12 +27,12 @@ ROOT = Path(__file__).resolve().parents[1]
 def run_at(period_s, duration_s, channel, out, gains=None):
     """One paced run; returns its summary dict (or None and the emulator's output)."""
     emulator = subprocess.Popen(
-        [sys.executable, "-m", "wdpr_hil.cli", "emulate-rig", "--can-interface", "socketcan",
+        [sys.executable, "-m", "wdpr_hil.cli.app", "emulate-rig", "--can-interface", "socketcan",
          "--can-channel", channel, "--mode", "paced", "--period", repr(period_s),
          "--log", str(out / "rig_emulator.mcap"), "--once", "--idle-exit", "20"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     harness = subprocess.run(
-        [sys.executable, "-m", "wdpr_hil.cli", "pitch-test", "--target", "hil",
+        [sys.executable, "-m", "wdpr_hil.cli.app", "pitch-test", "--target", "hil",
          "--mode", "paced", "--can-interface", "socketcan", "--can-channel", channel,
          "--period", repr(period_s), "--duration", repr(duration_s), "--out", str(out),
          "--quiet"] + ([] if gains is None else ["--gains", gains]),

@@ -40,12 +40,12 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from benchmarks.kernel_speed import median_us  # noqa: E402
-from wdpr_hil import control_law as law  # noqa: E402
-from wdpr_hil.gains import load_gains  # noqa: E402
-from wdpr_hil.jacobian_tables import build_jacobian_table, jacobian_table_lookup  # noqa: E402
-from wdpr_hil.nominal_model import jacobian_and_rate  # noqa: E402
-from wdpr_hil.rig import load_rig  # noqa: E402
-from wdpr_hil.trajectory import load_trajectory  # noqa: E402
+from wdpr_hil.model import control_law as law  # noqa: E402
+from wdpr_hil.config.gains import load_gains  # noqa: E402
+from wdpr_hil.model.jacobian_tables import build_jacobian_table, jacobian_table_lookup  # noqa: E402
+from wdpr_hil.model.nominal_model import jacobian_and_rate  # noqa: E402
+from wdpr_hil.config.rig import load_rig  # noqa: E402
+from wdpr_hil.config.trajectory import load_trajectory  # noqa: E402
 
 
 def online_jacobians(p_PA, p_WB, X, Xd):

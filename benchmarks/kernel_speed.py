@@ -34,10 +34,10 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from wdpr_hil import kinematics as K  # noqa: E402
-from wdpr_hil import nominal_model as NM  # noqa: E402
-from wdpr_hil import plant_dynamics as PD  # noqa: E402
-from wdpr_hil.rig import load_rig  # noqa: E402
+from wdpr_hil.model import kinematics as K  # noqa: E402
+from wdpr_hil.model import nominal_model as NM  # noqa: E402
+from wdpr_hil.model import plant_dynamics as PD  # noqa: E402
+from wdpr_hil.config.rig import load_rig  # noqa: E402
 
 
 def load_reference():

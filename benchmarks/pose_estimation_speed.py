@@ -1,4 +1,4 @@
-"""Time per call of the encoder pose estimator (wdpr_hil.pose_estimation).
+"""Time per call of the encoder pose estimator (wdpr_hil.model.pose_estimation).
 
 Usage::
 
@@ -31,9 +31,9 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from wdpr_hil import kinematics as K  # noqa: E402
-from wdpr_hil import pose_estimation as PE  # noqa: E402
-from wdpr_hil.rig import load_rig  # noqa: E402
+from wdpr_hil.model import kinematics as K  # noqa: E402
+from wdpr_hil.model import pose_estimation as PE  # noqa: E402
+from wdpr_hil.config.rig import load_rig  # noqa: E402
 
 PRETENSION_N = 10.0  # uniform home tension of the benchmark (the figures hardly depend on it)
 

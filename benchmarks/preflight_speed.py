@@ -6,7 +6,7 @@ Usage::
 
 For each trajectory (default: the shipped pitch_sine and six_dof_sine) it
 prints the median wall time over ``--repeats`` calls of
-``wdpr_hil.preflight.check_trajectory`` (after one warm-up call that loads
+``wdpr_hil.design.preflight.check_trajectory`` (after one warm-up call that loads
 the numba cache and scipy), the number of samples, and the verdict.  Then,
 on the samples of the first trajectory, the median cost per sample of
 
@@ -31,14 +31,14 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from wdpr_hil.cli import DEFAULT_GAINS, DEFAULT_RIG  # noqa: E402
-from wdpr_hil.gains import load_gains  # noqa: E402
-from wdpr_hil.preflight import check_trajectory, sample_times, wire_segments  # noqa: E402
-from wdpr_hil.preflight import body_capsules_W  # noqa: E402
-from wdpr_hil.rig import load_rig  # noqa: E402
-from wdpr_hil.segment_distance import segment_distance  # noqa: E402
-from wdpr_hil.trajectory import load_trajectory  # noqa: E402
-from wdpr_hil.wrench_feasibility import (LP_BLOCK_SAMPLES, controller_tensions,  # noqa: E402
+from wdpr_hil.cli.app import DEFAULT_GAINS, DEFAULT_RIG  # noqa: E402
+from wdpr_hil.config.gains import load_gains  # noqa: E402
+from wdpr_hil.design.preflight import check_trajectory, sample_times, wire_segments  # noqa: E402
+from wdpr_hil.design.preflight import body_capsules_W  # noqa: E402
+from wdpr_hil.config.rig import load_rig  # noqa: E402
+from wdpr_hil.design.segment_distance import segment_distance  # noqa: E402
+from wdpr_hil.config.trajectory import load_trajectory  # noqa: E402
+from wdpr_hil.design.wrench_feasibility import (LP_BLOCK_SAMPLES, controller_tensions,  # noqa: E402
                                          max_margin_tensions, required_wrench,
                                          sample_kinematics)
 

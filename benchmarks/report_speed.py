@@ -7,7 +7,7 @@ Usage::
 Takes a run folder (default ``reports/pitch_test``, the 10-s pitch test that
 ``scripts/run_pitch_test.sh`` writes) and prints, as medians over ``--repeat``
 rounds: the log's size and message count, the time to read it into a
-:class:`wdpr_hil.run_record.RunRecord`, to measure the criteria from it, to
+:class:`wdpr_hil.runs.record.RunRecord`, to measure the criteria from it, to
 draw each figure group (PNG), and the whole ``write_report``; plus the ratio of
 the report's time to the run's own wall time.
 """
@@ -23,10 +23,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from wdpr_hil.bus_figures import bus_figures  # noqa: E402
-from wdpr_hil.report import write_report  # noqa: E402
-from wdpr_hil.report_figures import pitch_test_figures, simulation_figures  # noqa: E402
-from wdpr_hil.run_record import load_run_record  # noqa: E402
+from wdpr_hil.report.bus_figures import bus_figures  # noqa: E402
+from wdpr_hil.report.run_page import write_report  # noqa: E402
+from wdpr_hil.report.run_figures import pitch_test_figures, simulation_figures  # noqa: E402
+from wdpr_hil.runs.record import load_run_record  # noqa: E402
 
 
 def _timed(fn, repeat):

@@ -8,12 +8,12 @@ import time
 
 import numpy as np
 
-from wdpr_hil import control_law as law
-from wdpr_hil.acceptance import load_acceptance
-from wdpr_hil.gains import load_gains
-from wdpr_hil.rig import load_rig
-from wdpr_hil.sim_run import run_simulation
-from wdpr_hil.trajectory import load_trajectory
+from wdpr_hil.model import control_law as law
+from wdpr_hil.config.acceptance import load_acceptance
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.config.rig import load_rig
+from wdpr_hil.runs.simulation import run_simulation
+from wdpr_hil.config.trajectory import load_trajectory
 from drake_systems.controller import BacksteppingSmcController, _model_args
 from drake_systems.simulation_diagram import home_tensions
 

@@ -4,7 +4,7 @@ Usage::
 
     python benchmarks/uml_vcan_latency.py [--trips 2000] [--warmup 200] [--timeout 600]
 
-Boots UML (wdpr_hil.uml_vcan.run_in_uml) with vcan0 at mtu 72 and runs this script's
+Boots UML (wdpr_hil.testing.uml_vcan.run_in_uml) with vcan0 at mtu 72 and runs this script's
 inner part there: a "ping" process sends a 64-byte CAN FD frame (id 0x100, BRS) through
 a python-can socketcan Bus, an "echo" process (a second OS process with its own Bus)
 sends it back as id 0x101, and the ping side times send -> echoed frame received with
@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from wdpr_hil import uml_vcan  # noqa: E402
+from wdpr_hil.testing import uml_vcan  # noqa: E402
 
 PING_ID, ECHO_ID = 0x100, 0x101
 

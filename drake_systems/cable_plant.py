@@ -3,9 +3,9 @@
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from wdpr_hil.kinematics import cable_lengths, euler_rate_matrix
-from wdpr_hil.period_jitter import PeriodJitter
-from wdpr_hil.plant_dynamics import (E_P, E_Q, E_SIZE, E_TH, E_THD, E_V, E_W,
+from wdpr_hil.model.kinematics import cable_lengths, euler_rate_matrix
+from wdpr_hil.model.period_jitter import PeriodJitter
+from wdpr_hil.model.plant_dynamics import (E_P, E_Q, E_SIZE, E_TH, E_THD, E_V, E_W,
                                      R_SIZE, R_X, R_XD,
                                      elastic_pose_and_rates, elastic_step,
                                      elastic_wire_state, rigid_accelerations,
@@ -42,14 +42,14 @@ class CablePlant(LeafSystem):
 
     Parameters
     ----------
-    rig : wdpr_hil.rig.Rig
+    rig : wdpr_hil.config.rig.Rig
     initial_tensions : (8,) N, tensions at the home pose at rest; the wires'
         rest lengths are set so that the elastic model starts with them.
     wire_model : "elastic" (unilateral elastic wires) or "bilateral_rigid"
         (the paper's eq. 16 with drive Coulomb friction).
     external_wrench : (6,) constant wrench [f; m] on the platform about P in
         W, N and N m (aerodynamic load; zero by default).
-    period_jitter : wdpr_hil.period_jitter.PeriodJitter, optional
+    period_jitter : wdpr_hil.model.period_jitter.PeriodJitter, optional
         Jitter of the control loop's sample instants: period k of the
         mechanism lasts h + j_{k+1} - j_k s instead of h (none by default).
         The offset of the current instant is kept in the discrete state.

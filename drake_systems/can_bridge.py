@@ -3,13 +3,8 @@
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from wdpr_hil.host_link import RigLinkError
+from wdpr_hil.can.host_link import LINK_STATUS_FIELDS, RigLinkError
 
-LINK_STATUS_FIELDS = [
-    "fresh", "feedback_counter", "rig_state", "rig_fault", "rig_fault_axis",
-    "rig_commands_lost", "rig_checksum_errors", "rig_counter_errors", "rig_bad_frames",
-    "host_feedback_lost", "host_feedback_late", "host_bad_checksum", "host_bad_frames",
-    "period_wall_s", "round_trip_s", "pose_residual_m", "fk_iterations"]
 _FRESH = LINK_STATUS_FIELDS.index("fresh")
 _COUNTER = LINK_STATUS_FIELDS.index("feedback_counter")
 _PERIOD_WALL = LINK_STATUS_FIELDS.index("period_wall_s")
@@ -21,14 +16,14 @@ class CanBridge(LeafSystem):
 
     Once per control period, half a period after the controller's sample (so
     the command of sample k is the one the controller has just computed), the
-    bridge hands the torque command to its :class:`wdpr_hil.host_link.HostLink`,
+    bridge hands the torque command to its :class:`wdpr_hil.can.host_link.HostLink`,
     which sends it and collects the rig's feedback of that period.  The pose
     is estimated from the 8 encoder counts by forward kinematics (least
     squares, warm-started from the last pose, wire stretch compensated with
     the commanded tensions) and the pose rate from the wire-length rates.  A
     period without fresh feedback carries the pose and the motor angles forward at
     their last rates (velocities and torques held); the link raises
-    :class:`wdpr_hil.host_link.RigLinkError` (drives disabled first) when
+    :class:`wdpr_hil.can.host_link.RigLinkError` (drives disabled first) when
     feedback stays missing or the rig faults, and so does the bridge when the 8 encoder
     lengths fit no pose (``control.pose_residual_max_m``); that ends the run.
 
@@ -50,9 +45,9 @@ class CanBridge(LeafSystem):
 
     Parameters
     ----------
-    rig : wdpr_hil.rig.Rig
-    link : wdpr_hil.host_link.HostLink, connected (drives enabled)
-    estimator : wdpr_hil.pose_estimation.EncoderPoseEstimator
+    rig : wdpr_hil.config.rig.Rig
+    link : wdpr_hil.can.host_link.HostLink, connected (drives enabled)
+    estimator : wdpr_hil.model.pose_estimation.EncoderPoseEstimator
     first_feedback : RigFeedback received before the drives were enabled (at rest)
     initial_pose : (6,) pose the first estimate starts from, m and rad
     compensate_stretch : bool, use the commanded tensions in the wire model (False:

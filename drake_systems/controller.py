@@ -1,9 +1,9 @@
 """BacksteppingSmcController and NonlinearDisturbanceObserver, and their Diagram.
 
 Both systems take an optional offline Jacobian table
-(:class:`wdpr_hil.jacobian_tables.JacobianTable`, as the paper precomputes J
+(:class:`wdpr_hil.model.jacobian_tables.JacobianTable`, as the paper precomputes J
 and (J^T)^+): with one they call the tabulated kernels of
-:mod:`wdpr_hil.control_law`, which look J, J_dot and (J^T)^+ up instead of
+:mod:`wdpr_hil.model.control_law`, which look J, J_dot and (J^T)^+ up instead of
 computing them from the geometry, and raise ``RuntimeError`` naming the pose
 coordinate when the measured pose leaves the table.  Without one (the
 default) they compute exactly what they computed before tables existed.
@@ -12,8 +12,8 @@ default) they compute exactly what they computed before tables existed.
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from wdpr_hil import control_law as law
-from wdpr_hil.jacobian_tables import JacobianTableError
+from wdpr_hil.model import control_law as law
+from wdpr_hil.model.jacobian_tables import JacobianTableError
 
 
 def _model_args(rig):
@@ -41,7 +41,7 @@ def _raise_out_of_table(system_name, jacobian_table, X, time):
 class NonlinearDisturbanceObserver(LeafSystem):
     """Sampled nonlinear disturbance observer of eq. (25), Q = P X_dot, K = P A^-1.
 
-    See :mod:`wdpr_hil.control_law` for the discretisation.  The estimate
+    See :mod:`wdpr_hil.model.control_law` for the discretisation.  The estimate
     computed at sample k is held in the Context and read by the controller at
     sample k + 1 (one period of computation latency, as on the rig).
 

@@ -12,8 +12,8 @@ from drake_systems.controller import build_controller_subsystem
 from drake_systems.motor_drives import MotorDrives
 from drake_systems.pose_sensor import PoseSensor
 from drake_systems.trajectory_source import DesiredTrajectorySource
-from wdpr_hil.kinematics import wire_jacobian
-from wdpr_hil.tension_distribution import distribute_tensions
+from wdpr_hil.model.kinematics import wire_jacobian
+from wdpr_hil.model.tension_distribution import distribute_tensions
 
 
 def home_tensions(rig, gains):
@@ -74,7 +74,7 @@ def add_drives_and_plant(builder, rig, initial_tensions, wire_model="elastic",
     This is the part of the loop that the rig emulator runs on its own (and
     that the CAN bridge replaces in a HIL Diagram).  Returns (drives, plant);
     ``drives.torque_command_input`` is left unconnected.  ``period_jitter``
-    (a :class:`wdpr_hil.period_jitter.PeriodJitter`) jitters the mechanism's periods.
+    (a :class:`wdpr_hil.model.period_jitter.PeriodJitter`) jitters the mechanism's periods.
     """
     T0 = np.asarray(initial_tensions, dtype=float)
     drives = builder.AddNamedSystem("motor_drives", MotorDrives(rig, rig.mu * T0))

@@ -5,7 +5,7 @@ from pydrake.systems.framework import LeafSystem
 
 
 class DesiredTrajectorySource(LeafSystem):
-    """Evaluates a :class:`wdpr_hil.trajectory.Trajectory` at the context time.
+    """Evaluates a :class:`wdpr_hil.config.trajectory.Trajectory` at the context time.
 
     Output ports
     ------------

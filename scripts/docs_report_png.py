@@ -15,7 +15,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from wdpr_hil.headless_browser import HeadlessChromium  # noqa: E402
+from wdpr_hil.testing.headless_browser import HeadlessChromium  # noqa: E402
 
 
 def main():

@@ -4,7 +4,7 @@
 # 1. System packages for the CAN tests: user-mode-linux (a Linux kernel run as a
 #    program, with vcan.ko/can.ko), kmod (insmod), can-utils (candump/cansend),
 #    iproute2 (ip link), and gcc + libc6-dev, which build the small ptrace shim
-#    wdpr_hil/uml_vcan.py needs on CPUs with a large XSAVE area (AMX).
+#    wdpr_hil/testing/uml_vcan.py needs on CPUs with a large XSAVE area (AMX).
 #    Skipped quickly when they are already installed, so repeated runs are fast;
 #    needs root (or sudo) otherwise.
 # 2. The Python package itself with its test extras.

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # allow running pytest from any directory
     sys.path.insert(0, str(ROOT))
 
-from wdpr_hil.rig import load_rig  # noqa: E402
+from wdpr_hil.config.rig import load_rig  # noqa: E402
 
 RIG_PATH = ROOT / "rigs" / "wind_tunnel_8w.yaml"
 
@@ -29,7 +29,7 @@ def rig_path():
 
 @pytest.fixture(scope="session")
 def rig():
-    """The validated shipped rig (wdpr_hil.rig.Rig)."""
+    """The validated shipped rig (wdpr_hil.config.rig.Rig)."""
     return load_rig(RIG_PATH)
 
 
@@ -41,7 +41,7 @@ def rng():
 
 def _hil_transports():
     """python-can's virtual bus always; SocketCAN where this kernel has vcan0."""
-    from wdpr_hil.uml_vcan import host_has_vcan
+    from wdpr_hil.testing.uml_vcan import host_has_vcan
     from hil_support import VCAN_CHANNEL
     socketcan = pytest.param("socketcan", marks=pytest.mark.socketcan)
     return ["virtual"] + ([socketcan] if host_has_vcan(VCAN_CHANNEL) else [])
@@ -55,7 +55,7 @@ def pytest_generate_tests(metafunc):
 def _socketcan_only_modules():
     """Modules that need a kernel vcan: collected only where one exists (elsewhere
     ``test_socketcan_in_uml.py`` runs them inside user-mode-linux)."""
-    from wdpr_hil.uml_vcan import host_has_vcan
+    from wdpr_hil.testing.uml_vcan import host_has_vcan
     from hil_support import VCAN_CHANNEL
     return [] if host_has_vcan(VCAN_CHANNEL) else ["test_hil_capture.py", "test_hil_paced.py"]
 
@@ -75,7 +75,7 @@ def read_summary(run):
 
 
 def _cli_run(out, *args):
-    from wdpr_hil.cli import main
+    from wdpr_hil.cli.app import main
     assert main([*args, "--out", str(out), "--quiet"]) == 0
     return out
 

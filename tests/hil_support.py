@@ -20,10 +20,10 @@ import can
 import yaml
 
 from drake_systems.simulation_diagram import home_tensions
-from wdpr_hil.gains import load_gains
-from wdpr_hil.mcap_log import IncrementalRunLog
-from wdpr_hil.rig import load_rig, with_period
-from wdpr_hil.rig_emulator import RigEmulator
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.log.mcap_log import IncrementalRunLog
+from wdpr_hil.config.rig import load_rig, with_period
+from wdpr_hil.runs.rig_emulator import RigEmulator
 
 ROOT = Path(__file__).resolve().parents[1]
 GAINS = ROOT / "rigs" / "gains" / "designed_sampled.yaml"
@@ -120,7 +120,7 @@ def socketcan_rig(rig_path, tmp_path, mode, period_s=None):
     """``wdpr-hil emulate-rig`` as its own process on the vcan channel."""
     log_path = tmp_path / "rig_emulator.mcap"
     err_path = tmp_path / "rig_emulator.err"
-    cmd = [sys.executable, "-m", "wdpr_hil.cli", "emulate-rig", "--rig", str(rig_path),
+    cmd = [sys.executable, "-m", "wdpr_hil.cli.app", "emulate-rig", "--rig", str(rig_path),
            "--gains", str(GAINS), "--can-interface", "socketcan", "--can-channel",
            VCAN_CHANNEL, "--mode", mode, "--log", str(log_path), "--once",
            "--idle-exit", "600"] + ([] if period_s is None else ["--period", repr(period_s)])

@@ -5,10 +5,10 @@ import argparse
 import pytest
 from numpy.testing import assert_allclose
 
-from wdpr_hil.bus_load import (BusOverloadError, add_bus_load_arguments, bus_load,
+from wdpr_hil.can.bus_load import (BusOverloadError, add_bus_load_arguments, bus_load,
                                bus_load_for_rig, bus_load_main, frame_bits_worst_case,
                                require_bus_capacity)
-from wdpr_hil.can_protocol import ImacProtocol, default_dbc_path
+from wdpr_hil.can.protocol import ImacProtocol, default_dbc_path
 
 
 # ---------------------------------------------------------------- one frame

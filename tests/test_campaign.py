@@ -16,10 +16,10 @@ from numpy.testing import assert_allclose
 
 from conftest import ROOT, read_summary
 from test_campaign_config import CAMPAIGN_PATH, campaign_variant
-from wdpr_hil.campaign import plant_preflight
-from wdpr_hil.campaign_config import PlantVariation, draw_parameters, load_campaign
-from wdpr_hil.period_jitter import PeriodJitter
-from wdpr_hil.trajectory import load_trajectory
+from wdpr_hil.runs.campaign import plant_preflight
+from wdpr_hil.config.campaign import PlantVariation, draw_parameters, load_campaign
+from wdpr_hil.model.period_jitter import PeriodJitter
+from wdpr_hil.config.trajectory import load_trajectory
 
 PITCH = "rigs/trajectories/pitch_sine.yaml"
 RUN_S = 0.3          # simulated seconds per run: the machinery, not the controller, is tested
@@ -27,7 +27,7 @@ SAMPLES = 4
 
 
 def campaign_command(out, *extra, samples=SAMPLES, duration=RUN_S):
-    return [sys.executable, "-m", "wdpr_hil.cli", "campaign", "--trajectory", PITCH,
+    return [sys.executable, "-m", "wdpr_hil.cli.app", "campaign", "--trajectory", PITCH,
             "--samples", str(samples), "--duration", str(duration), "--out", str(out), *extra]
 
 
@@ -94,7 +94,7 @@ def test_a_record_reproduces_with_its_command(local_campaign, tmp_path):
     words = record["reproduce"].split()
     assert words[:2] == ["wdpr-hil", "simulate"] and words[-2:] == ["--out", "NEW_DIR"]
     again = tmp_path / "again"
-    done = run_cli([sys.executable, "-m", "wdpr_hil.cli", *words[1:-1], str(again),
+    done = run_cli([sys.executable, "-m", "wdpr_hil.cli.app", *words[1:-1], str(again),
                     "--no-report", "--quiet"])
     assert done.returncode == 0, done.stderr
     summary = read_summary(again)

@@ -7,10 +7,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 from conftest import ROOT
-from wdpr_hil.campaign_config import (InvalidDraw, draw_parameters, load_campaign, plant_for,
+from wdpr_hil.config.campaign import (InvalidDraw, draw_parameters, load_campaign, plant_for,
                                       run_seed)
-from wdpr_hil.config_loading import ConfigError
-from wdpr_hil.period_jitter import PeriodJitter
+from wdpr_hil.config.loading import ConfigError
+from wdpr_hil.model.period_jitter import PeriodJitter
 
 CAMPAIGN_PATH = ROOT / "rigs" / "campaigns" / "wind_tunnel_8w_uncertainty.yaml"
 
@@ -176,8 +176,8 @@ def test_the_plant_rig_drives_the_plant_and_the_nominal_rig_the_controller(campa
     controller's commanded tensions are those of its nominal model; a plant with
     another geometry is refused."""
     from drake_systems.simulation_diagram import build_simulation_diagram, home_tensions
-    from wdpr_hil.gains import load_gains
-    from wdpr_hil.trajectory import load_trajectory
+    from wdpr_hil.config.gains import load_gains
+    from wdpr_hil.config.trajectory import load_trajectory
     gains = load_gains(ROOT / "rigs" / "gains" / "designed_sampled.yaml")
     trajectory = load_trajectory(ROOT / "rigs" / "trajectories" / "pitch_sine.yaml")
     heavy = dataclasses.replace(rig, mass_kg=1.5 * rig.mass_kg)

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from html_support import ReportPage, read_page
-from wdpr_hil import report_html as H
-from wdpr_hil.campaign_report import (build_campaign_page, outcome_counts, worst_runs,
+from wdpr_hil.report import html as H
+from wdpr_hil.report.campaign_page import (build_campaign_page, outcome_counts, worst_runs,
                                       write_campaign_report, write_runs_table)
 
 SAMPLES = 10

@@ -15,12 +15,12 @@ import pytest
 from numpy.testing import assert_allclose
 from pydrake.systems.analysis import Simulator
 
-from drake_systems.can_bridge import LINK_STATUS_FIELDS, CanBridge
+from wdpr_hil.can.host_link import LINK_STATUS_FIELDS, CanBridge
 from drake_systems.cable_plant import wire_stretch_for_tension
-from wdpr_hil import kinematics as K
-from wdpr_hil.can_protocol import NUM_AXES, FaultReason, RigFeedback, RigState
-from wdpr_hil.host_link import LinkStatistics
-from wdpr_hil.pose_estimation import EncoderPoseEstimator
+from wdpr_hil.model import kinematics as K
+from wdpr_hil.can.protocol import NUM_AXES, FaultReason, RigFeedback, RigState
+from wdpr_hil.can.host_link import LinkStatistics
+from wdpr_hil.model.pose_estimation import EncoderPoseEstimator
 
 PITCH_RATE_RAD_S = 0.5
 HOME_TENSION_N = 10.0   # the estimator's reference tensions (no stretch compensation)

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from wdpr_hil.can_protocol import (
+from wdpr_hil.can.protocol import (
     DRIVE_ENABLED, DRIVE_FAULT, DRIVE_SPEED_LIMIT, DRIVE_TORQUE_LIMIT, NUM_AXES,
     CommandAssembler, Control, CounterMonitor, EmergencyStop, FaultReason, FeedbackAssembler,
     FrameError, Heartbeat, ImacProtocol, RigFeedback, RigState, TorqueCommand, crc8_j1850,

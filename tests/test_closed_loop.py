@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from wdpr_hil.cli import main
-from wdpr_hil.mcap_log import read_run_mcap
+from wdpr_hil.cli.app import main
+from wdpr_hil.log.mcap_log import read_run_mcap
 
 SUMMARY_KEYS = {"rig", "gains", "trajectory", "target", "duration_s", "control_period_s",
                 "settle_s", "pose_error_max", "pose_error_rms",

@@ -28,13 +28,13 @@ from drake_systems.motor_drives import MotorDrives
 from drake_systems.pose_sensor import PoseSensor
 from drake_systems.simulation_diagram import build_simulation_diagram, home_tensions
 from drake_systems.trajectory_source import DesiredTrajectorySource
-from wdpr_hil import control_law as law
-from wdpr_hil.gains import load_gains
-from wdpr_hil.kinematics import (cable_lengths, rotation_zyx, wire_jacobian,
+from wdpr_hil.model import control_law as law
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.model.kinematics import (cable_lengths, rotation_zyx, wire_jacobian,
                                  wrench_of_tensions)
-from wdpr_hil.plant_dynamics import E_P, E_Q, E_SIZE, E_THD, E_V, E_W
-from wdpr_hil.rig import SensorConfig
-from wdpr_hil.trajectory import load_trajectory
+from wdpr_hil.model.plant_dynamics import E_P, E_Q, E_SIZE, E_THD, E_V, E_W
+from wdpr_hil.config.rig import SensorConfig
+from wdpr_hil.config.trajectory import load_trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 GAINS_PATH = ROOT / "rigs" / "gains" / "designed_sampled.yaml"

@@ -10,10 +10,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from wdpr_hil.acceptance import load_acceptance
-from wdpr_hil.gains import load_gains
-from wdpr_hil.sim_run import run_simulation
-from wdpr_hil.trajectory import load_trajectory
+from wdpr_hil.config.acceptance import load_acceptance
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.runs.simulation import run_simulation
+from wdpr_hil.config.trajectory import load_trajectory
 
 
 @pytest.mark.parametrize("plant_friction_N_m", [0.006, 0.012])

@@ -18,19 +18,19 @@ import numpy as np
 import pytest
 
 from hil_support import RIG_FACTORIES, ROOT, rig_file_variant
-from wdpr_hil import cli
-from drake_systems.can_bridge import LINK_STATUS_FIELDS
+from wdpr_hil.cli import app as cli
+from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
 from drake_systems.simulation_diagram import home_tensions
-from wdpr_hil.acceptance import load_acceptance
-from wdpr_hil.can_protocol import FaultReason, ImacProtocol, RigState
-from wdpr_hil.gains import load_gains
-from wdpr_hil.hil_run import HilSettings, run_hil
-from wdpr_hil.host_link import FaultPlan, HostLink
-from wdpr_hil.mcap_log import read_run_mcap
-from wdpr_hil.rig import load_rig
-from wdpr_hil.run_outputs import write_run_outputs
-from wdpr_hil.run_summary import summarize
-from wdpr_hil.trajectory import load_trajectory
+from wdpr_hil.config.acceptance import load_acceptance
+from wdpr_hil.can.protocol import FaultReason, ImacProtocol, RigState
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.runs.hil import HilSettings, run_hil
+from wdpr_hil.can.host_link import FaultPlan, HostLink
+from wdpr_hil.log.mcap_log import read_run_mcap
+from wdpr_hil.config.rig import load_rig
+from wdpr_hil.runs.outputs import write_run_outputs
+from wdpr_hil.runs.summary import summarize
+from wdpr_hil.config.trajectory import load_trajectory
 
 RIG = ROOT / "rigs" / "wind_tunnel_8w.yaml"
 GAINS = ROOT / "rigs" / "gains" / "designed_sampled.yaml"

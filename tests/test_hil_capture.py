@@ -13,13 +13,13 @@ import can
 import pytest
 
 from hil_support import ROOT, VCAN_CHANNEL, socketcan_rig
-from wdpr_hil.acceptance import load_acceptance
-from wdpr_hil.can_protocol import (CommandAssembler, FeedbackAssembler, Heartbeat,
+from wdpr_hil.config.acceptance import load_acceptance
+from wdpr_hil.can.protocol import (CommandAssembler, FeedbackAssembler, Heartbeat,
                                    ImacProtocol, RigFeedback, TorqueCommand)
-from wdpr_hil.gains import load_gains
-from wdpr_hil.hil_run import HilSettings, run_hil
-from wdpr_hil.rig import load_rig
-from wdpr_hil.trajectory import load_trajectory
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.runs.hil import HilSettings, run_hil
+from wdpr_hil.config.rig import load_rig
+from wdpr_hil.config.trajectory import load_trajectory
 
 pytestmark = pytest.mark.socketcan
 

@@ -4,8 +4,8 @@ import uuid
 
 import pytest
 
-from wdpr_hil import cli
-from wdpr_hil.host_link import FaultPlan
+from wdpr_hil.cli import app as cli
+from wdpr_hil.can.host_link import FaultPlan
 
 from hil_support import ROOT, rig_file_variant
 

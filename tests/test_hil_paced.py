@@ -55,8 +55,8 @@ import numpy as np
 import pytest
 
 from hil_support import ROOT, rig_file_variant, socketcan_rig
-from wdpr_hil import cli
-from wdpr_hil.mcap_log import read_run_log
+from wdpr_hil.cli import app as cli
+from wdpr_hil.log.mcap_log import read_run_log
 
 pytestmark = pytest.mark.socketcan
 

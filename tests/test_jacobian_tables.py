@@ -1,4 +1,4 @@
-"""Tests of the offline Jacobian tables (wdpr_hil/jacobian_tables.py) and of
+"""Tests of the offline Jacobian tables (wdpr_hil/model/jacobian_tables.py) and of
 their use by the controller (control_law tabulated kernels, Drake systems).
 
 Error measure: "relative error" of a matrix M is max|M_table - M_online| /
@@ -37,16 +37,16 @@ from pydrake.systems.analysis import Simulator
 from drake_systems.controller import (BacksteppingSmcController,
                                       NonlinearDisturbanceObserver)
 from drake_systems.simulation_diagram import home_tensions
-from wdpr_hil import control_law as law
-from wdpr_hil import jacobian_tables as JT
-from wdpr_hil.acceptance import load_acceptance
-from wdpr_hil.gains import load_gains
-from wdpr_hil.kinematics import wire_jacobian, wire_jacobian_dot
-from wdpr_hil.nominal_model import (jacobian_and_rate, model_matrices,
+from wdpr_hil.model import control_law as law
+from wdpr_hil.model import jacobian_tables as JT
+from wdpr_hil.config.acceptance import load_acceptance
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.model.kinematics import wire_jacobian, wire_jacobian_dot
+from wdpr_hil.model.nominal_model import (jacobian_and_rate, model_matrices,
                                     model_matrices_from_jacobian)
-from wdpr_hil.rig import load_rig
-from wdpr_hil.sim_run import run_simulation
-from wdpr_hil.trajectory import load_trajectory
+from wdpr_hil.config.rig import load_rig
+from wdpr_hil.runs.simulation import run_simulation
+from wdpr_hil.config.trajectory import load_trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 PITCH_PATH = ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"

@@ -1,7 +1,7 @@
 """Equivalence of the optimised numba kernels with a frozen copy of the originals.
 
-The kernels of ``wdpr_hil/kinematics.py``, ``wdpr_hil/nominal_model.py`` and
-``wdpr_hil/plant_dynamics.py`` were rewritten for speed (scalarised loops,
+The kernels of ``wdpr_hil/model/kinematics.py``, ``wdpr_hil/model/nominal_model.py`` and
+``wdpr_hil/model/plant_dynamics.py`` were rewritten for speed (scalarised loops,
 no small temporaries, explicit 3x3 inverse).  They must compute exactly what
 the original implementation computed.  The *reference* section below is a
 verbatim copy of every original numba kernel of those three modules (only
@@ -44,9 +44,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wdpr_hil import kinematics as K
-from wdpr_hil import nominal_model as NM
-from wdpr_hil import plant_dynamics as PD
+from wdpr_hil.model import kinematics as K
+from wdpr_hil.model import nominal_model as NM
+from wdpr_hil.model import plant_dynamics as PD
 
 if os.environ.get("WDPR_REFERENCE_JIT", "0") == "1":
     from numba import njit
@@ -66,7 +66,7 @@ R_X, R_XD, R_SIZE = 0, 6, 12
 # Reference: the original kernels, frozen.  Do not edit.
 # =====================================================================
 
-# -------- frozen copy of wdpr_hil/kinematics.py
+# -------- frozen copy of wdpr_hil/model/kinematics.py
 @reference_kernel
 def rotation_zyx(rpy):
     """R_WP = Rz(yaw) Ry(pitch) Rx(roll) for ``rpy`` in rad; returns (3, 3)."""
@@ -201,7 +201,7 @@ def wire_jacobian_dot_kernel(p_PA, p_WB, X, Xd):
     return Jd
 
 
-# -------- frozen copy of wdpr_hil/nominal_model.py
+# -------- frozen copy of wdpr_hil/model/nominal_model.py
 @reference_kernel
 def platform_mass_matrix(mass, I_P, X):
     """M(X) = blkdiag(m I3, I_W H): maps the pose acceleration to the
@@ -251,7 +251,7 @@ def model_matrices(p_PA, p_WB, mass, I_P, M0, C0, mu, X, Xd):
     return A, B, J, G
 
 
-# -------- frozen copy of wdpr_hil/plant_dynamics.py
+# -------- frozen copy of wdpr_hil/model/plant_dynamics.py
 @reference_kernel
 def quat_to_rotation(q):
     """R_WP from a unit quaternion q = (w, x, y, z)."""

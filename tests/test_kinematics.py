@@ -1,7 +1,7 @@
-"""Finite-difference and identity checks of wdpr_hil.kinematics (and the
-quaternion helpers of wdpr_hil.plant_dynamics).
+"""Finite-difference and identity checks of wdpr_hil.model.kinematics (and the
+quaternion helpers of wdpr_hil.model.plant_dynamics).
 
-Conventions under test (module docstring of wdpr_hil/kinematics.py):
+Conventions under test (module docstring of wdpr_hil/model/kinematics.py):
 R_WP = Rz(yaw) Ry(pitch) Rx(roll), z axis down, L_dot = J [v; w_world],
 w_world = H rpy_dot, G = blkdiag(I, H), wrench of tensions = -J^T T.
 
@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wdpr_hil import kinematics as K
-from wdpr_hil import plant_dynamics as PD
+from wdpr_hil.model import kinematics as K
+from wdpr_hil.model import plant_dynamics as PD
 
 N_POSES = 25
 EPS = 1e-5

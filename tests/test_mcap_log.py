@@ -1,4 +1,4 @@
-"""Tests of the MCAP run logger ``wdpr_hil.mcap_log``."""
+"""Tests of the MCAP run logger ``wdpr_hil.log.mcap_log``."""
 
 import json
 import logging
@@ -10,7 +10,7 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 from numpy.testing import assert_allclose
 
-from wdpr_hil.mcap_log import (RUN_METADATA_NAME, RUN_METADATA_TOPIC,
+from wdpr_hil.log.mcap_log import (RUN_METADATA_NAME, RUN_METADATA_TOPIC,
                                IncrementalRunLog, SignalGroup, read_run_mcap,
                                write_run_mcap)
 
@@ -338,7 +338,7 @@ def test_incremental_hard_kill_recovers_flushed_chunks(tmp_path, caplog):
     data = copy.read_bytes()
     assert data[-8:] != MAGIC  # no footer: really a truncated file
 
-    with caplog.at_level(logging.WARNING, logger="wdpr_hil.mcap_log"):
+    with caplog.at_level(logging.WARNING, logger="wdpr_hil.log.mcap_log"):
         read, metadata = read_run_mcap(copy)
     assert "no footer" in caplog.text
     assert metadata == {"rig": "wdpr8"}

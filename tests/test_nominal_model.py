@@ -1,4 +1,4 @@
-"""Checks of the controller's nominal model (wdpr_hil.nominal_model) against
+"""Checks of the controller's nominal model (wdpr_hil.model.nominal_model) against
 the physics it claims to condense, and against the rigid plant kernel.
 
 The consistent-sign model (docs/model.md):
@@ -12,9 +12,9 @@ import itertools
 import numpy as np
 from numpy.testing import assert_allclose
 
-from wdpr_hil import kinematics as K
-from wdpr_hil import nominal_model as NM
-from wdpr_hil import plant_dynamics as PD
+from wdpr_hil.model import kinematics as K
+from wdpr_hil.model import nominal_model as NM
+from wdpr_hil.model import plant_dynamics as PD
 
 # Central differences along a curve: step 1e-5 s gives truncation
 # ~eps^2/6 |f'''| <= 1e-9 relative and rounding ~1e-11 relative (see

@@ -1,7 +1,7 @@
-"""Tests of wdpr_hil.observer_design: eq. (38), the sampling constraint, Y (eq. 50).
+"""Tests of wdpr_hil.design.observer_lmi: eq. (38), the sampling constraint, Y (eq. 50).
 
 The independent checks rebuild A, B and the matrices from
-``wdpr_hil.nominal_model`` and ``wdpr_hil.control_law`` directly instead of
+``wdpr_hil.model.nominal_model`` and ``wdpr_hil.model.control_law`` directly instead of
 reusing the module's helpers.
 """
 
@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wdpr_hil import observer_design as od
-from wdpr_hil.control_law import OBS_BACKWARD, OBS_FORWARD, observer_gains
-from wdpr_hil.gains import load_gains
-from wdpr_hil.nominal_model import effective_damping, effective_inertia
-from wdpr_hil.trajectory import load_trajectory
+from wdpr_hil.design import observer_lmi as od
+from wdpr_hil.model.control_law import OBS_BACKWARD, OBS_FORWARD, observer_gains
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.model.nominal_model import effective_damping, effective_inertia
+from wdpr_hil.config.trajectory import load_trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE2 = ROOT / "rigs" / "gains" / "paper_table2.yaml"

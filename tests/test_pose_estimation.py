@@ -1,4 +1,4 @@
-"""Checks of wdpr_hil.pose_estimation: forward kinematics from wire lengths,
+"""Checks of wdpr_hil.model.pose_estimation: forward kinematics from wire lengths,
 wire lengths from encoder counts (with the plant's elastic wire model) and
 the pose rate from wire-length rates.
 
@@ -30,8 +30,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wdpr_hil import kinematics as K
-from wdpr_hil import pose_estimation as PE
+from wdpr_hil.model import kinematics as K
+from wdpr_hil.model import pose_estimation as PE
 
 N_POSES = 40
 PITCH_RANGE_RAD = np.radians(35.0)
@@ -282,7 +282,7 @@ def test_stretch_compensation(rig, estimator, rng):
 def plant_and_tensions(rig):
     from drake_systems.cable_plant import CablePlant
     from drake_systems.simulation_diagram import home_tensions
-    from wdpr_hil.gains import load_gains
+    from wdpr_hil.config.gains import load_gains
     gains = load_gains(Path(__file__).resolve().parents[1] / "rigs" / "gains"
                        / "designed_sampled.yaml")
     T0 = home_tensions(rig, gains)

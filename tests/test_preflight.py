@@ -11,16 +11,16 @@ import pytest
 from numpy.testing import assert_allclose
 
 from conftest import RIG_PATH, ROOT
-from wdpr_hil.cli import main as cli_main
-from wdpr_hil.kinematics import wire_jacobian, wrench_of_tensions
-from wdpr_hil.nominal_model import inverse_dynamics_torque_residual
+from wdpr_hil.cli.app import main as cli_main
+from wdpr_hil.model.kinematics import wire_jacobian, wrench_of_tensions
+from wdpr_hil.model.nominal_model import inverse_dynamics_torque_residual
 from wdpr_hil.json_values import json_safe
-from wdpr_hil.preflight import (check_trajectory, dip_minima, intervals,
+from wdpr_hil.design.preflight import (check_trajectory, dip_minima, intervals,
                                 sample_times, wire_crossings)
-from wdpr_hil.rig import load_rig
-from wdpr_hil.segment_distance import segment_distance, signed_line_distance
-from wdpr_hil.trajectory import load_trajectory
-from wdpr_hil.wrench_feasibility import (controller_tensions, drive_torques,
+from wdpr_hil.config.rig import load_rig
+from wdpr_hil.design.segment_distance import segment_distance, signed_line_distance
+from wdpr_hil.config.trajectory import load_trajectory
+from wdpr_hil.design.wrench_feasibility import (controller_tensions, drive_torques,
                                          max_margin_tensions, motor_rates, required_wrench,
                                          sample_kinematics, static_wrench, wires_at_bounds)
 
@@ -395,7 +395,7 @@ def test_six_dof_sine_wires_cross(six_dof_result):
 # ------------------------------------------------------------ the command line
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "wdpr_hil.cli", "check-trajectory", *args],
+    return subprocess.run([sys.executable, "-m", "wdpr_hil.cli.app", "check-trajectory", *args],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
 
 
@@ -428,8 +428,8 @@ def test_cli_text_options_and_errors(capsys):
 
 
 def test_command_module_imports_nothing_heavy():
-    code = ("import sys, wdpr_hil.preflight_command; "
-            "print(sorted(m for m in ('scipy', 'numba', 'pydrake', 'wdpr_hil.preflight') "
+    code = ("import sys, wdpr_hil.cli.check_trajectory; "
+            "print(sorted(m for m in ('scipy', 'numba', 'pydrake', 'wdpr_hil.design.preflight') "
             "if m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                           text=True, timeout=60)

@@ -16,11 +16,11 @@ from numpy.testing import assert_allclose
 
 from conftest import REPORT_RUN_S, ROOT, read_summary
 from html_support import read_page
-from wdpr_hil import cli
-from wdpr_hil.mcap_log import read_run_log, write_run_mcap
-from wdpr_hil.figure_drawing import DIVERGED_MAGNITUDE, envelope, show_divergence
-from wdpr_hil.report_figures import RAD_TO_DEG, pitch_test_figures
-from wdpr_hil.run_record import load_run_record
+from wdpr_hil.cli import app as cli
+from wdpr_hil.log.mcap_log import read_run_log, write_run_mcap
+from wdpr_hil.report.drawing import DIVERGED_MAGNITUDE, envelope, show_divergence
+from wdpr_hil.report.run_figures import RAD_TO_DEG, pitch_test_figures
+from wdpr_hil.runs.record import load_run_record
 
 PITCH_FIGURES = ["fig13_pose_tracking", "fig14_pose_error", "fig15_motor1_velocity",
                  "fig16_motor1_velocity_error", "fig17_motor1_torque"]
@@ -227,11 +227,11 @@ def test_no_report_writes_the_run_only(tmp_path):
 def test_a_failing_report_keeps_the_run(tmp_path, monkeypatch, capsys):
     """When drawing the report fails, the run's summary and log are complete, the exit
     code is 5 and the message says how to make the report again."""
-    import wdpr_hil.report
+    import wdpr_hil.report.run_page
 
     def broken(*_):
         raise RuntimeError("no figures today")
-    monkeypatch.setattr(wdpr_hil.report, "write_report", broken)
+    monkeypatch.setattr(wdpr_hil.report.run_page, "write_report", broken)
     out = tmp_path / "run"
     assert cli.main(["pitch-test", "--duration", "0.05", "--out", str(out), "--quiet"]) == 5
     err = capsys.readouterr().err
@@ -331,7 +331,7 @@ def test_figures_13_to_17_draw_the_logged_signals(sim_pitch_report_run):
 
 
 def test_simulation_figures_draw_every_pose_axis(simulate_report_run):
-    from wdpr_hil.report_figures import simulation_figures
+    from wdpr_hil.report.run_figures import simulation_figures
     figures = {f.slug: f for f in simulation_figures(load_run_record(simulate_report_run))}
     assert figures["fig03_pose"].sources == [
         f"/pose/{kind}.{axis}" for axis in ("x_m", "roll_rad", "y_m", "pitch_rad", "z_m",
@@ -433,7 +433,7 @@ def test_hil_report_counts_the_periods_without_feedback(tmp_path):
     stats = read_page(out / "index.html").table_dict("bus-statistics")
     assert stats["periods without fresh feedback"] == str(bus["periods_without_feedback"])
     assert stats["frames dropped (injected)"] == str(bus["frames_dropped_injected"])
-    from wdpr_hil.bus_figures import bus_figures
+    from wdpr_hil.report.bus_figures import bus_figures
     link = {f.slug: f for f in bus_figures(load_run_record(out))}["bus_link_over_time"]
     misses = next(t for t in link.traces if t.source == "/bus/link_status.fresh")
     assert misses.y[-1] == bus["periods_without_feedback"]

@@ -12,8 +12,8 @@ import re
 import pytest
 
 from conftest import read_summary
-from wdpr_hil import cli
-from wdpr_hil.headless_browser import HeadlessChromium
+from wdpr_hil.cli import app as cli
+from wdpr_hil.testing.headless_browser import HeadlessChromium
 
 
 @pytest.fixture(scope="module")

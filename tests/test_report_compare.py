@@ -2,9 +2,9 @@
 
 from conftest import read_summary
 from html_support import read_page
-from wdpr_hil import cli
-from wdpr_hil.report_compare import comparison_figures
-from wdpr_hil.run_record import load_run_record
+from wdpr_hil.cli import app as cli
+from wdpr_hil.report.compare import comparison_figures
+from wdpr_hil.runs.record import load_run_record
 
 
 def test_compare_sim_against_hil(sim_pitch_report_run, hil_pitch_report_run, tmp_path):

@@ -14,9 +14,9 @@ import pytest
 import yaml
 from numpy.testing import assert_allclose
 
-from wdpr_hil.config_loading import ConfigError
-from wdpr_hil.kinematics import wire_jacobian
-from wdpr_hil.rig import load_rig
+from wdpr_hil.config.loading import ConfigError
+from wdpr_hil.model.kinematics import wire_jacobian
+from wdpr_hil.config.rig import load_rig
 
 
 def _numbers_as_floats(node):

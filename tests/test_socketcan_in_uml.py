@@ -1,7 +1,7 @@
 """The SocketCAN cases of the HIL tests, on a real kernel vcan inside user-mode-linux.
 
 This machine's kernel has no CAN, so CI gets its vcan from user-mode-linux
-(``wdpr_hil.uml_vcan``, installed by ``scripts/install.sh``): this test boots
+(``wdpr_hil.testing.uml_vcan``, installed by ``scripts/install.sh``): this test boots
 it, brings up ``vcan0`` (mtu 72) and runs every test marked ``socketcan`` there
 (the shared HIL body of ``test_hil.py`` over python-can's ``socketcan``
 interface with the emulator as its own process, the candump capture, the
@@ -15,8 +15,8 @@ import sys
 import pytest
 
 from hil_support import ROOT, VCAN_CHANNEL
-from wdpr_hil import cli
-from wdpr_hil.uml_vcan import host_has_vcan, run_in_uml, running_inside_uml
+from wdpr_hil.cli import app as cli
+from wdpr_hil.testing.uml_vcan import host_has_vcan, run_in_uml, running_inside_uml
 
 SOCKETCAN_MODULES = ["tests/test_hil.py", "tests/test_hil_capture.py", "tests/test_hil_paced.py"]
 # socketcan cases: test_hil.py's 15 over socketcan, the capture, the paced run

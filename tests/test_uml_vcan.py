@@ -1,4 +1,4 @@
-"""Tests of wdpr_hil.uml_vcan that really boot user-mode-linux (no mocking).
+"""Tests of wdpr_hil.testing.uml_vcan that really boot user-mode-linux (no mocking).
 
 Boots are shared: one guest runs CHECK_SCRIPT, which does several checks (vcan0 with
 mtu 72, the heavy imports, a CAN FD and a classic round trip between two python-can
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from wdpr_hil import uml_vcan
+from wdpr_hil.testing import uml_vcan
 
 ROOT = Path(__file__).resolve().parents[1]
 CHECK_OK = 42
@@ -174,9 +174,9 @@ def test_timeout_kills_guest(uml_ok, tmp_path, private_tmp):
 
 
 def test_cli_propagates_exit_code(uml_ok, tmp_path):
-    """python3 -m wdpr_hil.uml_vcan -- CMD: streams output, exits with CMD's code."""
+    """python3 -m wdpr_hil.cli.uml_vcan -- CMD: streams output, exits with CMD's code."""
     proc = subprocess.run(
-        [sys.executable, "-m", "wdpr_hil.uml_vcan", "--timeout", "60", "--no-fd", "--",
+        [sys.executable, "-m", "wdpr_hil.cli.uml_vcan", "--timeout", "60", "--no-fd", "--",
          "sh", "-c", "cat /sys/class/net/vcan0/mtu; exit 5"],
         cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 5, proc.stderr

@@ -1,0 +1,256 @@
+"""``wdpr-hil simulate`` and ``wdpr-hil pitch-test``: a closed-loop run in simulation or
+over CAN (HIL), its summary, log and report."""
+
+import json
+import platform
+import shlex
+import sys
+from datetime import datetime, timezone
+
+from wdpr_hil.cli.arguments import (add_input_arguments, input_file, nonnegative_int,
+                                    positive_float)
+from wdpr_hil.cli.check_trajectory import check_before_run
+from wdpr_hil.errors import JacobianTableError
+
+
+def add_run_arguments(parser, trajectory_default=None):
+    add_input_arguments(parser, trajectory_default=trajectory_default)
+    parser.add_argument("--duration", type=positive_float, default=None,
+                        help="simulated seconds (default: the trajectory's duration_s)")
+    parser.add_argument("--wire-model", default="elastic",
+                        choices=["elastic", "bilateral_rigid"],
+                        help="plant wire model (default: elastic, unilateral)")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+    parser.add_argument("--no-report", action="store_true",
+                        help="write summary.json and run.mcap only (`wdpr-hil report` makes "
+                             "the report later)")
+    parser.add_argument("--jacobian-table", default=None,
+                        help="offline J / (J^T)^+ table (`wdpr-hil tables build`); "
+                             "HIL runs use (and build if missing) the default table of the "
+                             "rig and trajectory")
+    parser.add_argument("--period", type=positive_float, default=None,
+                        help="control period override, s (default: the rig's)")
+    parser.add_argument("--campaign", type=input_file("campaign"), default=None,
+                        help="simulation only: draw the plant's parameters as run "
+                             "--campaign-run of this campaign file (`wdpr-hil campaign`)")
+    parser.add_argument("--campaign-seed", type=int, default=None,
+                        help="seed of that campaign (default: the campaign file's)")
+    parser.add_argument("--campaign-run", type=nonnegative_int, default=None,
+                        help="index of the campaign run to reproduce")
+
+
+def add_hil_arguments(parser):
+    parser.add_argument("--target", choices=["sim", "hil"], default="sim",
+                        help="sim (the plant model) or hil (the rig, or its emulator, over CAN)")
+    parser.add_argument("--can-interface", default=None,
+                        help="python-can interface for --target hil (socketcan, virtual, ...)")
+    parser.add_argument("--can-channel", default=None, help="CAN channel, e.g. vcan0")
+    parser.add_argument("--mode", choices=["lockstep", "paced"], default="paced",
+                        help="HIL: paced to the wall clock (default) or lockstep with an "
+                             "emulator in lock-step mode")
+    parser.add_argument("--inject-fault", action="append", default=[],
+                        metavar="KIND[@T]",
+                        help="HIL fault injection on the host side: drop=FRACTION, "
+                             "corrupt-checksum@T, stop-commands@T, unknown-frame@T, "
+                             "wrong-length@T, emergency-stop@T, encoder-slip@T (repeatable)")
+    parser.add_argument("--fault-seed", type=nonnegative_int, default=0,
+                        help="seed of the random frame drops")
+    parser.add_argument("--realtime-priority", type=nonnegative_int, default=0, metavar="N",
+                        help="HIL: run the loop under SCHED_FIFO at priority N (needs root or "
+                             "CAP_SYS_NICE; default 0: normal scheduling)")
+    parser.add_argument("--connect-timeout", type=positive_float, default=10.0,
+                        help="HIL: seconds to wait for the rig to answer (default 10)")
+    parser.add_argument("--force", action="store_true",
+                        help="HIL: start even though the trajectory fails its pre-flight "
+                             "check (`wdpr-hil check-trajectory`); recorded in the summary")
+
+
+def software_versions():
+    import importlib.metadata as md
+    versions = {"python": platform.python_version()}
+    for name in ("wdpr-hil", "drake", "numpy", "scipy", "numba", "cvxpy", "python-can",
+                 "cantools", "mcap", "matplotlib"):
+        try:
+            versions[name] = md.version(name)
+        except md.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+# The options of simulate / pitch-test that a reproducing command spells out (--out and
+# --quiet are left to the person running it again).
+RUN_OPTIONS = ["target", "rig", "gains", "trajectory", "acceptance", "duration", "wire_model",
+               "period", "jacobian_table", "campaign", "campaign_seed", "campaign_run",
+               "can_interface", "can_channel", "mode", "inject_fault", "fault_seed",
+               "connect_timeout", "realtime_priority", "force"]
+
+
+HIL_OPTIONS = {"can_interface", "can_channel", "mode", "inject_fault", "fault_seed",
+               "connect_timeout", "realtime_priority", "force"}
+
+
+def reproducing_command(args, duration, target):
+    """The command that runs this run again, every option spelled out (the defaults of
+    the day included), with ``--out NEW_DIR`` so it does not overwrite this run."""
+    words = ["wdpr-hil", args.command]
+    for name in RUN_OPTIONS:
+        value = duration if name == "duration" else getattr(args, name, None)
+        if (value is None or value == [] or value is False
+                or (target != "hil" and name in HIL_OPTIONS)):
+            continue
+        flag = "--" + name.replace("_", "-")
+        if value is True:
+            words.append(flag)
+            continue
+        for item in value if isinstance(value, list) else [value]:
+            words += [flag, repr(item) if isinstance(item, float) else str(item)]
+    return " ".join(shlex.quote(w) for w in words + ["--out", "NEW_DIR"])
+
+
+def jacobian_table_of_run(args, rig, trajectory, target):
+    """(table, path) the run uses: --jacobian-table, or for HIL the default one (built
+    when missing or made for another rig); (None, None) for a simulation without."""
+    from wdpr_hil.cli.tables import default_table_path
+    from wdpr_hil.model.jacobian_tables import build_jacobian_table, load_jacobian_table
+    if args.jacobian_table is not None:
+        return load_jacobian_table(args.jacobian_table, rig), str(args.jacobian_table)
+    if target != "hil":
+        return None, None
+    path = default_table_path(rig, trajectory)
+    try:
+        return load_jacobian_table(path, rig), str(path)
+    except (FileNotFoundError, JacobianTableError) as why:
+        print(f"wdpr-hil: building the Jacobian table {path} ({why})", file=sys.stderr)
+        table = build_jacobian_table(rig, trajectory)
+        table.save(path)
+        return table, str(path)
+
+
+def plant_of_run(args, rig, target):
+    """(plant, campaign_run) of a simulation: the rig with its aerodynamic load and no
+    jitter, or with --campaign the plant of run --campaign-run drawn as the campaign drew
+    it, and the summary's ``campaign_run`` entry (None without --campaign)."""
+    from wdpr_hil.config.campaign import PlantVariation
+    from wdpr_hil.model.period_jitter import PeriodJitter
+    if args.campaign is None:
+        if args.campaign_seed is not None or args.campaign_run is not None:
+            raise ValueError("--campaign-seed and --campaign-run need --campaign")
+        return PlantVariation(plant_rig=rig, external_wrench=rig.aero_wrench_W,
+                              period_jitter=PeriodJitter()), None
+    if target != "sim":
+        raise ValueError("--campaign draws a simulated plant: only with --target sim")
+    if args.campaign_run is None:
+        raise ValueError("--campaign needs --campaign-run K (K >= 0)")
+    from wdpr_hil.config.campaign import draw_parameters, load_campaign, plant_for
+    campaign = load_campaign(args.campaign)
+    seed = campaign.seed if args.campaign_seed is None else args.campaign_seed
+    parameters = draw_parameters(campaign, rig, args.campaign_run, seed)
+    return plant_for(rig, parameters), {
+        "campaign": args.campaign, "campaign_sha256": campaign.sha256, "seed": seed,
+        "index": args.campaign_run, "parameters": parameters}
+
+
+def run_simulation_command(args, target="sim"):
+    """simulate / pitch-test: run (sim or HIL), summarise, write outputs."""
+    from wdpr_hil.config.acceptance import load_acceptance
+    from wdpr_hil.config.gains import load_gains
+    from wdpr_hil.config.rig import load_rig, with_period
+    from wdpr_hil.runs.outputs import write_run_outputs
+    from wdpr_hil.runs.summary import summarize
+    from wdpr_hil.runs.simulation import run_simulation
+    from wdpr_hil.config.trajectory import load_trajectory
+
+    rig = with_period(load_rig(args.rig), args.period)
+    gains = load_gains(args.gains)
+    trajectory = load_trajectory(args.trajectory)
+    acceptance = load_acceptance(args.acceptance)
+    duration = args.duration if args.duration is not None else trajectory.duration_s
+    plant, campaign_run = plant_of_run(args, rig, target)
+    preflight = check_before_run(rig, gains, trajectory, duration, hil=target == "hil",
+                                 force=getattr(args, "force", False))
+    if campaign_run is not None:   # and the drawn plant's, as the campaign recorded it
+        from wdpr_hil.runs.campaign import plant_preflight
+        campaign_run["plant_preflight"] = plant_preflight(plant, trajectory,
+                                                          gains.tension_reference_N, duration)
+    table, table_path = jacobian_table_of_run(args, rig, trajectory, target)
+    progress = None if args.quiet else sys.stderr
+    bus = None
+    if target == "hil":
+        from wdpr_hil.runs.hil import HilSettings, run_hil
+        from wdpr_hil.can.host_link import FaultPlan
+        if not args.can_interface or not args.can_channel:
+            raise ValueError("--target hil needs --can-interface and --can-channel")
+        settings = HilSettings(interface=args.can_interface, channel=args.can_channel,
+                               mode=args.mode, connect_timeout_s=args.connect_timeout)
+        plan = FaultPlan.parse(args.inject_fault, seed=args.fault_seed)
+        from wdpr_hil.runs.rig_emulator import request_realtime_priority
+        request_realtime_priority(args.realtime_priority, who="wdpr-hil")
+        print(f"wdpr-hil: {trajectory.name} for {duration:g} s, rig {rig.name}, gains "
+              f"{gains.name}, HIL over {settings.interface}:{settings.channel} "
+              f"({settings.mode}, {rig.can.variant}, {rig.period_s * 1e3:g} ms), "
+              f"faults: {plan.describe()}", file=sys.stderr)
+        result, bus = run_hil(rig, gains, trajectory, duration, acceptance, settings, plan,
+                              table, progress=progress)
+        wire_model = "rig"
+    else:
+        print(f"wdpr-hil: {trajectory.name} for {duration:g} s, rig {rig.name}, gains "
+              f"{gains.name}, {args.wire_model} wires, {target}", file=sys.stderr)
+        result = run_simulation(rig, gains, trajectory, duration, acceptance, args.wire_model,
+                                progress=progress, jacobian_table=table,
+                                external_wrench=plant.external_wrench,
+                                plant_rig=plant.plant_rig, period_jitter=plant.period_jitter)
+        wire_model = args.wire_model
+    summary = summarize(result, rig, gains, trajectory, acceptance, duration,
+                        wire_model, target=target)
+    summary["jacobian_table"] = table_path
+    summary["preflight"] = preflight
+    if target == "sim":   # the load the simulated plant carried (on the rig: the wind's)
+        summary["aero_wrench_W"] = [float(v) for v in plant.external_wrench]
+    if campaign_run is not None:
+        summary["campaign_run"] = campaign_run
+    if bus is not None:
+        summary["bus"] = bus
+    metadata = {"command": " ".join(shlex.quote(a) for a in ["wdpr-hil", *args.argv]),
+                "reproduce": reproducing_command(args, duration, target),
+                "run_kind": args.command, "acceptance": str(args.acceptance),
+                "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                "rig": rig.path, "rig_sha256": rig.sha256, "gains": gains.path,
+                "trajectory": trajectory.path, "target": target,
+                "wire_model": wire_model, "control_period_s": repr(rig.period_s),
+                "software": json.dumps(software_versions())}
+    inputs = {"rig": rig.path, "gains": gains.path, "trajectory": trajectory.path,
+              "acceptance": args.acceptance}
+    if target == "hil":
+        inputs["can_database"] = rig.dbc_path
+    summary_path, mcap_path = write_run_outputs(args.out, result, rig, summary, metadata,
+                                                input_files=inputs)
+    for c in summary["criteria"]:
+        print(f"  {'PASS' if c['pass'] else 'FAIL'}  {c['name']}: {c['value']:.6g} "
+              f"(limit {c['limit']})" if isinstance(c["value"], float) else
+              f"  {'PASS' if c['pass'] else 'FAIL'}  {c['name']}: {c['value']}")
+    if bus is not None:
+        print(f"  bus: {bus['frames_sent']} frames sent, {bus['frames_received']} received, "
+              f"{bus['feedback_lost']} feedback lost, {bus['feedback_late']} late, "
+              f"{bus['bad_checksum']} bad checksums, {bus['deadline_misses']} deadline misses; "
+              f"rig: {bus.get('rig_commands_lost')} commands lost, "
+              f"{bus.get('rig_checksum_errors')} checksum errors, "
+              f"{bus.get('rig_bad_frames')} bad frames")
+    print(f"  {summary['stop_reason']}; realtime factor {summary['realtime_factor']:.2f}; "
+          f"{'PASS' if summary['pass'] else 'FAIL'}")
+    if args.no_report:
+        print(f"  wrote {summary_path} and {mcap_path} (no report: --no-report)")
+        return 0
+    if not args.quiet:
+        print("wdpr-hil: writing the report (index.html) ...", file=sys.stderr)
+    from wdpr_hil.report.run_page import discard_report, write_report
+    try:
+        report_path = write_report(mcap_path, args.out)
+    except Exception as err:  # noqa: BLE001 - the run's outputs are already safe on disk
+        discard_report(args.out)  # no earlier run's page next to this run's outputs
+        print(f"wdpr-hil: the report failed ({type(err).__name__}: {err}); the run's "
+              f"{summary_path} and {mcap_path} are complete: make the report again with "
+              f"`wdpr-hil report {mcap_path} --out {args.out}`", file=sys.stderr)
+        return 5
+    print(f"  wrote {summary_path}, {mcap_path} and {report_path}")
+    return 0

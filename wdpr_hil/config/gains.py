@@ -1,0 +1,155 @@
+"""Gain sets of the observer and controller: schema of ``rigs/gains/*.yaml``."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from wdpr_hil.config.loading import ConfigError, load_typed, require_shape
+
+SWITCHING_KINDS = ("sgn", "boundary_layer")
+TORQUE_MAPS = ("pseudo_inverse", "tension_distribution")
+DISCRETISATIONS = ("forward_euler", "backward_euler")
+
+
+@dataclasses.dataclass
+class GainsConfig:
+    # Name of the gain set.
+    name: str = ""
+    # Gamma: diagonal of the sliding surface s = e_dot + Gamma e (eq. 40), 1/s.
+    Gamma: list[float] = dataclasses.field(default_factory=list)
+    # kappa: diagonal of s1 = kappa z1 + z2 (eq. 43), 1/s.
+    kappa: list[float] = dataclasses.field(default_factory=list)
+    # chi: diagonal switching gain of eq. (48), N m.
+    chi: list[float] = dataclasses.field(default_factory=list)
+    # eta: bound on ||A_dot|| used in the observer LMI (eq. 38), N m s.
+    eta: float = 0.0
+    # P: observer matrix (Q = P X_dot, K = P A^-1), 6 x 6, N m s per pose unit.
+    P: list[list[float]] = dataclasses.field(default_factory=list)
+    # Pi: diagonal of the observer convergence matrix (eq. 34).
+    Pi: list[float] = dataclasses.field(default_factory=list)
+    # K_P: diagonal of the Lyapunov gain of eq. (49)-(50), N m s per pose unit.
+    K_P: list[float] = dataclasses.field(default_factory=list)
+    # Add -K_P s1 to the control law (eq. 49 needs it; the printed eq. 48 omits it).
+    sliding_feedback_in_law: bool = False
+    # Switching term: "sgn" (paper) or "boundary_layer" (sat(s1 / width)).
+    switching: str = "sgn"
+    # Boundary-layer width per axis, pose units per s (used by "boundary_layer").
+    boundary_layer_width: list[float] = dataclasses.field(default_factory=list)
+    # 6-D command to 8 torques: "pseudo_inverse" (paper) or "tension_distribution".
+    torque_map: str = "pseudo_inverse"
+    # Reference tension of the tension distribution, N.
+    tension_reference_N: float = 0.0
+    # The controller's initial estimate of each drive's Coulomb friction, N m (0: none).
+    friction_compensation_N_m: float = 0.0
+    # Rate of the friction identification from the observer's estimate, 1/s (0: fixed estimates).
+    friction_adaptation_rate_per_s: float = 0.0
+    # Identification pauses this long after any drive's reference speed changes sign, s.
+    friction_adaptation_hold_s: float = 0.0
+    # Upper bound of the adapted friction estimates, N m.
+    friction_compensation_max_N_m: float = 0.0
+    # Speed below which the friction compensation fades out (tanh), rad/s.
+    friction_slip_speed_rad_s: float = 1.0
+    # Drive-mode damping: torque per (rigid-model motor speed - measured speed), N m s/rad.
+    drive_damping_N_m_s_per_rad: float = 0.0
+    # Use the disturbance observer's estimate in the law.
+    observer_enabled: bool = True
+    # Discretisation of the observer: "forward_euler" or "backward_euler".
+    observer_discretisation: str = "backward_euler"
+
+
+@dataclasses.dataclass(frozen=True)
+class Gains:
+    """A validated gain set with numpy arrays (see :class:`GainsConfig`)."""
+
+    path: str
+    name: str
+    Gamma: np.ndarray
+    kappa: np.ndarray
+    chi: np.ndarray
+    eta: float
+    P: np.ndarray
+    Pi: np.ndarray
+    K_P: np.ndarray
+    sliding_feedback_in_law: bool
+    switching: str
+    boundary_layer_width: np.ndarray
+    torque_map: str
+    tension_reference_N: float
+    friction_compensation_N_m: float
+    friction_adaptation_rate_per_s: float
+    friction_adaptation_hold_s: float
+    friction_compensation_max_N_m: float
+    friction_slip_speed_rad_s: float
+    drive_damping_N_m_s_per_rad: float
+    observer_enabled: bool
+    observer_discretisation: str
+    config: GainsConfig
+
+    @property
+    def vartheta(self):
+        """kappa + Gamma (diagonal), 1/s."""
+        return self.kappa + self.Gamma
+
+
+def _choice(path, field, value, allowed):
+    if value not in allowed:
+        raise ConfigError(path, field, f"must be one of {allowed}, got {value!r}")
+    return value
+
+
+def _positive_vector(path, field, value):
+    arr = require_shape(path, field, value, (6,))
+    if np.any(arr <= 0):
+        raise ConfigError(path, field, "every entry must be > 0")
+    return arr
+
+
+def load_gains(path) -> Gains:
+    """Load and validate a gain file; errors name the file and the field."""
+    path = Path(path)
+    c = load_typed(path, GainsConfig)
+    P = require_shape(path, "P", c.P, (6, 6))
+    if np.min(np.linalg.eigvalsh(0.5 * (P + P.T))) < 0:
+        raise ConfigError(path, "P", "symmetric part must be positive semi-definite")
+    chi = require_shape(path, "chi", c.chi, (6,))
+    if np.any(chi < 0):
+        raise ConfigError(path, "chi", "entries must be >= 0")
+    for field, value in [("friction_compensation_N_m", c.friction_compensation_N_m),
+                         ("drive_damping_N_m_s_per_rad", c.drive_damping_N_m_s_per_rad),
+                         ("tension_reference_N", c.tension_reference_N),
+                         ("friction_adaptation_rate_per_s",
+                          c.friction_adaptation_rate_per_s),
+                         ("friction_compensation_max_N_m", c.friction_compensation_max_N_m),
+                         ("friction_adaptation_hold_s", c.friction_adaptation_hold_s),
+                         ("eta", c.eta)]:
+        if not np.isfinite(value) or value < 0:
+            raise ConfigError(path, field, f"must be finite and >= 0, got {value}")
+    if c.friction_compensation_max_N_m < c.friction_compensation_N_m:
+        raise ConfigError(path, "friction_compensation_max_N_m",
+                          "must be >= friction_compensation_N_m")
+    if not c.friction_slip_speed_rad_s > 0:
+        raise ConfigError(path, "friction_slip_speed_rad_s", "must be > 0")
+    return Gains(
+        path=str(path), name=c.name,
+        Gamma=_positive_vector(path, "Gamma", c.Gamma),
+        kappa=_positive_vector(path, "kappa", c.kappa),
+        chi=chi, eta=float(c.eta), P=P,
+        Pi=_positive_vector(path, "Pi", c.Pi),
+        K_P=_positive_vector(path, "K_P", c.K_P),
+        sliding_feedback_in_law=bool(c.sliding_feedback_in_law),
+        switching=_choice(path, "switching", c.switching, SWITCHING_KINDS),
+        boundary_layer_width=_positive_vector(path, "boundary_layer_width",
+                                              c.boundary_layer_width),
+        torque_map=_choice(path, "torque_map", c.torque_map, TORQUE_MAPS),
+        tension_reference_N=float(c.tension_reference_N),
+        friction_compensation_N_m=float(c.friction_compensation_N_m),
+        friction_adaptation_rate_per_s=float(c.friction_adaptation_rate_per_s),
+        friction_adaptation_hold_s=float(c.friction_adaptation_hold_s),
+        friction_compensation_max_N_m=float(c.friction_compensation_max_N_m),
+        friction_slip_speed_rad_s=float(c.friction_slip_speed_rad_s),
+        drive_damping_N_m_s_per_rad=float(c.drive_damping_N_m_s_per_rad),
+        observer_enabled=bool(c.observer_enabled),
+        observer_discretisation=_choice(path, "observer_discretisation",
+                                        c.observer_discretisation, DISCRETISATIONS),
+        config=c)

@@ -1,0 +1,373 @@
+"""Rig description: schema of ``rigs/*.yaml`` and the validated ``Rig``.
+
+The YAML schema is a tree of dataclasses loaded with Drake's
+``yaml_load_typed`` (one field, one comment, as in Drake's
+``examples/hardware_sim``).  :func:`load_rig` validates every value and
+returns a :class:`Rig` whose arrays are ready for the numeric kernels.
+"""
+
+
+import dataclasses
+import hashlib
+from pathlib import Path
+
+import numpy as np
+
+from wdpr_hil.config.loading import (ConfigError, load_typed, require_positive,
+                                     require_shape)
+from wdpr_hil.model.kinematics import jacobian_from_geometry, wire_geometry
+
+NUM_WIRES = 8
+
+
+@dataclasses.dataclass
+class GeometryConfig:
+    # Attachment points A_i in the platform frame P, m (Table 1, "P_i"), 8 x 3.
+    p_PA: list[list[float]] = dataclasses.field(default_factory=list)
+    # Pulley hinge points B_i in the world frame W, m (Table 1), 8 x 3.
+    p_WB: list[list[float]] = dataclasses.field(default_factory=list)
+    # Home pose (x, y, z, roll, pitch, yaw), m and rad.
+    home_pose: list[float] = dataclasses.field(default_factory=list)
+    # Smallest singular value of J at the home pose below which the rig is refused.
+    min_jacobian_singular_value: float = 0.0
+
+
+@dataclasses.dataclass
+class PlatformConfig:
+    # Mass of the end effector (aircraft model), kg.
+    mass_kg: float = 0.0
+    # Principal moments of inertia about P in frame P (Ixx, Iyy, Izz), kg m^2.
+    inertia_diag_kg_m2: list[float] = dataclasses.field(default_factory=list)
+    # Gravity acceleration in W, m/s^2 (W's z axis points down in the paper).
+    gravity_W_m_s2: list[float] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class DriveConfig:
+    # Rotor plus drum inertia per drive, M0, kg m^2.
+    rotor_inertia_kg_m2: float = 0.0
+    # Viscous friction per drive, C0, N m s/rad.
+    viscous_friction_N_m_s_per_rad: float = 0.0
+    # Transmission ratio mu: wire length per motor angle, m/rad.
+    transmission_m_per_rad: float = 0.0
+    # Coulomb friction torque per drive, N m.
+    coulomb_friction_N_m: float = 0.0
+    # Rated (continuous) torque, N m.
+    rated_torque_N_m: float = 0.0
+    # Peak torque at which the drive saturates, N m.
+    peak_torque_N_m: float = 0.0
+    # Time constant of the first-order torque loop, s.
+    torque_loop_time_constant_s: float = 0.0
+    # Encoder resolution, counts per motor revolution.
+    encoder_counts_per_rev: int = 0
+    # Maximum motor speed, rad/s.
+    max_speed_rad_s: float = 0.0
+
+
+@dataclasses.dataclass
+class WireConfig:
+    # Axial stiffness E*A of one wire, N (wire stiffness k_i = EA / free length).
+    axial_stiffness_N: float = 0.0
+    # Wire length from the pulley to the drum, added to the free length, m.
+    pulley_to_drum_length_m: float = 0.0
+    # Axial damping of one wire, N s/m.
+    damping_N_s_per_m: float = 0.0
+    # Lowest tension a controller may command, N.
+    tension_min_N: float = 0.0
+    # Highest tension a controller may command, N.
+    tension_max_N: float = 0.0
+    # Shortest wire length A_i B_i the drum can reel in to, m.
+    length_min_m: float = 0.0
+    # Longest wire length A_i B_i the drum can pay out, m.
+    length_max_m: float = 0.0
+
+
+@dataclasses.dataclass
+class BodyConfig:
+    # Capsules making up the end effector for clearance checks, in P: rows of
+    # [x0, y0, z0, x1, y1, z1, radius], m.
+    capsules_P: list[list[float]] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class PreflightConfig:
+    # Time between the instants the pre-flight check samples, s.
+    sample_period_s: float = 0.0
+    # Aerodynamic wrench on the platform, [f; m about P] in W, N and N m.
+    aero_wrench_W: list[float] = dataclasses.field(default_factory=list)
+    # Smallest distance allowed between two wires or a wire and the body, m.
+    clearance_m: float = 0.0
+    # Length of each wire next to its attachment point left out of the clearance check, m.
+    attachment_exclusion_m: float = 0.0
+    # Largest condition number of J allowed along a trajectory.
+    max_jacobian_condition_number: float = 0.0
+
+
+@dataclasses.dataclass
+class ControlConfig:
+    # Control period (sample time of controller and observer), s.
+    period_s: float = 0.0
+    # Integration sub-steps of the plant per control period.
+    plant_substeps: int = 0
+    # HIL: largest RMS residual of the 8 encoder wire lengths about the pose solved from
+    # them before the run stops (a slipping drum, a broken wire or encoder), m.
+    pose_residual_max_m: float = 0.0
+
+
+@dataclasses.dataclass
+class SensorConfig:
+    # Standard deviation of position noise of the pose measurement, m.
+    position_noise_m: float = 0.0
+    # Standard deviation of attitude noise of the pose measurement, rad.
+    attitude_noise_rad: float = 0.0
+    # Latency of the pose measurement, whole control periods.
+    latency_periods: int = 0
+    # Seed of the noise generator.
+    seed: int = 0
+
+
+@dataclasses.dataclass
+class CanConfig:
+    # CAN database (DBC) of the IMAC-style drive protocol, relative to the rig file.
+    dbc: str = ""
+    # Protocol variant: "fd" (CAN FD frames, fits 1 kHz) or "classic" (8-byte frames).
+    variant: str = ""
+    # Nominal (arbitration-phase) bit rate, bit/s.
+    bitrate: int = 0
+    # Data-phase bit rate of CAN FD with bit-rate switching, bit/s (ignored for classic).
+    data_bitrate: int = 0
+    # Highest bus load the harness accepts, fraction of the bus capacity (0-1).
+    max_bus_load: float = 0.0
+    # Period of the heartbeat frames sent each way, s.
+    heartbeat_period_s: float = 0.0
+    # Control periods without a valid command after which the rig turns torque off.
+    command_timeout_periods: int = 0
+    # Control periods without fresh feedback after which the harness stops the run.
+    feedback_timeout_periods: int = 0
+    # Consecutive checksum or counter errors after which the rig turns torque off.
+    max_consecutive_frame_errors: int = 0
+    # Wall time a lock-step peer waits for the other's frame before counting it lost, s.
+    lockstep_timeout_s: float = 0.0
+    # Lock-step only: wall time without a valid command before the rig turns torque off, s.
+    lockstep_command_timeout_s: float = 0.0
+
+
+@dataclasses.dataclass
+class RigConfig:
+    # Name of the rig.
+    name: str = ""
+    # Where the wires attach, on the platform and on the frame.
+    geometry: GeometryConfig = dataclasses.field(default_factory=GeometryConfig)
+    # End effector mass properties and gravity.
+    platform: PlatformConfig = dataclasses.field(default_factory=PlatformConfig)
+    # The 8 drives (all equal).
+    drives: DriveConfig = dataclasses.field(default_factory=DriveConfig)
+    # The 8 wires (all equal).
+    wires: WireConfig = dataclasses.field(default_factory=WireConfig)
+    # Shape of the end effector (clearance checks).
+    body: BodyConfig = dataclasses.field(default_factory=BodyConfig)
+    # Limits and loads of the pre-flight trajectory check.
+    preflight: PreflightConfig = dataclasses.field(default_factory=PreflightConfig)
+    # Sampling of the loop.
+    control: ControlConfig = dataclasses.field(default_factory=ControlConfig)
+    # Pose measurement (vision system).
+    sensor: SensorConfig = dataclasses.field(default_factory=SensorConfig)
+    # The CAN link to the motion controller (HIL runs).
+    can: CanConfig = dataclasses.field(default_factory=CanConfig)
+
+
+@dataclasses.dataclass(frozen=True)
+class Rig:
+    """A validated rig.  Arrays in SI units; see :class:`RigConfig` fields."""
+
+    path: str
+    name: str
+    sha256: str
+    p_PA: np.ndarray            # (8, 3) m, in P
+    p_WB: np.ndarray            # (8, 3) m, in W
+    home_pose: np.ndarray       # (6,) m, rad
+    mass_kg: float
+    inertia_P_kg_m2: np.ndarray  # (3, 3) about P, in P
+    gravity_W: np.ndarray       # (3,) m/s^2
+    M0: float                   # kg m^2
+    C0: float                   # N m s/rad
+    mu: float                   # m/rad
+    coulomb_N_m: float
+    rated_torque_N_m: float
+    peak_torque_N_m: float
+    torque_tau_s: float
+    encoder_counts_per_rev: int
+    max_speed_rad_s: float
+    wire_EA_N: float
+    wire_extra_length_m: float
+    wire_damping_N_s_m: float
+    tension_min_N: float
+    tension_max_N: float
+    wire_length_min_m: float
+    wire_length_max_m: float
+    body_capsules_P: np.ndarray  # (k, 7): segment ends in P and radius, m
+    aero_wrench_W: np.ndarray   # (6,) N, N m, about P in W
+    period_s: float
+    plant_substeps: int
+    pose_residual_max_m: float
+    preflight: PreflightConfig
+    sensor: SensorConfig
+    can: CanConfig
+    dbc_path: str               # absolute path of the CAN database
+    config: RigConfig
+
+    @property
+    def weight_wrench(self):
+        """Gravity wrench w_g = [m g_W; 0] (N, N m) on the platform about P."""
+        return np.concatenate([self.mass_kg * self.gravity_W, np.zeros(3)])
+
+
+def with_period(rig, period_s):
+    """``rig`` with its control period replaced (None: unchanged).
+
+    The rig's hash still names the file; runs record the override.
+    """
+    if period_s is None:
+        return rig
+    if not period_s > 0:
+        raise ValueError(f"control period must be > 0 s, got {period_s}")
+    return dataclasses.replace(rig, period_s=float(period_s))
+
+
+def file_sha256(path):
+    """Hex SHA-256 of a file's bytes (identifies a rig in tables and logs)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def load_rig(path) -> Rig:
+    """Load and validate a rig file.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the field for a missing or unknown field, a wrong
+        shape, NaN, a non-positive physical quantity, inconsistent limits, or a
+        geometry whose Jacobian is rank-deficient at the home pose.
+    """
+    path = Path(path)
+    cfg = load_typed(path, RigConfig)
+    g, pf, d, w, c = cfg.geometry, cfg.platform, cfg.drives, cfg.wires, cfg.control
+    p_PA = require_shape(path, "geometry.p_PA", g.p_PA, (NUM_WIRES, 3))
+    p_WB = require_shape(path, "geometry.p_WB", g.p_WB, (NUM_WIRES, 3))
+    home = require_shape(path, "geometry.home_pose", g.home_pose, (6,))
+    inertia = require_shape(path, "platform.inertia_diag_kg_m2", pf.inertia_diag_kg_m2, (3,))
+    if np.any(inertia <= 0):
+        raise ConfigError(path, "platform.inertia_diag_kg_m2", "moments must be > 0")
+    Ix, Iy, Iz = inertia
+    if Ix + Iy < Iz or Iy + Iz < Ix or Iz + Ix < Iy:
+        raise ConfigError(path, "platform.inertia_diag_kg_m2",
+                          "violates the triangle inequality of principal moments")
+    gravity = require_shape(path, "platform.gravity_W_m_s2", pf.gravity_W_m_s2, (3,))
+    pos = {}
+    for field, value in [
+            ("platform.mass_kg", pf.mass_kg),
+            ("drives.rotor_inertia_kg_m2", d.rotor_inertia_kg_m2),
+            ("drives.transmission_m_per_rad", d.transmission_m_per_rad),
+            ("drives.rated_torque_N_m", d.rated_torque_N_m),
+            ("drives.peak_torque_N_m", d.peak_torque_N_m),
+            ("drives.torque_loop_time_constant_s", d.torque_loop_time_constant_s),
+            ("drives.encoder_counts_per_rev", d.encoder_counts_per_rev),
+            ("drives.max_speed_rad_s", d.max_speed_rad_s),
+            ("wires.axial_stiffness_N", w.axial_stiffness_N),
+            ("wires.tension_max_N", w.tension_max_N),
+            ("wires.length_min_m", w.length_min_m),
+            ("wires.length_max_m", w.length_max_m),
+            ("preflight.sample_period_s", cfg.preflight.sample_period_s),
+            ("preflight.max_jacobian_condition_number",
+             cfg.preflight.max_jacobian_condition_number),
+            ("control.period_s", c.period_s),
+            ("control.plant_substeps", c.plant_substeps),
+            ("control.pose_residual_max_m", c.pose_residual_max_m),
+            ("geometry.min_jacobian_singular_value", g.min_jacobian_singular_value)]:
+        pos[field] = require_positive(path, field, value)
+    for field, value in [
+            ("drives.viscous_friction_N_m_s_per_rad", d.viscous_friction_N_m_s_per_rad),
+            ("drives.coulomb_friction_N_m", d.coulomb_friction_N_m),
+            ("wires.pulley_to_drum_length_m", w.pulley_to_drum_length_m),
+            ("wires.damping_N_s_per_m", w.damping_N_s_per_m),
+            ("wires.tension_min_N", w.tension_min_N),
+            ("preflight.clearance_m", cfg.preflight.clearance_m),
+            ("preflight.attachment_exclusion_m", cfg.preflight.attachment_exclusion_m),
+            ("sensor.position_noise_m", cfg.sensor.position_noise_m),
+            ("sensor.attitude_noise_rad", cfg.sensor.attitude_noise_rad),
+            ("sensor.latency_periods", cfg.sensor.latency_periods)]:
+        pos[field] = require_positive(path, field, value, allow_zero=True)
+    if w.tension_min_N >= w.tension_max_N:
+        raise ConfigError(path, "wires.tension_min_N", "must be below wires.tension_max_N")
+    if w.length_min_m >= w.length_max_m:
+        raise ConfigError(path, "wires.length_min_m", "must be below wires.length_max_m")
+    capsules = np.asarray(cfg.body.capsules_P, dtype=float) if cfg.body.capsules_P else None
+    if capsules is None or capsules.ndim != 2:
+        raise ConfigError(path, "body.capsules_P", "expected rows of 7 numbers, at least one")
+    capsules = require_shape(path, "body.capsules_P", capsules, (capsules.shape[0], 7))
+    if np.any(capsules[:, 6] <= 0):
+        raise ConfigError(path, "body.capsules_P", "every capsule radius (7th number) must be > 0")
+    aero = require_shape(path, "preflight.aero_wrench_W", cfg.preflight.aero_wrench_W, (6,))
+    if d.peak_torque_N_m < d.rated_torque_N_m:
+        raise ConfigError(path, "drives.peak_torque_N_m", "must be >= drives.rated_torque_N_m")
+    L_home, u_home, r_home = wire_geometry(p_PA, p_WB, home)
+    if np.any(L_home < 1e-6):
+        raise ConfigError(path, "geometry.p_WB",
+                          f"wire(s) {list(np.flatnonzero(L_home < 1e-6) + 1)} have zero length "
+                          "at the home pose (attachment point on its pulley)")
+    J = jacobian_from_geometry(u_home, r_home)
+    sv = np.linalg.svd(J, compute_uv=False)
+    if sv[-1] < g.min_jacobian_singular_value:
+        raise ConfigError(
+            path, "geometry.p_PA",
+            f"geometry is (near) singular: J at the home pose has rank "
+            f"{int(np.sum(sv > 1e-9 * sv[0]))} and smallest singular value {sv[-1]:.3g} "
+            f"< geometry.min_jacobian_singular_value = {g.min_jacobian_singular_value}")
+    I_P = np.diag(inertia)
+    dbc_path = _validated_can(path, cfg.can)
+    return Rig(path=str(path), name=cfg.name, sha256=file_sha256(path),
+               p_PA=p_PA, p_WB=p_WB, home_pose=home, mass_kg=pos["platform.mass_kg"],
+               inertia_P_kg_m2=I_P, gravity_W=gravity,
+               M0=pos["drives.rotor_inertia_kg_m2"],
+               C0=pos["drives.viscous_friction_N_m_s_per_rad"],
+               mu=pos["drives.transmission_m_per_rad"],
+               coulomb_N_m=pos["drives.coulomb_friction_N_m"],
+               rated_torque_N_m=pos["drives.rated_torque_N_m"],
+               peak_torque_N_m=pos["drives.peak_torque_N_m"],
+               torque_tau_s=pos["drives.torque_loop_time_constant_s"],
+               encoder_counts_per_rev=int(d.encoder_counts_per_rev),
+               max_speed_rad_s=pos["drives.max_speed_rad_s"],
+               wire_EA_N=pos["wires.axial_stiffness_N"],
+               wire_extra_length_m=pos["wires.pulley_to_drum_length_m"],
+               wire_damping_N_s_m=pos["wires.damping_N_s_per_m"],
+               tension_min_N=pos["wires.tension_min_N"],
+               tension_max_N=pos["wires.tension_max_N"],
+               wire_length_min_m=pos["wires.length_min_m"],
+               wire_length_max_m=pos["wires.length_max_m"],
+               body_capsules_P=capsules, aero_wrench_W=aero,
+               period_s=pos["control.period_s"], plant_substeps=int(c.plant_substeps),
+               pose_residual_max_m=pos["control.pose_residual_max_m"],
+               preflight=cfg.preflight, sensor=cfg.sensor, can=cfg.can, dbc_path=dbc_path, config=cfg)
+
+
+CAN_VARIANTS = ("fd", "classic")
+
+
+def _validated_can(path, can):
+    """Check the ``can`` section; return the DBC's absolute path."""
+    if can.variant not in CAN_VARIANTS:
+        raise ConfigError(path, "can.variant", f"must be one of {CAN_VARIANTS}, got {can.variant!r}")
+    for field in ("bitrate", "heartbeat_period_s", "command_timeout_periods",
+                  "feedback_timeout_periods", "max_consecutive_frame_errors",
+                  "lockstep_timeout_s", "lockstep_command_timeout_s", "max_bus_load"):
+        require_positive(path, f"can.{field}", getattr(can, field))
+    if can.variant == "fd" and can.data_bitrate < can.bitrate:
+        raise ConfigError(path, "can.data_bitrate", "must be >= can.bitrate for CAN FD")
+    if can.max_bus_load > 1.0:
+        raise ConfigError(path, "can.max_bus_load", "is a fraction of the bus: must be <= 1")
+    if not can.dbc:
+        raise ConfigError(path, "can.dbc", "missing: name the CAN database file")
+    dbc = (Path(path).parent / can.dbc).resolve()
+    if not dbc.is_file():
+        raise ConfigError(path, "can.dbc", f"file not found: {dbc}")
+    return str(dbc)

@@ -1,0 +1,96 @@
+"""The bundled rig, gain, trajectory, acceptance and campaign files, and the defaults
+of the command line, found from the installed package (never from the working folder).
+
+A wheel carries the project's ``rigs/`` folder as ``wdpr_hil/bundled`` (see
+``pyproject.toml``); an editable install or a checkout reads ``rigs/`` beside the
+package.  Every ``--rig/--gains/--trajectory/--acceptance/--campaign`` option takes a
+bundled name (``pitch_sine``) or a path: :func:`resolve_input`.
+"""
+
+import os
+from pathlib import Path
+
+# Kinds of input file -> their folder inside the bundled rigs folder.
+BUNDLED_FOLDERS = {"rig": ".", "gains": "gains", "trajectory": "trajectories",
+                   "acceptance": "acceptance", "campaign": "campaigns"}
+
+DEFAULT_RIG = "wind_tunnel_8w"                   # the paper's rig (Tables 1 and 2)
+DEFAULT_GAINS = "designed_sampled"               # LMI-designed, sampled at 1 kHz
+DEFAULT_ACCEPTANCE = "paper_section6"            # the paper's Section 6 bounds
+PITCH_TRAJECTORY = "pitch_sine"                  # the single-DOF pitch test
+DEFAULT_CAMPAIGN = "wind_tunnel_8w_uncertainty"  # the rig's uncertain parameters
+
+_PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def bundled_dir():
+    """The folder of the bundled input files.
+
+    Returns
+    -------
+    pathlib.Path
+        ``wdpr_hil/bundled`` of an installed wheel, else the checkout's ``rigs/``.
+
+    Raises
+    ------
+    FileNotFoundError
+        Neither exists (a broken installation).
+    """
+    for candidate in (_PACKAGE_DIR / "bundled", _PACKAGE_DIR.parent / "rigs"):
+        if (candidate / "gains").is_dir():
+            return candidate
+    raise FileNotFoundError(f"no bundled rig files beside {_PACKAGE_DIR}: reinstall wdpr-hil")
+
+
+def bundled_names(kind):
+    """Names (file stems) of the bundled files of ``kind``, sorted."""
+    folder = bundled_dir() / BUNDLED_FOLDERS[kind]
+    return sorted(p.stem for p in folder.glob("*.yaml"))
+
+
+def resolve_input(kind, name_or_path):
+    """The file an input option names.
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`BUNDLED_FOLDERS` (``"rig"``, ``"gains"``, ``"trajectory"``, ...).
+    name_or_path : str or os.PathLike
+        An existing file (relative to the working folder, or absolute), or the name of
+        a bundled file of that kind, with or without ``.yaml``.  An existing file wins.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    FileNotFoundError
+        Neither a file nor a bundled name; the message lists the bundled names.
+    """
+    if kind not in BUNDLED_FOLDERS:
+        raise ValueError(f"unknown kind of input file {kind!r}; one of {sorted(BUNDLED_FOLDERS)}")
+    given = Path(name_or_path)
+    if given.is_file():
+        return given
+    name = os.fspath(name_or_path)
+    if given.name == name:  # a bare name: look it up among the bundled files
+        stem = name[:-5] if name.endswith(".yaml") else name
+        bundled = bundled_dir() / BUNDLED_FOLDERS[kind] / f"{stem}.yaml"
+        if bundled.is_file():
+            return bundled
+    raise FileNotFoundError(
+        f"{name}: no such file, nor a bundled {kind} "
+        f"(bundled: {', '.join(bundled_names(kind)) or 'none'})")
+
+
+def table_cache_dir():
+    """Folder of the Jacobian tables a HIL run builds on first use.
+
+    Returns
+    -------
+    pathlib.Path
+        ``$XDG_CACHE_HOME/wdpr-hil/tables`` (``~/.cache`` without XDG_CACHE_HOME).
+    """
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return base / "wdpr-hil" / "tables"

@@ -1,0 +1,66 @@
+"""The harness's exceptions, one place for all layers.
+
+The command line maps them to its exit codes (:mod:`wdpr_hil.cli.app`): 2 for a bad
+file or argument (:class:`ConfigError`, :class:`JacobianTableError`,
+:class:`RunRecordError`, :class:`CampaignError`), 3 for :class:`BusOverloadError`,
+4 for :class:`RigLinkError`, 6 for :class:`PreflightRefused`.
+"""
+
+
+class ConfigError(ValueError):
+    """A configuration file is malformed; the message names file and field."""
+
+    def __init__(self, path, field, problem):
+        self.path = str(path)
+        self.field = field
+        self.problem = problem
+        super().__init__(f"{self.path}: field '{field}': {problem}")
+
+
+class JacobianTableError(ValueError):
+    """A Jacobian table cannot be built, loaded, or used at a pose."""
+
+
+class RunRecordError(ValueError):
+    """The file is not a run log of this harness (or misses what a report needs)."""
+
+
+class CampaignError(ValueError):
+    """A campaign cannot start or continue (the message says why and what to do)."""
+
+
+class RunStopped(RuntimeError):
+    """Raised inside a run (e.g. by the CAN link) to end it cleanly: not a divergence,
+    not a crash; the message becomes the stop reason."""
+
+
+class RigLinkError(RunStopped):
+    """The run must stop because of the link or the rig (drives already disabled)."""
+
+
+class PreflightRefused(RuntimeError):
+    """A HIL run refused because its trajectory failed the pre-flight check."""
+
+
+class BusOverloadError(Exception):
+    """The configured protocol variant and period overload the CAN bus.
+
+    Parameters
+    ----------
+    report : wdpr_hil.can.bus_load.BusLoadReport
+        The load that was refused.
+    """
+
+    def __init__(self, report):
+        self.report = report
+        if report.variant == "fd":
+            advice = ("use a longer control period (control.period_s) or a higher CAN FD "
+                      "data bit rate (can.data_bitrate)")
+        else:
+            advice = ("use the CAN FD variant (can.variant: fd) or a longer control period "
+                      "(control.period_s)")
+        super().__init__(
+            f"CAN bus overloaded: the {report.variant} variant at a "
+            f"{report.period_s * 1e3:g} ms control period needs {100 * report.load:.1f} % of "
+            f"the bus, above the limit of {100 * report.max_load:.0f} % (can.max_bus_load); "
+            f"{advice}")

@@ -1,0 +1,1 @@
+"""MCAP run logs: written while a run goes, read back for reports."""

@@ -1,0 +1,279 @@
+"""Backstepping sliding-mode law (eq. 40-48) and the sampled observer (eq. 25).
+
+Both in the consistent-sign model of :mod:`wdpr_hil.model.nominal_model`:
+
+    A X_ddot + B X_dot + c_g = -J^T tau + D,      c_g = -mu w_g.
+
+Controller
+----------
+e = X - X_d, s1 = e_dot + vartheta e (vartheta = kappa + Gamma, eq. 43),
+X_r_dot = X_d_dot - vartheta e, X_r_ddot = X_d_ddot - vartheta e_dot (eq. 44),
+
+    F = A X_r_ddot + B X_r_dot + c_g - [K_P s1] - chi sw(s1) - D_hat     (eq. 48)
+
+and the torques must satisfy -J^T tau = F.  ``sw`` is sgn (paper) or the
+boundary layer sat(s1 / width).  The bracketed K_P term is what eq. (49)-(50)
+need but the printed eq. (48) omits; it is on when
+``sliding_feedback_in_law``.
+
+* ``pseudo_inverse``: tau = -(J^T)^+ F, the paper's minimum-norm torques
+  (asks for negative tensions at home: cables cannot push).
+* ``tension_distribution``: F splits exactly into the platform wrench and the
+  drives' own inertia and friction along the reference motion,
+  F = mu (M X_r_ddot - w_g) + F_fb - J^T (M0 th_r_ddot + C0 th_r_dot), with
+  th_r_dot = -(1/mu) J G X_r_dot.  The wires must give w = M X_r_ddot - w_g
+  + F_fb / mu = -J^T T, solved with T in [T_min, T_max] in the null space of
+  J^T; then tau = mu T + M0 th_r_ddot + C0 th_r_dot.  In the range of J^T this
+  is the paper's law; it only adds pretension.  Optional drive-side terms:
+  Coulomb friction compensation f_hat_i tanh(th_r_dot_i / slip) and
+  drive-mode damping K_d (th_rigid_dot - th_meas_dot), th_rigid_dot =
+  -(1/mu) J G X_dot, which damps the rotor-against-wire oscillation the rigid
+  model ignores.  The friction level f_hat is identified on line from the
+  observer: what the compensation leaves shows in the estimate as
+  D_hat ~ J^T tanh(th_r_dot / slip) (f - f_hat) = phi (f - f_hat) (drives of
+  one Coulomb level f), so a normalised least-mean-squares step
+  f_hat <- f_hat + h r (phi . D_hat) / (phi . phi + floor), projected onto
+  [0, f_max], converges with rate r while the drives move.  After any drive's
+  reference speed changes sign the observer still holds the old friction for
+  about its time constant, so the identification pauses for ``reversal_hold``
+  seconds.
+
+Offline Jacobian tables
+-----------------------
+As the paper does, J, J_dot and (J^T)^+ can come from a table precomputed
+offline (:mod:`wdpr_hil.model.jacobian_tables`): ``controller_step_tabulated`` and
+``observer_step_tabulated`` take the table's arrays instead of the geometry
+and also return ``in_range``.  Both variants share the law's body
+(``control_law_from_jacobian``, ``observer_update``); without a table the
+results are bit for bit those computed before tables existed.
+
+Observer (sampled eq. 25)
+-------------------------
+With Q = P X_dot and K = P A^-1 the continuous error dynamics are
+D_tilde_dot = -K D_tilde.  Sampled at period h, eq. (25) becomes
+
+    D_hat_k = z_k + L_k X_dot_k,
+    z_{k+1} = z_k + Phi_k (w_k - D_hat_k),   w_k = B X_dot_k + c_g + J^T tau_k
+
+with ``forward_euler``: Phi = h K, L = P (eq. 25 with Euler steps; the
+discrete error map I - h K diverges once h K exceeds 2), or
+``backward_euler``: Phi = I - A (A + h P)^-1, L = Phi A / h, whose error map
+(I + h K)^-1 is a contraction for any P with K's eigenvalues in the right
+half-plane; both tend to eq. (25) as h -> 0 (Phi / h -> K, L -> P).
+"""
+
+import numpy as np
+from numba import njit
+
+from wdpr_hil.model.jacobian_tables import jacobian_table_lookup
+from wdpr_hil.model.kinematics import CACHE, pose_rate_matrix_dot
+from wdpr_hil.model.nominal_model import (jacobian_and_rate, model_matrices,
+                                    model_matrices_from_jacobian, platform_mass_matrix)
+from wdpr_hil.model.tension_distribution import distribute_tensions
+
+SWITCH_SGN, SWITCH_BOUNDARY = 0, 1
+# Regularisation of the friction identification's normalisation, relative to
+# ||J||_F^2: the update fades out when few drives move (a numerical constant,
+# not a rig parameter).
+REGRESSOR_FLOOR = 0.05
+MAP_PINV, MAP_TENSION = 0, 1
+OBS_FORWARD, OBS_BACKWARD = 0, 1
+
+
+@njit(cache=CACHE)
+def switching_term(s1, width, kind):
+    """sgn(s1) or sat(s1 / width), elementwise."""
+    out = np.empty(6)
+    for k in range(6):
+        if kind == SWITCH_SGN:
+            out[k] = np.sign(s1[k])
+        else:
+            out[k] = min(1.0, max(-1.0, s1[k] / width[k]))
+    return out
+
+
+@njit(cache=CACHE)
+def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat,
+                              theta_dot_meas, friction_comp, reversal_state, mass, I_P,
+                              weight_wrench, M0, C0, mu, vartheta, chi, K_P, use_kp,
+                              switch_kind, width, torque_map, T_ref, T_min, T_max,
+                              slip_speed, drive_damping, adaptation_rate, friction_max,
+                              reversal_hold, h):
+    """The body of the control law, given J, J_dot and (J^T)^+ at pose X.
+
+    ``J`` (8, 6) is the twist Jacobian, ``Jd`` (8, 6) its time derivative
+    along Xd (1/s, m/s) and ``JT_pinv`` (8, 6) the pseudo-inverse of J^T,
+    used by the ``pseudo_inverse`` torque map only (any array will do for
+    the tension distribution).  :func:`controller_step` computes them from
+    the geometry, :func:`controller_step_tabulated` takes them from a
+    Jacobian table; the other arguments and the returns are those of
+    :func:`controller_step`.
+    """
+    e = X - Xdes
+    e_d = Xd - Xdes_d
+    s1 = e_d + vartheta * e
+    Xr_d = Xdes_d - vartheta * e
+    Xr_dd = Xdes_dd - vartheta * e_d
+    A, B, J, G = model_matrices_from_jacobian(J, Jd, mass, I_P, M0, C0, mu, X, Xd)
+    F_fb = -chi * switching_term(s1, width, switch_kind) - D_hat
+    if use_kp:
+        F_fb -= K_P * s1
+    if torque_map == MAP_PINV:
+        F = A @ Xr_dd + B @ Xr_d - mu * weight_wrench + F_fb
+        tau = -JT_pinv @ F
+        return tau, tau.copy(), s1, tau / mu, True, friction_comp.copy(), reversal_state.copy()
+    JG = J @ G
+    Gd = pose_rate_matrix_dot(X, Xd)
+    th_r_d = -(JG @ Xr_d) / mu
+    th_r_dd = -(JG @ Xr_dd + (Jd @ G + J @ Gd) @ Xr_d) / mu
+    M = platform_mass_matrix(mass, I_P, X)
+    wrench = M @ Xr_dd - weight_wrench + F_fb / mu
+    T, feasible = distribute_tensions(J, wrench, T_ref, T_min, T_max)
+    tau_model = mu * T + M0 * th_r_dd + C0 * th_r_d
+    direction = np.tanh(th_r_d / slip_speed)
+    tau = tau_model + friction_comp * direction
+    friction_next = friction_comp.copy()
+    reversal_next = reversal_state.copy()
+    signs = np.sign(th_r_d)
+    if np.any(signs != reversal_state[:8]):
+        reversal_next[8] = 0.0
+    else:
+        reversal_next[8] += h
+    reversal_next[:8] = signs
+    if adaptation_rate > 0.0 and reversal_next[8] >= reversal_hold:
+        # D_hat ~ phi (f - f_hat) with phi = J^T tanh(th_r_dot / slip) when the drives
+        # share one Coulomb level f: normalised least-mean-squares step on f_hat.
+        phi = J.T @ direction
+        floor = REGRESSOR_FLOOR * np.sum(J * J)
+        friction_next += h * adaptation_rate * (phi @ D_hat) / (phi @ phi + floor)
+        friction_next = np.minimum(friction_max, np.maximum(0.0, friction_next))
+    if drive_damping > 0.0:
+        th_rigid_d = -(JG @ Xd) / mu
+        tau += drive_damping * (th_rigid_d - theta_dot_meas)
+    return tau, tau_model, s1, T, feasible, friction_next, reversal_next
+
+
+@njit(cache=CACHE)
+def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_comp,
+                    reversal_state, p_PA, p_WB, mass, I_P, weight_wrench, M0, C0, mu,
+                    vartheta, chi, K_P, use_kp, switch_kind, width, torque_map,
+                    T_ref, T_min, T_max, slip_speed, drive_damping,
+                    adaptation_rate, friction_max, reversal_hold, h):
+    """One sample of the control law.
+
+    Parameters are the measured pose X and pose rate Xd (m, rad, m/s, rad/s),
+    the desired pose and its two derivatives, the observer estimate D_hat
+    (N m), the drives' measured speeds (rad/s), the current per-drive
+    Coulomb friction estimates (8,) N m, the reversal state (9,) of the
+    friction identification ([sign of each drive's reference speed at the last
+    sample, time since any of them changed sign in s]), the nominal model and
+    gains, and the control period h (s).
+
+    Returns
+    -------
+    tau : (8,) motor torque command, N m (positive reels in)
+    tau_model : (8,) the part of tau that the rigid model explains
+        (-J^T tau_model = F); the drive-side friction compensation and
+        drive-mode damping are left out, so the observer, which is fed
+        tau_model, estimates the friction the compensation leaves and does
+        not count the compensation twice
+    s1 : (6,) switching function
+    T_cmd : (8,) wire tensions the law asks for, N (NaN-free; the
+        pseudo-inverse map reports mu^-1 tau, the rigid-model tension)
+    feasible : bool, tension distribution found T within bounds
+    friction_next : (8,) friction estimates for the next sample, N m
+    reversal_next : (9,) reversal state for the next sample
+    """
+    J, Jd, _ = jacobian_and_rate(p_PA, p_WB, X, Xd)
+    if torque_map == MAP_PINV:
+        JT_pinv = np.linalg.pinv(J.T)
+    else:
+        # unused by the tension distribution; Fortran order like pinv's result, so
+        # that JT_pinv has one array type (a mixed layout would change the BLAS path)
+        JT_pinv = np.asfortranarray(np.empty((0, 0)))
+    return control_law_from_jacobian(
+        J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_comp,
+        reversal_state, mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi, K_P, use_kp,
+        switch_kind, width, torque_map, T_ref, T_min, T_max, slip_speed, drive_damping,
+        adaptation_rate, friction_max, reversal_hold, h)
+
+
+@njit(cache=CACHE)
+def controller_step_tabulated(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas,
+                              friction_comp, reversal_state, axes, grid_min, grid_step,
+                              n_points, interpolation, lower, upper, J_tab, dJ_tab,
+                              JTpinv_tab, dJTpinv_tab, mass, I_P, weight_wrench, M0, C0, mu,
+                              vartheta, chi, K_P, use_kp, switch_kind, width, torque_map,
+                              T_ref, T_min, T_max, slip_speed, drive_damping,
+                              adaptation_rate, friction_max, reversal_hold, h):
+    """:func:`controller_step` with J, J_dot and (J^T)^+ from a Jacobian table.
+
+    The table arguments (``axes`` ... ``dJTpinv_tab``) are those of
+    :func:`wdpr_hil.model.jacobian_tables.jacobian_table_lookup`, in that order
+    (``JacobianTable.kernel_args()``); they replace p_PA and p_WB.  Returns
+    the seven results of :func:`controller_step` and ``in_range`` (bool):
+    False when the pose left the table's bounds, in which case the results
+    were computed at the pose clamped into the table and must not be used
+    (the caller raises).
+    """
+    J, Jd, JT_pinv, in_range = jacobian_table_lookup(
+        X, Xd, axes, grid_min, grid_step, n_points, interpolation, lower, upper,
+        J_tab, dJ_tab, JTpinv_tab, dJTpinv_tab)
+    tau, tau_model, s1, T, feasible, friction_next, reversal_next = control_law_from_jacobian(
+        J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_comp,
+        reversal_state, mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi, K_P, use_kp,
+        switch_kind, width, torque_map, T_ref, T_min, T_max, slip_speed, drive_damping,
+        adaptation_rate, friction_max, reversal_hold, h)
+    return tau, tau_model, s1, T, feasible, friction_next, reversal_next, in_range
+
+
+@njit(cache=CACHE)
+def observer_gains(A, P, h, discretisation):
+    """(Phi, L) of the sampled observer for the current A (see module doc)."""
+    if discretisation == OBS_FORWARD:
+        return h * (P @ np.linalg.inv(A)), P.copy()
+    Phi = np.eye(6) - A @ np.linalg.inv(A + h * P)
+    return Phi, (Phi @ A) / h
+
+
+@njit(cache=CACHE)
+def observer_update(A, B, J, z, Xd, tau, weight_wrench, mu, P, h, discretisation):
+    """The observer sample given the model matrices A, B and J at the measured
+    pose: returns (D_hat_k, z_{k+1}) (see :func:`observer_step`)."""
+    Phi, L = observer_gains(A, P, h, discretisation)
+    D_hat = z + L @ Xd
+    w = B @ Xd - mu * weight_wrench + J.T @ tau
+    return D_hat, z + Phi @ (w - D_hat)
+
+
+@njit(cache=CACHE)
+def observer_step(z, X, Xd, tau, p_PA, p_WB, mass, I_P, weight_wrench, M0, C0, mu,
+                  P, h, discretisation):
+    """One observer sample: returns (D_hat_k, z_{k+1}).
+
+    ``tau`` (8,) N m is the model torque (see :func:`controller_step`) of the
+    command applied from this sample to the next.
+    """
+    A, B, J, G = model_matrices(p_PA, p_WB, mass, I_P, M0, C0, mu, X, Xd)
+    return observer_update(A, B, J, z, Xd, tau, weight_wrench, mu, P, h, discretisation)
+
+
+@njit(cache=CACHE)
+def observer_step_tabulated(z, X, Xd, tau, axes, grid_min, grid_step, n_points,
+                            interpolation, lower, upper, J_tab, dJ_tab, JTpinv_tab,
+                            dJTpinv_tab, mass, I_P, weight_wrench, M0, C0, mu, P, h,
+                            discretisation):
+    """:func:`observer_step` with J and J_dot from a Jacobian table.
+
+    The table arguments replace p_PA and p_WB as in
+    :func:`controller_step_tabulated`.  Returns (D_hat_k, z_{k+1}, in_range);
+    when ``in_range`` is False the pose left the table and the results must
+    not be used.
+    """
+    J, Jd, _, in_range = jacobian_table_lookup(
+        X, Xd, axes, grid_min, grid_step, n_points, interpolation, lower, upper,
+        J_tab, dJ_tab, JTpinv_tab, dJTpinv_tab)
+    A, B, J, G = model_matrices_from_jacobian(J, Jd, mass, I_P, M0, C0, mu, X, Xd)
+    D_hat, z_next = observer_update(A, B, J, z, Xd, tau, weight_wrench, mu, P, h,
+                                    discretisation)
+    return D_hat, z_next, in_range

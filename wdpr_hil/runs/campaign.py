@@ -1,0 +1,388 @@
+"""Robustness campaigns on Dask: N simulations with drawn plant parameters.
+
+Every run is one Dask task, :func:`run_member`, that draws its parameters
+from (campaign seed, run index) (:mod:`wdpr_hil.config.campaign`), runs the
+pre-flight check on the drawn plant, simulates the closed loop with the
+nominal controller against the drawn plant and returns a JSON-ready record.
+The driver, :func:`run_campaign`, writes each record to
+``DIR/runs/run_NNNNN.json`` (atomically) as soon as it arrives, so an
+interrupted campaign keeps every finished run and ``--resume`` runs only the
+missing ones.  The table (``runs.csv``) and the summary page
+(``index.html``) are made from the records on disk at the end, and also when
+the campaign is interrupted.
+
+Scheduling is Dask's: a ``distributed.LocalCluster`` of one single-threaded
+worker process per core, started and stopped by the driver, or an existing
+cluster named by its scheduler address.
+"""
+
+import contextlib
+import dataclasses
+import json
+import os
+import signal
+import sys
+import time
+import traceback
+import uuid
+from datetime import datetime, timezone
+from pathlib import Path
+
+from wdpr_hil.config.campaign import draw_parameters, plant_for
+from wdpr_hil.design.preflight import check_trajectory
+from wdpr_hil.json_values import json_safe
+from wdpr_hil.runs.summary import run_completed, summarize
+from wdpr_hil.runs.simulation import run_simulation
+from wdpr_hil.errors import CampaignError
+
+RUNS_FOLDER = "runs"
+CAMPAIGN_FILE = "campaign.json"
+# The keys of campaign.json that must match for --resume to continue a campaign.
+IDENTITY_KEYS = ("campaign_sha256", "seed", "rig_sha256", "gains_sha256", "trajectory_sha256",
+                 "acceptance_sha256", "duration_s", "wire_model")
+
+
+@dataclasses.dataclass(frozen=True)
+class CampaignInputs:
+    """Everything a worker needs for any run of a campaign (picklable, no paths read
+    on the worker, so remote workers need the package but not the files).
+
+    Attributes
+    ----------
+    rig, gains, trajectory, acceptance :
+        The loaded nominal rig, gain set, trajectory and acceptance limits.
+    seed : int
+        The campaign seed used (the file's or ``--seed``).
+    duration_s : float
+        Simulated time of each run, s.
+    wire_model : str
+        Plant wire model.
+    reproduce_prefix : str
+        The ``wdpr-hil simulate ...`` command reproducing a run, without
+        ``--campaign-run K --out NEW_DIR``.
+    """
+
+    rig: object
+    gains: object
+    trajectory: object
+    acceptance: object
+    seed: int
+    duration_s: float
+    wire_model: str
+    reproduce_prefix: str
+
+
+def _worker_name():
+    """Address of the Dask worker running this task ("local" outside a worker)."""
+    try:
+        from distributed import get_worker
+        return get_worker().address
+    except (ImportError, ValueError):
+        return "local"
+
+
+def _status(result, duration_s):
+    """completed / diverged / stopped / crashed of a simulation result."""
+    if result.stop_reason.startswith("error:"):
+        return "crashed"
+    if run_completed(result.diverged, result.simulated_s, duration_s):
+        return "completed"
+    return "diverged" if result.diverged else "stopped"
+
+
+def crashed_record(inputs, index, parameters, worker):
+    """The record of run ``index`` before it ran: crashed, with no criteria; a run that
+    gets further fills it in."""
+    return {"index": int(index), "seed": inputs.seed, "status": "crashed", "pass": False,
+            "stop_reason": "", "parameters": parameters, "criteria": [], "figures": {},
+            "plant_preflight": None, "simulated_s": 0.0, "wall_time_s": 0.0, "worker": worker,
+            "reproduce": f"{inputs.reproduce_prefix} --campaign-run {int(index)} "
+                         "--out NEW_DIR",
+            "error": None}
+
+
+def plant_preflight(variation, trajectory, tension_reference_N, duration_s):
+    """The pre-flight check of a drawn plant: can the trajectory be followed with every
+    tension in bounds and the drives within their limits, with the plant's drawn mass,
+    inertia, friction and aerodynamic load?  (The campaign's own check is of the nominal
+    rig, which is what the controller assumes.)  A check that cannot be computed is an
+    entry with ``pass`` None and the ``error``; the run is simulated anyway.
+
+    Parameters
+    ----------
+    variation : wdpr_hil.config.campaign.PlantVariation
+    trajectory : wdpr_hil.config.trajectory.Trajectory
+    tension_reference_N : the controller's reference tension, N
+    duration_s : checked span, s
+
+    Returns
+    -------
+    dict
+        The check's summary entry: ``pass``, ``failed`` (criterion ids),
+        ``wrench_infeasible_fraction``, ``tension_margin_min_N`` (N).
+    """
+    try:
+        return check_trajectory(variation.plant_rig, trajectory, tension_reference_N,
+                                duration_s=duration_s,
+                                aero_wrench_W=variation.external_wrench).summary_entry()
+    except Exception as err:  # noqa: BLE001 - the check failing must not cost the run
+        return {"pass": None, "failed": [], "wrench_infeasible_fraction": None,
+                "tension_margin_min_N": None, "error": f"{type(err).__name__}: {err}"}
+
+
+def run_member(inputs, index, parameters):
+    """Run ``index`` of the campaign with its drawn ``parameters`` (see
+    :func:`wdpr_hil.config.campaign.draw_parameters`): check the drawn plant before
+    flight, simulate, judge.  Never raises for a failing run: a crash is a record with
+    ``status`` "crashed" and the traceback.
+
+    Returns
+    -------
+    dict
+        The run record (see ``docs/campaigns.md``): index, seed, status, pass,
+        stop_reason, parameters, criteria, figures, plant_preflight, simulated_s,
+        wall_time_s, worker, reproduce, error.
+    """
+    start = time.perf_counter()
+    record = crashed_record(inputs, index, parameters, _worker_name())
+    try:
+        variation = plant_for(inputs.rig, parameters)
+        record["plant_preflight"] = plant_preflight(variation, inputs.trajectory,
+                                                    inputs.gains.tension_reference_N,
+                                                    inputs.duration_s)
+        result = run_simulation(inputs.rig, inputs.gains, inputs.trajectory, inputs.duration_s,
+                                inputs.acceptance, inputs.wire_model,
+                                external_wrench=variation.external_wrench, progress=None,
+                                plant_rig=variation.plant_rig,
+                                period_jitter=variation.period_jitter)
+        summary = summarize(result, inputs.rig, inputs.gains, inputs.trajectory,
+                            inputs.acceptance, inputs.duration_s, inputs.wire_model)
+        record.update(
+            status=_status(result, inputs.duration_s), stop_reason=result.stop_reason,
+            criteria=summary["criteria"], simulated_s=result.simulated_s,
+            figures={k: summary[k] for k in ("pose_error_max", "motor1_velocity_error_max_rad_s",
+                                             "torque_abs_max_Nm", "tension_min_N",
+                                             "tension_max_N")})
+        record["pass"] = record["status"] == "completed" and summary["pass"]
+        if record["status"] == "crashed":
+            record["error"] = result.stop_reason
+    except Exception as err:  # noqa: BLE001 - a crashing run is a result, not the end
+        record.update(status="crashed", stop_reason=f"crashed: {type(err).__name__}: {err}",
+                      error=traceback.format_exc())
+    record["wall_time_s"] = time.perf_counter() - start
+    return json_safe(record)
+
+
+def lost_run_record(inputs, index, parameters, err):
+    """The record of a run whose task Dask gave up on (its worker died, say); the run is
+    retried on ``--resume``."""
+    record = crashed_record(inputs, index, parameters, worker=None)
+    record.update(stop_reason=f"crashed: the task failed in Dask ({type(err).__name__}: {err})",
+                  error="".join(traceback.format_exception(err)), retry_on_resume=True)
+    return json_safe(record)
+
+
+# ------------------------------------------------------------------ records on disk
+
+def run_path(out_dir, index):
+    """Where run ``index``'s record lives."""
+    return Path(out_dir) / RUNS_FOLDER / f"run_{int(index):05d}.json"
+
+
+def write_json_atomically(path, value):
+    """Write ``value`` as JSON to ``path`` through a temporary file and a rename, so a
+    reader (or an interrupted campaign) never sees half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(value, indent=2, allow_nan=False) + "\n")
+    os.replace(tmp, path)
+
+
+def read_records(out_dir):
+    """{index: record} of the run records in ``out_dir`` (unreadable files are reported
+    on stderr and left for the campaign to run again)."""
+    records = {}
+    for path in sorted((Path(out_dir) / RUNS_FOLDER).glob("run_*.json")):
+        try:
+            record = json.loads(path.read_text())
+            records[int(record["index"])] = record
+        except (ValueError, KeyError, OSError) as err:
+            print(f"wdpr-hil: campaign: ignoring {path} ({err}); that run is run again",
+                  file=sys.stderr)
+    return records
+
+
+def prepare_folder(out_dir, identity, resume):
+    """Check ``out_dir`` against the campaign's ``identity`` (campaign.json) and return
+    the finished records to keep ({index: record}).
+
+    Raises
+    ------
+    CampaignError
+        When ``out_dir`` holds another campaign, or holds this one without ``--resume``.
+    """
+    out = Path(out_dir)
+    known = out / CAMPAIGN_FILE
+    if not known.exists():
+        if resume:
+            raise CampaignError(f"--resume: {known} does not exist; nothing to continue")
+        return {}, None
+    try:
+        previous = json.loads(known.read_text())
+    except ValueError as err:
+        raise CampaignError(f"{known} is not readable JSON ({err}); it names the campaign of "
+                            f"{out}: repair it or choose another --out") from None
+    if not resume:
+        raise CampaignError(f"{out} already holds a campaign ({known}): continue it with "
+                            "--resume, or choose another --out")
+    for key in IDENTITY_KEYS:
+        if previous.get(key) != identity.get(key):
+            raise CampaignError(
+                f"--resume: {known} was made with {key} = {previous.get(key)!r}, this command "
+                f"has {identity.get(key)!r}; a campaign continues only with the same inputs")
+    kept = {k: r for k, r in read_records(out).items() if not r.get("retry_on_resume")}
+    return kept, previous
+
+
+# ------------------------------------------------------------------ the driver
+
+def _usable_cores():
+    """Cores this process may run on (CPU affinity and cgroup cpusets respected)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:      # not on Linux
+        return os.cpu_count() or 1
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while worker processes start: they inherit it, so a Ctrl-C in the
+    terminal (sent to the whole process group) reaches the driver only, which then
+    closes the cluster in order."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _cluster_client(scheduler, workers, connect_timeout_s):
+    """(client, description, cluster or None): a client of the cluster at ``scheduler``,
+    or of a new LocalCluster of ``workers`` single-threaded worker processes."""
+    import logging
+
+    from distributed import Client, LocalCluster
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=connect_timeout_s)
+            client.wait_for_workers(1, timeout=connect_timeout_s)
+        except (OSError, TimeoutError) as err:
+            raise CampaignError(f"no Dask cluster with workers answered at {scheduler} within "
+                                f"{connect_timeout_s:g} s ({type(err).__name__}: {err})") from None
+        n = len(client.scheduler_info()["workers"])
+        return client, f"Dask cluster at {scheduler} ({n} workers)", None
+    n = workers or _usable_cores()
+    with _sigint_ignored():
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+    return Client(cluster), f"local Dask cluster, {n} worker processes", cluster
+
+
+def _progress(done, total, record, started, stream):
+    """One line per finished run: its outcome, the count and the time left."""
+    if stream is None:
+        return
+    elapsed = time.perf_counter() - started
+    rate = elapsed / done if done else float("nan")
+    verdict = "PASS" if record["pass"] else "FAIL"
+    stream.write(f"  run {record['index']:5d}: {record['status']:9s} {verdict}  "
+                 f"({done}/{total}, {elapsed:6.0f} s, about {rate * (total - done):5.0f} s "
+                 "left)\n")
+    stream.flush()
+
+
+def run_campaign(inputs, campaign, samples, out_dir, identity, scheduler=None, workers=None,
+                 resume=False, progress=sys.stderr, connect_timeout_s=30.0):
+    """Run the campaign's missing runs on Dask, writing each record as it arrives.
+
+    The parameters are drawn here, on the driver, and sent with each task.
+
+    Parameters
+    ----------
+    inputs : CampaignInputs
+    campaign : wdpr_hil.config.campaign.Campaign
+        The distributions (drawn with the seed ``inputs.seed``).
+    samples : int
+        Number of runs, indices 0 .. samples - 1.
+    out_dir : str or pathlib.Path
+    identity : dict
+        The campaign.json contents (see :data:`IDENTITY_KEYS`); ``scheduler`` and
+        ``started_utc`` are filled in here (a resumed campaign keeps its first
+        ``command`` and ``started_utc`` and lists the resumptions).
+    scheduler : str, optional
+        Address of an existing Dask scheduler (default: start a LocalCluster).
+    workers : int, optional
+        Worker processes of the LocalCluster (default: all usable cores).
+    resume : bool
+        Continue the campaign in ``out_dir``.
+    progress : text stream or None
+    connect_timeout_s : float
+        How long to wait for an existing cluster and its first worker, s.
+
+    Returns
+    -------
+    (records, interrupted) : ({index: record}, bool)
+        Every finished record on disk, and whether Ctrl-C stopped the campaign.
+    """
+    records, previous = prepare_folder(out_dir, identity, resume)
+    todo = [k for k in range(samples) if k not in records]
+    drawn = {k: draw_parameters(campaign, inputs.rig, k, inputs.seed) for k in todo}
+    now = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    identity = dict(identity, started_utc=now)
+    if previous is not None:
+        identity.update(samples=max(samples, previous.get("samples", 0)),
+                        scheduler=previous.get("scheduler"),
+                        command=previous.get("command"), started_utc=previous.get("started_utc"),
+                        resumed=[*previous.get("resumed", []), {"utc": now,
+                                                                "command": identity["command"]}])
+    identity.setdefault("scheduler", scheduler or "local Dask cluster (starting)")
+    write_json_atomically(Path(out_dir) / CAMPAIGN_FILE, identity)  # before anything can fail
+    interrupted = False
+    client = cluster = None
+    futures = {}
+    try:
+        if todo:
+            client, described, cluster = _cluster_client(scheduler, workers, connect_timeout_s)
+            identity["scheduler"] = described
+        else:
+            described = "nothing to run"
+        write_json_atomically(Path(out_dir) / CAMPAIGN_FILE, identity)
+        if progress is not None:
+            progress.write(f"wdpr-hil: campaign {campaign.name}: {len(todo)} of {samples} "
+                           f"runs to do ({len(records)} finished before), {described}\n")
+        if todo:
+            from distributed import as_completed
+            shared = client.scatter(inputs, broadcast=True)
+            tag = uuid.uuid4().hex     # keys unique to this driver, on any shared scheduler
+            futures = {client.submit(run_member, shared, k, drawn[k],
+                                     key=f"wdpr-run-{k}-{tag}", pure=False): k for k in todo}
+            started = time.perf_counter()
+            for done, future in enumerate(as_completed(futures), start=1):
+                k = futures[future]
+                try:
+                    record = future.result()
+                except Exception as err:  # noqa: BLE001 - a lost task is recorded, not fatal
+                    record = lost_run_record(inputs, k, drawn[k], err)
+                write_json_atomically(run_path(out_dir, k), record)
+                _progress(done, len(todo), record, started, progress)
+    except KeyboardInterrupt:
+        interrupted = True
+        if client is not None and futures:
+            client.cancel(list(futures))
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    return read_records(out_dir), interrupted

@@ -1,0 +1,186 @@
+"""Run the controller Diagram against the rig over CAN (HIL).
+
+The same controller subsystem as in simulation (``build_controller_subsystem``)
+is wired to a :class:`drake_systems.can_bridge.CanBridge` instead of the
+drives and the plant.  The run refuses to start when the bus would be
+overloaded, enables the drives through the link, runs paced to the wall
+clock (``paced``) or as fast as the rig answers (``lockstep``), and always
+ends with the drives disabled, whatever stopped it.
+"""
+
+import dataclasses
+import gc
+import sys
+
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_systems.can_bridge import CanBridge
+from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
+from drake_systems.simulation_diagram import (add_loggers, add_trajectory_and_controller,
+                                              controller_log_ports, home_tensions)
+from wdpr_hil.can.bus_load import bus_load_for_rig, require_bus_capacity
+from wdpr_hil.can.protocol import ImacProtocol, heartbeat_identity
+from wdpr_hil.can.host_link import LOCKSTEP, HostLink, RigLinkError, fault_name, open_bus
+from wdpr_hil.model.pose_estimation import EncoderPoseEstimator
+from wdpr_hil.runs.simulation import (RunResult, advance_with_checks, divergence_reason,
+                              logged_signals)
+
+# Periods the Diagram runs on a scratch context before the drives are enabled.
+WARM_UP_PERIODS = 5
+
+
+@dataclasses.dataclass
+class HilSettings:
+    """How to reach the rig and how to run against it."""
+
+    interface: str                # python-can interface, e.g. "socketcan", "virtual"
+    channel: str                  # e.g. "vcan0"
+    mode: str = LOCKSTEP          # "lockstep" or "paced"
+    connect_timeout_s: float = 10.0
+    compensate_stretch: bool = True  # wire stretch from the commanded tensions (else home's)
+
+
+def build_hil_diagram(rig, gains, trajectory, link, first_feedback, jacobian_table=None,
+                      compensate_stretch=True):
+    """Trajectory -> controller -> CanBridge -> controller, with loggers.
+
+    Returns (diagram, bridge, loggers); the logged groups are those of the
+    simulation that the harness can know on a rig (the pose is the encoder
+    estimate) plus ``link_status``.
+    """
+    T0 = home_tensions(rig, gains)
+    builder = DiagramBuilder()
+    source, controller = add_trajectory_and_controller(builder, rig, gains, trajectory, T0,
+                                                       jacobian_table)
+    estimator = EncoderPoseEstimator.for_rig(rig, T0)
+    bridge = builder.AddNamedSystem("can_bridge", CanBridge(
+        rig, link, estimator, first_feedback, rig.home_pose, compensate_stretch))
+    builder.Connect(controller.GetOutputPort("motor_torque_command"),
+                    bridge.motor_torque_command_input)
+    builder.Connect(controller.GetOutputPort("commanded_tension"),
+                    bridge.commanded_tension_input)
+    builder.Connect(bridge.measured_state_output, controller.GetInputPort("measured_state"))
+    builder.Connect(bridge.motor_velocity_output, controller.GetInputPort("motor_velocity"))
+    ports = {
+        "desired_state": source.desired_state_output,
+        "measured_state": bridge.measured_state_output,
+        "motor_angle": bridge.motor_angle_output,
+        "motor_velocity": bridge.motor_velocity_output,
+        "applied_torque": bridge.applied_torque_output,
+        **controller_log_ports(controller),
+        "link_status": bridge.link_status_output,
+    }
+    loggers = add_loggers(builder, ports, rig.period_s)
+    diagram = builder.Build()
+    diagram.set_name("wdpr_hil")
+    return diagram, bridge, loggers
+
+
+def warm_up(diagram, link, period_s, periods=WARM_UP_PERIODS):
+    """Run the Diagram for a few periods on a scratch context, the link offline.
+
+    Every first call of the run (numba kernels loaded or compiled for exactly
+    the run's argument types, Drake's and Python's first-time paths) happens
+    here, before the drives are enabled: a minute on a machine with an empty
+    numba cache, and up to a second in a slow guest such as user-mode-linux,
+    where otherwise the first control periods would miss the rig's watchdog.
+    """
+    scratch = Simulator(diagram)
+    with link.offline():
+        scratch.Initialize()
+        scratch.AdvanceTo(periods * period_s)
+
+
+def freeze_heap():
+    """Collect, then move every object alive now out of the garbage collector's reach
+    (``gc.freeze``): later collections no longer walk the large Drake / numba heap, so
+    they stop costing milliseconds in the middle of a control period."""
+    gc.collect()
+    gc.freeze()
+
+
+def hil_signals(signals):
+    """Add the names the summary and the log use (pose, pose_rate) to HIL signals."""
+    out = dict(signals)
+    out["pose"] = signals["measured_state"][:, :6]
+    out["pose_rate"] = signals["measured_state"][:, 6:]
+    return out
+
+
+def bus_statistics(link, settings, rig, load_report):
+    """The bus figures of a run for ``summary.json``."""
+    stats = link.stats.as_dict(rig.period_s)
+    fb = link.last_rig_status
+    rig_side = {} if fb is None else {
+        "rig_state": int(fb.state), "rig_fault": fault_name(fb.fault),
+        "rig_fault_axis": fb.fault_axis, "rig_commands_lost": fb.commands_lost,
+        "rig_checksum_errors": fb.checksum_errors, "rig_counter_errors": fb.counter_errors,
+        "rig_bad_frames": fb.bad_frames}
+    return {"interface": settings.interface, "channel": settings.channel,
+            "mode": settings.mode, "variant": rig.can.variant,
+            "bitrate": rig.can.bitrate, "data_bitrate": rig.can.data_bitrate,
+            "bus_load": load_report.load, "period_s": rig.period_s,
+            "fault_plan": link.fault_plan.describe(), **stats, **rig_side}
+
+
+def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan=None,
+            jacobian_table=None, progress=sys.stderr, bus=None, on_check=None):
+    """Run the loop against the rig for ``duration_s`` s.
+
+    Returns (RunResult, bus statistics dict).  Raises
+    :class:`wdpr_hil.can.bus_load.BusOverloadError` before anything is sent when
+    the configuration would overload the bus, and RigLinkError when the rig
+    cannot be enabled.  After the drives were enabled, every way the run can
+    end (completed, diverged, link lost, rig fault, an error) returns normally
+    with the reason in ``stop_reason`` and the drives disabled.
+    ``bus`` (optional) is an already open bus (it is not closed here).
+    ``on_check(t)`` (optional) is called every check interval with the run time.
+    """
+    load_report = bus_load_for_rig(rig)
+    require_bus_capacity(load_report)
+    protocol = ImacProtocol(rig.dbc_path, rig.can.variant)
+    own_bus = bus is None
+    if own_bus:
+        bus = open_bus(settings.interface, settings.channel, protocol)
+    link = HostLink(bus, protocol, rig.can, rig.period_s, settings.mode, fault_plan,
+                    identity=heartbeat_identity(rig))
+    try:
+        T0 = home_tensions(rig, gains)
+        first = link.connect(timeout_s=settings.connect_timeout_s)
+        diagram, bridge, loggers = build_hil_diagram(rig, gains, trajectory, link, first,
+                                                     jacobian_table, settings.compensate_stretch)
+        simulator = Simulator(diagram)
+        if settings.mode != LOCKSTEP:
+            simulator.set_target_realtime_rate(1.0)
+        context = simulator.get_mutable_context()
+        bridge_context = bridge.GetMyContextFromRoot(context)
+        warm_up(diagram, link, rig.period_s)
+        freeze_heap()
+        simulator.Initialize()
+        link.enable(rig.mu * T0, timeout_s=settings.connect_timeout_s)
+        simulator.ResetStatistics()  # the real-time pacing counts from here, not Initialize
+        link.start_clock()
+        try:
+
+            def check(t):
+                if on_check is not None:
+                    on_check(t)
+                X = bridge.measured_state_output.Eval(bridge_context)[:6]
+                return divergence_reason(X, trajectory.evaluate(t)[0], acceptance)
+
+            diverged, reason, wall = advance_with_checks(simulator, duration_s, check,
+                                                         progress=progress)
+        finally:
+            link.disable()
+        times, signals = logged_signals(loggers, context)
+        result = RunResult(times=times, signals=hil_signals(signals),
+                           simulated_s=float(context.get_time()), wall_time_s=wall,
+                           diverged=diverged, stop_reason=reason)
+        return result, bus_statistics(link, settings, rig, load_report)
+    finally:
+        if own_bus:
+            bus.shutdown()
+
+
+__all__ = ["HilSettings", "run_hil", "build_hil_diagram", "RigLinkError", "LINK_STATUS_FIELDS"]
