@@ -37,7 +37,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=64)
     parser.add_argument("--duration", type=float, default=2.0, help="simulated s per run")
-    parser.add_argument("--trajectory", default="rigs/trajectories/pitch_sine.yaml")
+    parser.add_argument("--trajectory", default="pitch_sine", help="bundled name or path")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     args = parser.parse_args()
     print(f"campaign of {args.samples} runs x {args.duration:g} s of {args.trajectory}")

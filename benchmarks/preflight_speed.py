@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from wdpr_hil.cli.app import DEFAULT_GAINS, DEFAULT_RIG  # noqa: E402
+from wdpr_hil.defaults import DEFAULT_GAINS, DEFAULT_RIG, resolve_input  # noqa: E402
 from wdpr_hil.config.gains import load_gains  # noqa: E402
 from wdpr_hil.design.preflight import check_trajectory, sample_times, wire_segments  # noqa: E402
 from wdpr_hil.design.preflight import body_capsules_W  # noqa: E402
@@ -42,7 +42,7 @@ from wdpr_hil.design.wrench_feasibility import (LP_BLOCK_SAMPLES, controller_ten
                                          max_margin_tensions, required_wrench,
                                          sample_kinematics)
 
-TRAJECTORIES = ["rigs/trajectories/pitch_sine.yaml", "rigs/trajectories/six_dof_sine.yaml"]
+TRAJECTORIES = ["pitch_sine", "six_dof_sine"]  # bundled names
 SINGLE_LP_SAMPLES = 100
 
 
@@ -101,9 +101,9 @@ def main(argv=None):
     parser.add_argument("--gains", default=DEFAULT_GAINS)
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args(argv)
-    rig = load_rig(args.rig)
-    tension_reference = load_gains(args.gains).tension_reference_N
-    trajectories = [load_trajectory(p) for p in args.trajectories]
+    rig = load_rig(resolve_input("rig", args.rig))
+    tension_reference = load_gains(resolve_input("gains", args.gains)).tension_reference_N
+    trajectories = [load_trajectory(resolve_input("trajectory", p)) for p in args.trajectories]
     for trajectory in trajectories:
         result = check_trajectory(rig, trajectory, tension_reference)
         t = median_s(lambda: check_trajectory(rig, trajectory, tension_reference), args.repeats)

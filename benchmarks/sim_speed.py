@@ -14,6 +14,8 @@ from wdpr_hil.config.gains import load_gains
 from wdpr_hil.config.rig import load_rig
 from wdpr_hil.runs.simulation import run_simulation
 from wdpr_hil.config.trajectory import load_trajectory
+from wdpr_hil.defaults import (DEFAULT_ACCEPTANCE, DEFAULT_GAINS, DEFAULT_RIG,
+                               PITCH_TRAJECTORY, resolve_input)
 from drake_systems.controller import BacksteppingSmcController, _model_args
 from drake_systems.simulation_diagram import home_tensions
 
@@ -35,14 +37,15 @@ def controller_step_time(rig, gains, trajectory, repeats=2000):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--rig", default="rigs/wind_tunnel_8w.yaml")
-    parser.add_argument("--gains", default="rigs/gains/designed_sampled.yaml")
+    parser.add_argument("--rig", default=DEFAULT_RIG, help="bundled name or path")
+    parser.add_argument("--gains", default=DEFAULT_GAINS, help="bundled name or path")
     parser.add_argument("--duration", type=float, default=10.0)
     args = parser.parse_args()
-    rig, gains = load_rig(args.rig), load_gains(args.gains)
-    acceptance = load_acceptance("rigs/acceptance/paper_section6.yaml")
+    rig = load_rig(resolve_input("rig", args.rig))
+    gains = load_gains(resolve_input("gains", args.gains))
+    acceptance = load_acceptance(resolve_input("acceptance", DEFAULT_ACCEPTANCE))
     for name in ("pitch_sine", "six_dof_sine"):
-        trajectory = load_trajectory(f"rigs/trajectories/{name}.yaml")
+        trajectory = load_trajectory(resolve_input("trajectory", name))
         run_simulation(rig, gains, trajectory, 0.05, acceptance, progress=None)  # warm-up
         for model in ("elastic", "bilateral_rigid"):
             r = run_simulation(rig, gains, trajectory, args.duration, acceptance, model,
@@ -50,7 +53,7 @@ def main():
             print(f"{name:13s} {model:16s} simulated {r.simulated_s:5.2f} s in "
                   f"{r.wall_time_s:6.2f} s wall: realtime factor {r.simulated_s / r.wall_time_s:6.2f}"
                   f"  ({r.stop_reason})")
-    pitch = load_trajectory("rigs/trajectories/pitch_sine.yaml")
+    pitch = load_trajectory(resolve_input("trajectory", PITCH_TRAJECTORY))
     controller_step_time(rig, gains, pitch, repeats=50)
     print(f"controller step (control law, numba): median "
           f"{controller_step_time(rig, gains, pitch) * 1e6:.1f} us")

@@ -6,6 +6,7 @@
 """
 
 import json
+import os
 from pathlib import Path
 import sys
 
@@ -39,12 +40,23 @@ def rng():
     return np.random.default_rng(20240611)
 
 
-def _hil_transports():
-    """python-can's virtual bus always; SocketCAN where this kernel has vcan0."""
+# Set to "1" to collect the socketcan cases as on a kernel with vcan0, for
+# ``pytest --collect-only -m socketcan``: test_socketcan_in_uml.py lists that way what the
+# user-mode-linux guest must run (the cases cannot pass here: no vcan0).
+COLLECT_SOCKETCAN_ENV = "WDPR_COLLECT_SOCKETCAN"
+
+
+def _socketcan_collected():
+    """True where this kernel has vcan0, or where COLLECT_SOCKETCAN_ENV asks for it."""
     from wdpr_hil.testing.uml_vcan import host_has_vcan
     from hil_support import VCAN_CHANNEL
+    return os.environ.get(COLLECT_SOCKETCAN_ENV) == "1" or host_has_vcan(VCAN_CHANNEL)
+
+
+def _hil_transports():
+    """python-can's virtual bus always; SocketCAN where this kernel has vcan0."""
     socketcan = pytest.param("socketcan", marks=pytest.mark.socketcan)
-    return ["virtual"] + ([socketcan] if host_has_vcan(VCAN_CHANNEL) else [])
+    return ["virtual"] + ([socketcan] if _socketcan_collected() else [])
 
 
 def pytest_generate_tests(metafunc):
@@ -55,9 +67,7 @@ def pytest_generate_tests(metafunc):
 def _socketcan_only_modules():
     """Modules that need a kernel vcan: collected only where one exists (elsewhere
     ``test_socketcan_in_uml.py`` runs them inside user-mode-linux)."""
-    from wdpr_hil.testing.uml_vcan import host_has_vcan
-    from hil_support import VCAN_CHANNEL
-    return [] if host_has_vcan(VCAN_CHANNEL) else ["test_hil_capture.py", "test_hil_paced.py"]
+    return [] if _socketcan_collected() else ["test_hil_capture.py", "test_hil_paced.py"]
 
 
 collect_ignore = _socketcan_only_modules()
@@ -91,7 +101,7 @@ def sim_pitch_report_run(tmp_path_factory):
 def simulate_report_run(tmp_path_factory):
     """Folder of a 2-s ``simulate`` of the paper's six-DOF trajectory."""
     return _cli_run(tmp_path_factory.mktemp("report_simulate"), "simulate", "--trajectory",
-                    "rigs/trajectories/six_dof_sine.yaml", "--duration", str(REPORT_RUN_S))
+                    "six_dof_sine", "--duration", str(REPORT_RUN_S))
 
 
 @pytest.fixture(scope="session")

@@ -5,8 +5,9 @@ import argparse
 import pytest
 from numpy.testing import assert_allclose
 
-from wdpr_hil.can.bus_load import (BusOverloadError, add_bus_load_arguments, bus_load,
-                               bus_load_for_rig, bus_load_main, frame_bits_worst_case,
+from wdpr_hil.cli.bus_load import add_bus_load_arguments, bus_load_main
+from wdpr_hil.can.bus_load import (BusOverloadError, bus_load,
+                               bus_load_for_rig, frame_bits_worst_case,
                                require_bus_capacity)
 from wdpr_hil.can.protocol import ImacProtocol, default_dbc_path
 

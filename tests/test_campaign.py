@@ -228,8 +228,8 @@ def test_an_existing_dask_cluster_runs_the_campaign(tmp_path):
 
 
 @pytest.mark.parametrize("change, words", [
-    (("--samples", "0"), "--samples must be >= 1"),
-    (("--workers", "0"), "--workers must be >= 1"),
+    (("--samples", "0"), "argument --samples: must be an integer >= 1"),
+    (("--workers", "0"), "argument --workers: must be an integer >= 1"),
     (("--campaign", "rigs/campaigns/missing.yaml"), "missing.yaml"),
 ])
 def test_bad_campaign_arguments_exit_2_before_anything_runs(tmp_path, change, words):

@@ -42,9 +42,11 @@ def test_hil_run_without_a_rig_says_so(tmp_path, capsys):
     assert "no rig answered within 0.5 s" in capsys.readouterr().err
 
 
-def test_hil_target_needs_interface_and_channel(tmp_path):
-    with pytest.raises(SystemExit, match="--can-interface and --can-channel"):
-        cli.main(["pitch-test", "--target", "hil", "--out", str(tmp_path), "--quiet"])
+def test_hil_target_needs_interface_and_channel(tmp_path, capsys):
+    assert cli.main(["pitch-test", "--target", "hil", "--out", str(tmp_path / "o"),
+                     "--quiet"]) == 2
+    assert "--target hil needs --can-interface and --can-channel" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("specs, expected", [

@@ -208,7 +208,7 @@ def test_wrong_shape_raises_naming_topic_and_leaves_no_file(tmp_path):
     with pytest.raises(ValueError, match="/wires/tension"):
         write_run_mcap(path, groups, {})
     assert not path.exists()
-    assert not (tmp_path / "run.mcap.part").exists()
+    assert list(tmp_path.iterdir()) == []  # no temporary file left either
 
     # An existing log under the final name is left untouched.
     path.write_bytes(b"previous run")
@@ -267,7 +267,7 @@ def test_failure_midway_leaves_no_file(tmp_path, monkeypatch):
         write_run_mcap(path, _groups(np.random.default_rng(7)), {})
     assert calls["n"] > 300
     assert path.read_bytes() == b"previous run"
-    assert not (tmp_path / "run.mcap.part").exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["run.mcap"]  # no temporary file left
 
 
 # ------------------------------------------------------- IncrementalRunLog
@@ -402,6 +402,40 @@ def test_truncation_anywhere_is_recovered_without_error(tmp_path):
     cut.write_bytes(data[:len(data) // 2] + bytes(4096))
     read, _ = read_run_mcap(cut)
     _assert_prefix_of(read, written)
+
+
+def test_cut_inside_a_record_then_zero_tail_is_recovered(tmp_path):
+    """A cut record followed by zeros (a power cut) ends the recovery with a warning:
+    the framing walk takes the zero-padded record as whole, the mcap stream reader
+    then fails on it, and what came before is kept."""
+    path = tmp_path / "live.mcap"
+    metadata = {"rig": "wind_tunnel_8w", "gains": "designed_sampled", "trajectory": "pitch_sine"}
+    with IncrementalRunLog(path, metadata, chunk_size=8 * 1024) as log:
+        written = _write_incremental(log, 300)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    # cuts inside the metadata record (from byte 65), on which the reader before the
+    # public-API rewrite raised struct.error, and in the rest of the data section (its
+    # last ~10 % is the summary section: a schema there cut and zero-filled would
+    # replace the good one, which this recovery does not handle)
+    for size in list(range(70, 140, 7)) + np.linspace(200, 0.8 * len(data), 25,
+                                                       dtype=int).tolist():
+        cut.write_bytes(data[:size] + bytes(4096))
+        read, _ = read_run_mcap(cut)
+        _assert_prefix_of(read, written)
+
+
+def test_damaged_complete_file_raises(tmp_path):
+    """Only a footer-less file is recovered quietly; damage inside a complete file
+    (here a flipped byte in a chunk) is an error."""
+    path = tmp_path / "run.mcap"
+    write_run_mcap(path, _groups(np.random.default_rng(11)), {"rig": "wdpr8"})
+    data = bytearray(path.read_bytes())
+    first_chunk = _summary(path).chunk_indexes[0]
+    data[first_chunk.chunk_start_offset + first_chunk.chunk_length // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(Exception):
+        read_run_mcap(path)
 
 
 def test_not_an_mcap_file_raises(tmp_path):

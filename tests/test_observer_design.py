@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from wdpr_hil.cli import design_observer as design_observer_cli
 from wdpr_hil.design import observer_lmi as od
 from wdpr_hil.model.control_law import OBS_BACKWARD, OBS_FORWARD, observer_gains
 from wdpr_hil.config.gains import load_gains
@@ -186,7 +187,8 @@ def test_write_P_keeps_trailing_comment_on_eta(tmp_path):
     src = tmp_path / "g.yaml"
     src.write_text(text)
     od.write_P_into_gains(src, 0.01 * np.eye(6), 0.5, src)
-    assert "eta: 0.5  # old value\n" in src.read_text()
+    # the comment is kept at its column (ruamel.yaml's round trip)
+    assert re.search(r"^eta: 0\.5 +# old value\n", src.read_text(), re.M)
     assert_allclose(load_gains(src).P, 0.01 * np.eye(6), rtol=0, atol=1e-12)
 
 
@@ -232,12 +234,12 @@ def test_infeasible_design_reports_status(rig, table2):
 def test_cli_json_writes_gain_file(tmp_path, rig_path, capsys):
     gains = tmp_path / "g.yaml"
     shutil.copy(DESIGNED, gains)
-    parser = od.add_design_observer_arguments(argparse.ArgumentParser())
+    parser = design_observer_cli.add_design_observer_arguments(argparse.ArgumentParser())
     args = parser.parse_args(["--rig", str(rig_path), "--gains", str(gains),
                               "--trajectory", str(PITCH), "--bandwidth-max", "30",
                               "--json"])
     assert args.out is None
-    rc = od.design_observer_main(args)
+    rc = design_observer_cli.design_observer_main(args)
     out = json.loads(capsys.readouterr().out)
     assert rc == 0
     assert out["written"] == str(gains)
@@ -248,7 +250,7 @@ def test_cli_json_writes_gain_file(tmp_path, rig_path, capsys):
     assert out["design"]["bandwidth_rad_s"] <= 30 * (1 + 1e-6)
 
 
-def test_cli_requires_bandwidth_max():
-    parser = od.add_design_observer_arguments(argparse.ArgumentParser())
+def test_cli_requires_bandwidth_max(rig_path):
+    parser = design_observer_cli.add_design_observer_arguments(argparse.ArgumentParser())
     with pytest.raises(SystemExit):
-        parser.parse_args(["--rig", "r", "--gains", "g", "--trajectory", "t"])
+        parser.parse_args(["--rig", str(rig_path), "--gains", str(DESIGNED), "--trajectory", "pitch_sine"])

@@ -17,6 +17,8 @@ from numpy.testing import assert_allclose
 from conftest import REPORT_RUN_S, ROOT, read_summary
 from html_support import read_page
 from wdpr_hil.cli import app as cli
+from wdpr_hil.defaults import (DEFAULT_ACCEPTANCE, DEFAULT_GAINS, DEFAULT_RIG, PITCH_TRAJECTORY,
+                               resolve_input)
 from wdpr_hil.log.mcap_log import read_run_log, write_run_mcap
 from wdpr_hil.report.drawing import DIVERGED_MAGNITUDE, envelope, show_divergence
 from wdpr_hil.report.run_figures import RAD_TO_DEG, pitch_test_figures
@@ -108,20 +110,23 @@ def test_pitch_report_has_figures_13_to_17_identity_and_criteria(sim_pitch_repor
         assert (sim_pitch_report_run / "figures" / f"{slug}.png").is_file()
 
     identity = page.table_dict("identity")
-    assert identity["rig file"] == "rigs/wind_tunnel_8w.yaml"
+    rig, gains, trajectory, acceptance = (  # the bundled defaults, as the run resolved them
+        resolve_input(kind, name) for kind, name in (
+            ("rig", DEFAULT_RIG), ("gains", DEFAULT_GAINS), ("trajectory", PITCH_TRAJECTORY),
+            ("acceptance", DEFAULT_ACCEPTANCE)))
+    assert identity["rig file"] == str(rig)
     assert identity["rig file SHA-256"] == (summary["rig_sha256"]
                                             + " (attached rig file: matches)")
-    assert identity["gains"].startswith("rigs/gains/designed_sampled.yaml")
-    assert identity["trajectory"] == "rigs/trajectories/pitch_sine.yaml"
+    assert identity["gains"].startswith(str(gains))
+    assert identity["trajectory"] == str(trajectory)
     assert identity["target"] == "simulation (plant model)"
     assert "drake 1.51.1" in identity["software"] and "matplotlib" in identity["software"]
     assert identity["run kind"] == "pitch-test"
     assert page.texts["command"] == ("wdpr-hil pitch-test --target sim --duration "
                                      f"{REPORT_RUN_S} --out {sim_pitch_report_run} --quiet")
     assert page.texts["reproduce"] == (
-        "wdpr-hil pitch-test --target sim --rig rigs/wind_tunnel_8w.yaml --gains "
-        "rigs/gains/designed_sampled.yaml --trajectory rigs/trajectories/pitch_sine.yaml "
-        f"--acceptance rigs/acceptance/paper_section6.yaml --duration {REPORT_RUN_S!r} "
+        f"wdpr-hil pitch-test --target sim --rig {rig} --gains {gains} --trajectory "
+        f"{trajectory} --acceptance {acceptance} --duration {REPORT_RUN_S!r} "
         "--wire-model elastic --out NEW_DIR")
 
     rows = page.tables["criteria"]
@@ -143,7 +148,8 @@ def test_simulate_report_has_figures_3_to_11(simulate_report_run):
     page = read_page(simulate_report_run / "index.html")
     assert page.figures == SIMULATION_FIGURES
     assert page.table_dict("identity")["run kind"] == "simulate"
-    assert page.table_dict("identity")["trajectory"] == "rigs/trajectories/six_dof_sine.yaml"
+    assert (page.table_dict("identity")["trajectory"]
+            == str(resolve_input("trajectory", "six_dof_sine")))
     assert len(page.tables["criteria"]) == 1 + 7
     assert "bus-statistics" not in page.tables
 
@@ -207,8 +213,10 @@ def test_report_flags_a_log_whose_signals_disagree_with_its_summary(sim_pitch_re
 
 def test_report_errors_name_the_file(tmp_path, capsys):
     missing = tmp_path / "nothing.mcap"
-    assert cli.main(["report", str(missing), "--out", str(tmp_path / "r")]) == 2
-    assert str(missing) in capsys.readouterr().err
+    with pytest.raises(SystemExit) as refused:  # argparse refuses it, with its exit code 2
+        cli.main(["report", str(missing), "--out", str(tmp_path / "r")])
+    assert refused.value.code == 2
+    assert f"argument log: {missing}: no such file or folder" in capsys.readouterr().err
     foreign = tmp_path / "foreign.mcap"
     write_run_mcap(foreign, [], {"role": "rig emulator"})
     assert cli.main(["report", str(foreign), "--out", str(tmp_path / "r")]) == 2

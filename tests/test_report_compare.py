@@ -3,6 +3,7 @@
 from conftest import read_summary
 from html_support import read_page
 from wdpr_hil.cli import app as cli
+from wdpr_hil.defaults import DEFAULT_GAINS, resolve_input
 from wdpr_hil.report.compare import comparison_figures
 from wdpr_hil.runs.record import load_run_record
 
@@ -30,7 +31,7 @@ def test_compare_sim_against_hil(sim_pitch_report_run, hil_pitch_report_run, tmp
     identity = {r[0]: r[1:] for r in page.tables["identity"][1:]}
     assert identity["target (differs)"][0] == "sim"
     assert identity["target (differs)"][1].startswith("hil (virtual, lockstep)")
-    assert identity["gains"] == ["rigs/gains/designed_sampled.yaml"] * 2
+    assert identity["gains"] == [str(resolve_input("gains", DEFAULT_GAINS))] * 2
 
 
 def test_compare_overlays_each_run(sim_pitch_report_run, simulate_report_run):

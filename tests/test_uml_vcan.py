@@ -210,6 +210,47 @@ def test_without_shim_large_xsave_is_explained(uml_ok, tmp_path, monkeypatch):
         uml_vcan.run_in_uml(["true"], cwd=tmp_path, timeout_s=60)  # ... and at boot
 
 
+def _alive(pid: int) -> bool:
+    """True while ``pid`` runs (a zombie counts as ended)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state not in ("Z", "X")
+
+
+def test_kill_tree_ends_our_tree_and_nothing_else():
+    """The tree killer (psutil) ends the runner's process, its process group and a
+    descendant that left the group (setsid), by pid; a process it did not start lives."""
+    bystander = subprocess.Popen(["sleep", "1000"])  # ours too, but not in the tree
+    tree = subprocess.Popen(["sh", "-c", "sleep 1000 & setsid sleep 1000 & wait"],
+                            start_new_session=True)
+    try:
+        def groups():
+            """Process groups of the tree's descendants (once both exist and setsid ran)."""
+            try:
+                return {os.getpgid(p.pid) for p in uml_vcan._descendants(tree.pid)}
+            except ProcessLookupError:
+                return set()
+
+        deadline = time.monotonic() + 10
+        while len(groups()) < 2 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        in_groups = groups()
+        assert len(in_groups) == 2 and tree.pid in in_groups  # one left the tree's group
+        grandchildren = [p.pid for p in uml_vcan._descendants(tree.pid)]
+        assert len(grandchildren) == 2
+        uml_vcan._kill_tree(tree)
+        assert tree.returncode == -9
+        assert not any(_alive(pid) for pid in grandchildren)
+        assert bystander.poll() is None and _alive(bystander.pid)
+    finally:
+        for proc in (tree, bystander):
+            proc.kill()
+            proc.wait(10)
+    assert uml_vcan._descendants(tree.pid) == []  # a pid that is gone: no descendants
+
+
 def test_module_order_puts_dependencies_first():
     """can before can-raw, can-dev before vcan (from modules.dep)."""
     binary = uml_vcan.find_uml_binary()

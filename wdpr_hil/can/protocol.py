@@ -44,11 +44,13 @@ import copy
 import dataclasses
 import enum
 import operator
-from pathlib import Path
 
 import can
 import cantools
 import numpy as np
+from crccheck.crc import Crc8SaeJ1850
+
+from wdpr_hil import defaults
 
 NUM_AXES = 8
 VARIANTS = ("fd", "classic")
@@ -206,29 +208,35 @@ class EmergencyStop:
 
 # ---------------------------------------------------------------- CRC-8 SAE J1850
 
-_J1850_POLY = 0x1D
-_J1850_XOR_OUT = 0xFF
+# The CRC is crccheck's CRC-8/SAE-J1850 (poly 0x1D, init 0xFF, not reflected, xor-out
+# 0xFF).  Its lookup table is built from crccheck (entry b: the CRC register after the
+# byte b from a zero register); the table-driven loop below stays here because
+# crccheck computes bit by bit, about 20 times slower (36 us against 1.6 us for a
+# 65-byte CAN FD frame), which a 1 kHz loop would pay on every frame it sends or checks.
+_J1850_TABLE = bytes(Crc8SaeJ1850.calc(bytes((byte,)), initvalue=0) ^ Crc8SaeJ1850.xor_output()
+                     for byte in range(256))
+_J1850_INIT = Crc8SaeJ1850.initvalue()
+_J1850_XOR_OUT = Crc8SaeJ1850.xor_output()
 
 
-def _crc8_table(poly):
-    """Lookup table of a non-reflected CRC-8 with generator ``poly``."""
-    table = bytearray(256)
-    for byte in range(256):
-        crc = byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ poly) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-        table[byte] = crc
-    return bytes(table)
+def crc8_j1850(data: bytes, init=_J1850_INIT) -> int:
+    """CRC-8 SAE J1850 of ``data`` (crccheck's ``Crc8SaeJ1850``).
 
+    Poly 0x1D, not reflected, xor-out 0xFF; with the default ``init`` = 0xFF this
+    is CRC-8/SAE-J1850 of the CRC catalogue (check value 0x4B for
+    ``b"123456789"``), equal to ``Crc8SaeJ1850.calc(data)``.
 
-_J1850_TABLE = _crc8_table(_J1850_POLY)
+    Parameters
+    ----------
+    data : bytes-like
+        The protected bytes (here: the frame id's low byte, then the payload).
+    init : int, optional
+        Initial register value, 0..255.
 
-
-def crc8_j1850(data: bytes, init=0xFF) -> int:
-    """CRC-8 SAE J1850 of ``data``: poly 0x1D, not reflected, xor-out 0xFF.
-
-    With the default ``init`` = 0xFF this is CRC-8/SAE-J1850 of the CRC
-    catalogue (check value 0x4B for ``b"123456789"``).
+    Returns
+    -------
+    int
+        The CRC, 0..255.
     """
     crc = init
     table = _J1850_TABLE
@@ -857,5 +865,6 @@ class CounterMonitor:
 
 
 def default_dbc_path():
-    """Path of the shipped CAN database, ``rigs/can/imac_torque_mode.dbc``."""
-    return Path(__file__).resolve().parents[1] / "rigs" / "can" / "imac_torque_mode.dbc"
+    """Path of the bundled CAN database, ``rigs/can/imac_torque_mode.dbc``
+    (:func:`wdpr_hil.defaults.bundled_dir`)."""
+    return defaults.bundled_dir() / "can" / "imac_torque_mode.dbc"

@@ -97,18 +97,19 @@ The gain set's Y matrix of eq. (50) is checked by :func:`check_Y`.
 from __future__ import annotations
 
 import math
-import os
-import re
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
+from ruamel.yaml import YAML
+from ruamel.yaml.comments import CommentedSeq
+from ruamel.yaml.util import load_yaml_guess_indent
 
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.model.nominal_model import model_matrices
 from wdpr_hil.config.rig import load_rig
 from wdpr_hil.config.trajectory import load_trajectory
+from wdpr_hil.files import atomic_writer
 
 SAMPLING_CONSTRAINTS = ("auto", "inertia", "norm")
 # Relative loss of lambda_min(P) the second design stage may trade for its objective.
@@ -516,86 +517,100 @@ def check_Y(rig, gains, trajectory, duration_s=None, dt=0.01) -> dict:
 # writing the gain file
 # --------------------------------------------------------------------------
 
-_TOP_KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*\s*:")
+def _round_trip_yaml(text):
+    """A ruamel.yaml round-trip loader/dumper set up to reproduce ``text``'s layout:
+    its block-sequence indentation (guessed by ruamel), its quotes, and no line
+    wrapping (a row of P stays on one line).  Booleans come out as ``true``/``false``
+    whatever their case was (ruamel does not keep it; the bundled files are lower
+    case)."""
+    _, indent, block_seq_indent = load_yaml_guess_indent(text)
+    yaml = YAML()  # round trip: comments, key order and number formats are kept
+    yaml.preserve_quotes = True
+    yaml.width = 1 << 16
+    if indent is not None:
+        yaml.indent(mapping=indent, sequence=indent, offset=block_seq_indent or 0)
+    return yaml
 
 
-def _fmt(x):
-    return repr(float(x))
+def _put_rows(node, rows):
+    """Put the rows (lists of float) into the YAML sequence ``node`` in place.
+
+    Existing rows of the right length keep their objects (so their style and the
+    comments ruamel attached to them stay); missing or misshapen rows are made anew in
+    flow style (``[a, b, ...]``), extra rows are dropped.
+    """
+    del node[len(rows):]
+    for i, values in enumerate(rows):
+        if i < len(node) and isinstance(node[i], list) and len(node[i]) == len(values):
+            for j, value in enumerate(values):
+                node[i][j] = value
+            continue
+        row = CommentedSeq(values)
+        row.fa.set_flow_style()
+        if i < len(node):
+            node[i] = row
+        else:
+            node.append(row)
 
 
 def write_P_into_gains(gains_path, P, eta, out_path):
     """Write a copy of a gain YAML with a new P and eta, all else untouched.
 
-    The text is edited, not re-serialised: the ``P:`` block (``P:`` followed
-    by its ``- [...]`` rows, or an inline ``P: [[...]]``) and the value of the
-    ``eta:`` line are replaced; every other line and comment, including a
-    comment after the eta value, is kept.  The result is reloaded with
-    :func:`wdpr_hil.config.gains.load_gains` and compared before it replaces
-    ``out_path`` (which may equal ``gains_path``).
+    The file goes through a comment-preserving YAML round trip (``ruamel.yaml``): the
+    entries of ``P`` (block rows ``- [...]`` or an inline ``P: [[...]]``) and the value
+    of ``eta`` are replaced in place, so every other line, every comment (one after
+    the eta value included; ruamel keeps its column) and the key order stay as they
+    were (a boolean written ``True`` comes out ``true``).  Numbers are written as ``repr(float)`` (ruamel's float representer), the
+    shortest text that reads back to the same double, so the reloaded P and eta equal
+    the given ones exactly; that is checked (with
+    :func:`wdpr_hil.config.gains.load_gains`) before the file replaces ``out_path``
+    (which may equal ``gains_path``) through :func:`wdpr_hil.files.atomic_writer`.
 
     Parameters
     ----------
-    gains_path : path of the gain file to start from
-    P : (6, 6) observer matrix, N m s per pose unit
-    eta : float, N m s
-    out_path : path to write
+    gains_path : str or os.PathLike
+        The gain file to start from.
+    P : array_like, shape (6, 6)
+        Observer matrix, N m s per pose unit.
+    eta : float
+        Bound on ||A_dot||, N m s.
+    out_path : str or os.PathLike
+        Where to write.
 
     Returns
     -------
-    wdpr_hil.config.gains.Gains, the reloaded gain set.
+    wdpr_hil.config.gains.Gains
+        The reloaded gain set.
+
+    Raises
+    ------
+    ValueError
+        ``P`` is not a finite 6x6 matrix, or the file has no top-level ``P`` or ``eta``.
+    RuntimeError
+        The written file does not read back to ``P`` and ``eta`` (``out_path`` is
+        left as it was).
     """
     P = np.asarray(P, dtype=float)
     if P.shape != (6, 6) or not np.all(np.isfinite(P)):
         raise ValueError(f"P must be a finite 6x6 matrix, got shape {P.shape}")
     eta = float(eta)
-    lines = Path(gains_path).read_text().splitlines(keepends=True)
-    out, i, seen_P, seen_eta = [], 0, False, False
-    while i < len(lines):
-        line = lines[i]
-        if re.match(r"^P\s*:", line):
-            seen_P = True
-            rest = line.split(":", 1)[1].strip()
-            j = i + 1
-            indent_seen = None
-            if rest == "" or rest.startswith("#"):
-                # block sequence: the non-blank lines that are indented or start
-                # with "-" belong to P
-                while j < len(lines) and lines[j].strip() and \
-                        (lines[j][0] in " \t" or lines[j].startswith("-")):
-                    if indent_seen is None and lines[j].lstrip().startswith("-"):
-                        indent_seen = lines[j][:len(lines[j]) - len(lines[j].lstrip())]
-                    j += 1
-            indent = "  " if indent_seen is None else indent_seen
-            out.append("P:" + ((" " + rest) if rest.startswith("#") else "") + "\n")
-            for row in P:
-                out.append(f"{indent}- [{', '.join(_fmt(x) for x in row)}]\n")
-            i = j
-            continue
-        m = re.match(r"^(eta\s*:\s*)([^#\n]*?)(\s*#.*)?(\r?\n)?$", line)
-        if m:
-            seen_eta = True
-            out.append(m.group(1) + _fmt(eta) + (m.group(3) or "") + (m.group(4) or "\n"))
-            i += 1
-            continue
-        out.append(line)
-        i += 1
-    if not seen_P or not seen_eta:
-        raise ValueError(f"{gains_path}: no top-level "
-                         f"{'P' if not seen_P else 'eta'} field to replace")
+    text = Path(gains_path).read_text()
+    yaml = _round_trip_yaml(text)
+    data = yaml.load(text)
+    missing = [k for k in ("P", "eta") if not isinstance(data, dict) or k not in data]
+    if missing:
+        raise ValueError(f"{gains_path}: no top-level {missing[0]} field to replace")
+    if not isinstance(data["P"], list):
+        data["P"] = CommentedSeq()
+    _put_rows(data["P"], P.tolist())
+    data["eta"] = eta
     out_path = Path(out_path)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=".yaml", dir=out_path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write("".join(out))
-        g = load_gains(tmp)
-        if not (np.allclose(g.P, P, rtol=0, atol=1e-12 * max(1.0, np.abs(P).max()))
-                and math.isclose(g.eta, eta, rel_tol=1e-15, abs_tol=0.0)):
+    with atomic_writer(out_path, "w") as f:
+        yaml.dump(data, f)
+        f.flush()
+        g = load_gains(f.name)
+        if not (np.array_equal(g.P, P) and g.eta == eta):
             raise RuntimeError(f"{out_path}: reloaded P/eta differ from the ones written")
-        os.replace(tmp, out_path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return load_gains(out_path)
 
 

@@ -33,9 +33,9 @@ File layout and conventions
 
 Two writers:
 
-* :func:`write_run_mcap` writes a finished run in one go, to ``path + ".part"``
-  renamed to ``path`` at the end, so a crash never leaves a truncated file
-  under the final name.
+* :func:`write_run_mcap` writes a finished run in one go, to a temporary file
+  beside ``path`` renamed to ``path`` at the end (:func:`wdpr_hil.files.atomic_writer`),
+  so a crash never leaves a truncated file under the final name.
 * :class:`IncrementalRunLog` writes while the run goes on (HIL runs, long
   simulations) directly to ``path``, flushing small chunks to the operating
   system so that a hard kill loses at most about ``flush_interval_s`` (0.2 s)
@@ -45,7 +45,6 @@ Two writers:
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import logging
 import math
@@ -58,10 +57,11 @@ from typing import IO, Any, Mapping, Sequence
 import numpy as np
 from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
-from mcap.records import Attachment, Channel, Chunk, Message, Metadata, Schema
-from mcap.data_stream import ReadDataStream
-from mcap.stream_reader import StreamReader, get_chunk_data_stream
+from mcap.records import Attachment, Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+
+from wdpr_hil.files import atomic_writer
 
 __all__ = [
     "RUN_METADATA_NAME",
@@ -395,9 +395,9 @@ def write_run_mcap(path: str | os.PathLike, groups: list[SignalGroup],
     `groups`).  The file also holds the MCAP metadata record ``"run"`` and the
     ``/run/metadata`` channel with one message holding `metadata`.
 
-    The file is written to ``path + ".part"``, fsynced and renamed to `path`
-    at the end; on any error the ``.part`` file is removed and an existing
-    file at `path` is left untouched.
+    The file is written to a temporary file beside `path`, fsynced and renamed
+    to `path` at the end (:func:`wdpr_hil.files.atomic_writer`); on any error the
+    temporary file is removed and an existing file at `path` is left untouched.
 
     Parameters
     ----------
@@ -434,44 +434,33 @@ def write_run_mcap(path: str | os.PathLike, groups: list[SignalGroup],
     if len(prepared) + 1 > _MAX_CHANNELS:
         raise ValueError(f"at most {_MAX_CHANNELS - 1} groups per file")
 
-    final_path = os.fspath(path)
-    part_path = final_path + ".part"
-    try:
-        with open(part_path, "wb") as stream:
-            writer = Writer(stream, chunk_size=_WRITE_RUN_CHUNK_SIZE,
-                            compression=_compression())
-            _write_header_and_metadata(writer, meta, start_ns)
-            channel_ids = [_register_group(writer, g.topic, g.field_names,
-                                           g.description) for g in prepared]
-            payloads = [_encode_messages(g.field_names, g.log_ns, g.values)
-                        for g in prepared]
-            # Merge all groups in log-time order.
-            counts = [g.log_ns.shape[0] for g in prepared]
-            all_ns = (np.concatenate([g.log_ns for g in prepared])
-                      if prepared else np.zeros(0, np.int64))
-            group_of = np.repeat(np.arange(len(prepared)), counts)
-            row_of = (np.concatenate([np.arange(n) for n in counts])
-                      if prepared else np.zeros(0, np.int64))
-            order = np.argsort(all_ns, kind="stable")
-            add_message = writer.add_message
-            for log_time, g, i in zip(all_ns[order].tolist(),
-                                      group_of[order].tolist(),
-                                      row_of[order].tolist()):
-                add_message(channel_ids[g], log_time, payloads[g][i], log_time,
-                            i & 0xFFFFFFFF)
-            for name, data in attached.items():
-                writer.add_attachment(start_ns, start_ns, name,
-                                      _media_type(name), data)
-            writer.finish()
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(part_path, final_path)
-    except BaseException:
-        try:
-            os.remove(part_path)
-        except FileNotFoundError:
-            pass
-        raise
+    # atomic_writer: written beside `path`, fsynced and renamed; removed on any error
+    with atomic_writer(path) as stream:
+        writer = Writer(stream, chunk_size=_WRITE_RUN_CHUNK_SIZE,
+                        compression=_compression())
+        _write_header_and_metadata(writer, meta, start_ns)
+        channel_ids = [_register_group(writer, g.topic, g.field_names,
+                                       g.description) for g in prepared]
+        payloads = [_encode_messages(g.field_names, g.log_ns, g.values)
+                    for g in prepared]
+        # Merge all groups in log-time order.
+        counts = [g.log_ns.shape[0] for g in prepared]
+        all_ns = (np.concatenate([g.log_ns for g in prepared])
+                  if prepared else np.zeros(0, np.int64))
+        group_of = np.repeat(np.arange(len(prepared)), counts)
+        row_of = (np.concatenate([np.arange(n) for n in counts])
+                  if prepared else np.zeros(0, np.int64))
+        order = np.argsort(all_ns, kind="stable")
+        add_message = writer.add_message
+        for log_time, g, i in zip(all_ns[order].tolist(),
+                                  group_of[order].tolist(),
+                                  row_of[order].tolist()):
+            add_message(channel_ids[g], log_time, payloads[g][i], log_time,
+                        i & 0xFFFFFFFF)
+        for name, data in attached.items():
+            writer.add_attachment(start_ns, start_ns, name,
+                                  _media_type(name), data)
+        writer.finish()
 
 
 class _FlushOnWrite:
@@ -514,7 +503,7 @@ class IncrementalRunLog:
     """MCAP run log written while the run goes on, robust to hard kills.
 
     Same file format as :func:`write_run_mcap`, but written directly to
-    `path` (not via ``.part``: the point is that the data written so far
+    `path` (not via a temporary file: the point is that the data written so far
     survives a crash).  The Writer uses a small `chunk_size`; every completed
     chunk goes straight to the operating system, and the open chunk is also
     completed as soon as it spans `flush_interval_s` of run time, so a hard
@@ -715,7 +704,12 @@ class IncrementalRunLog:
 
 
 class _BoundedReader:
-    """Read-only view of the first `end` bytes of a file (for StreamReader)."""
+    """Read-only view of the first `end` bytes of a file (for StreamReader).
+
+    Written here because the mcap readers have no way to stop at an offset: a cut
+    file is handed to :class:`mcap.stream_reader.StreamReader` through this view, so
+    that the reader meets a clean end of data after the last complete record.
+    """
 
     def __init__(self, file: IO[bytes], end: int):
         self._file = file
@@ -736,6 +730,10 @@ def _complete_prefix_end(file: IO[bytes], size: int) -> int:
     magic and stops at the first record that runs past the end of the file,
     at the footer, or at opcode 0 (not an MCAP opcode; e.g. the zero-filled
     tail a file system may leave after a power cut).
+
+    Written here (the MCAP framing is one byte and one uint64 per record) because
+    the mcap package has no recovery mode: its readers would parse a record cut
+    short as if it were whole (a short read is not an error for them).
     """
     pos = len(_MAGIC)
     while pos + _RECORD_PREFIX.size <= size:
@@ -750,33 +748,86 @@ def _complete_prefix_end(file: IO[bytes], size: int) -> int:
     return pos
 
 
+# Messages of one channel decoded into a float array at a time (see _Collector).
+_DECODE_BLOCK = 4096
+
+
+class _ChannelMessages:
+    """The messages of one channel: log times, and the JSON payloads decoded into float
+    blocks of :data:`_DECODE_BLOCK` rows as they arrive.
+
+    Decoding while reading keeps 8 bytes a value instead of the payloads' text (about
+    25 bytes a value, in one bytes object a message): a 10-s run at 1 kHz holds 280,000
+    messages.  The user-mode-linux guest of the CI has a low ceiling on the memory
+    mappings of a process, which the undecoded payloads exceeded (measured).
+    """
+
+    def __init__(self, field_names: list[str] | None):
+        self.field_names = field_names  # None: not a JSON signal channel (kept raw)
+        self.log_times: list[int] = []
+        self.pending: list[bytes] = []
+        self.blocks: list[np.ndarray] = []
+
+    def add(self, log_time: int, data: bytes) -> None:
+        self.log_times.append(log_time)
+        self.pending.append(bytes(data))
+        if self.field_names is not None and len(self.pending) >= _DECODE_BLOCK:
+            self._decode_pending()
+
+    def _decode_pending(self) -> None:
+        names = self.field_names
+        decode = json.JSONDecoder().decode
+        rows = [[msg.get(name) for name in names]
+                for msg in map(decode, map(bytes.decode, self.pending))]
+        self.blocks.append(np.array(rows, dtype=np.float64).reshape(len(rows), len(names)))
+        self.pending.clear()
+
+    def values(self) -> np.ndarray:
+        """(n, fields) float64, nulls as NaN."""
+        if self.pending:
+            self._decode_pending()
+        if not self.blocks:
+            return np.zeros((0, len(self.field_names)))
+        return np.concatenate(self.blocks)
+
+
+def _signal_field_names(schema: Schema | None) -> list[str] | None:
+    """The number properties of a JSON schema, in schema order (None: not JSON)."""
+    if schema is None or schema.encoding != _SCHEMA_ENCODING:
+        return None
+    properties = json.loads(schema.data).get("properties", {})
+    return [name for name, prop in properties.items()
+            if name != _TIMESTAMP and isinstance(prop, dict)
+            and prop.get("type") in ("number", "integer")]
+
+
 class _Collector:
-    """Schemas, channels, messages and metadata seen while streaming a file."""
+    """Schemas, channels, messages, metadata and attachments of a file."""
 
     def __init__(self) -> None:
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
-        self.messages: dict[int, tuple[list[int], list[bytes]]] = {}
+        self.messages: dict[int, _ChannelMessages] = {}
         self.run_metadata: dict[str, str] | None = None
         self.attachments: dict[str, bytes] = {}
         self.message_count = 0
 
-    def add_message(self, channel_id: int, log_time: int, data: bytes) -> None:
-        entry = self.messages.get(channel_id)
+    def add_message(self, message: Message) -> None:
+        entry = self.messages.get(message.channel_id)
         if entry is None:
-            entry = self.messages[channel_id] = ([], [])
-        entry[0].append(log_time)
-        entry[1].append(data)
+            channel = self.channels.get(message.channel_id)
+            names = None
+            if (channel is not None and channel.message_encoding == _MESSAGE_ENCODING
+                    and channel.topic != RUN_METADATA_TOPIC):
+                names = _signal_field_names(self.schemas.get(channel.schema_id))
+            entry = self.messages[message.channel_id] = _ChannelMessages(names)
+        entry.add(message.log_time, message.data)
         self.message_count += 1
 
     def add(self, record: Any) -> None:
+        """Take one record of any kind (others than those listed are ignored)."""
         if isinstance(record, Message):
-            entry = self.messages.get(record.channel_id)
-            if entry is None:
-                entry = self.messages[record.channel_id] = ([], [])
-            entry[0].append(record.log_time)
-            entry[1].append(record.data)
-            self.message_count += 1
+            self.add_message(record)
         elif isinstance(record, Channel):
             self.channels[record.id] = record
         elif isinstance(record, Schema):
@@ -787,81 +838,52 @@ class _Collector:
             self.attachments[record.name] = bytes(record.data)
 
 
-_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+def _read_complete(file: IO[bytes], collector: _Collector) -> None:
+    """Read a footer-terminated file in one pass of :class:`mcap.stream_reader.StreamReader`.
 
-
-def _break_up_chunk(chunk: Chunk, collector: _Collector) -> None:
-    """Feed the records of one chunk to `collector`.
-
-    Does what ``mcap.stream_reader.breakup_chunk`` does (decompression and the
-    CRC check are the library's), but reads message records with one struct
-    call each instead of building a ``Message``: reading a 10-s run took 7 s
-    the library's way.  Raises ``McapError``/``ValueError`` on a damaged chunk.
+    Every record goes to `collector`: the data section's schemas, channels, messages,
+    metadata and attachments, and the summary section's schemas and channels (so a
+    channel without messages is seen too).  Chunk CRCs are checked; every error
+    propagates.  The streaming reader holds one chunk at a time: the indexed reader of
+    ``mcap.reader`` (``make_reader(...).iter_messages``) peaks at about 200 MB on a
+    10-s run log where this one needs about 20 MB (measured with mcap 1.6).
     """
-    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
-    data = stream.read(size) if size else b""
-    pos = 0
-    while pos < size:
-        if pos + _RECORD_PREFIX.size > size:
-            raise ValueError("chunk ends inside a record header")
-        opcode, length = _RECORD_PREFIX.unpack_from(data, pos)
-        body = pos + _RECORD_PREFIX.size
-        end = body + length
-        if end > size:
-            raise ValueError("chunk ends inside a record")
-        if opcode == Opcode.MESSAGE:
-            channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(data, body)
-            collector.add_message(channel_id, log_time, data[body + _MESSAGE_HEAD.size:end])
-        elif opcode == Opcode.CHANNEL:
-            collector.add(Channel.read(ReadDataStream(io.BytesIO(data[body:end]))))
-        elif opcode == Opcode.SCHEMA:
-            collector.add(Schema.read(ReadDataStream(io.BytesIO(data[body:end]))))
-        pos = end
+    for record in StreamReader(file, validate_crcs=True).records:
+        collector.add(record)
 
 
-def _stream_records(source: Any, collector: _Collector, complete: bool,
-                    path: str) -> None:
-    """Feed every record of `source` to `collector`, chunks broken up.
+def _recover_prefix(source: Any, collector: _Collector, path: str) -> None:
+    """Feed every record of the complete prefix ``source`` of a cut file to `collector`.
 
-    For a complete file every error propagates.  For a footer-less file the
-    end of the data and a chunk that fails to decompress or to match its CRC
-    end the recovery quietly (the file was cut or damaged there).
+    One pass of :class:`mcap.stream_reader.StreamReader` (chunks broken up and their
+    CRCs checked by the library): the indexed reader of ``mcap.reader`` needs the
+    summary that a cut file lacks.  The end of the data ends the recovery quietly; a
+    record that fails to decode or to match its CRC (the file was damaged there) ends
+    it with a warning.
     """
-    reader = StreamReader(source, emit_chunks=True)
-    try:
-        for record in reader.records:
-            if isinstance(record, Chunk):
-                try:
-                    _break_up_chunk(record, collector)
-                except Exception as exc:  # noqa: BLE001 - any damage ends recovery
-                    if complete:
-                        raise
-                    _LOG.warning("%s: damaged chunk at the end of a "
-                                 "footer-less file ignored (%s)", path, exc)
-                    return
-            else:
-                collector.add(record)
-    except EndOfFile:
-        if complete:
-            raise
+    records = StreamReader(source, validate_crcs=True).records
+    while True:
+        try:
+            record = next(records)
+        except (StopIteration, EndOfFile):
+            return
+        except Exception as exc:  # noqa: BLE001 - any damage ends the recovery
+            _LOG.warning("%s: damaged record at the end of a footer-less file "
+                         "ignored (%s)", path, exc)
+            return
+        collector.add(record)
 
 
 def _group_from_channel(channel: Channel, schema: Schema,
-                        log_times: list[int], datas: list[bytes]) -> SignalGroup:
-    """Decode the messages of one JSON channel into a SignalGroup."""
-    schema_json = json.loads(schema.data)
-    properties = schema_json.get("properties", {})
-    names = [name for name, prop in properties.items()
-             if name != _TIMESTAMP and isinstance(prop, dict)
-             and prop.get("type") in ("number", "integer")]
-    decode = json.JSONDecoder().decode
-    rows = [[msg.get(name) for name in names]
-            for msg in map(decode, map(bytes.decode, datas))]
-    values = np.array(rows, dtype=np.float64).reshape(len(rows), len(names))
-    times = np.asarray(log_times, dtype=np.int64) / 1e9
+                        messages: _ChannelMessages) -> SignalGroup:
+    """The messages of one JSON channel as a SignalGroup."""
+    names = _signal_field_names(schema)
+    if messages.field_names is None:  # seen before its schema (not so in valid MCAP)
+        messages.field_names = names
+    times = np.asarray(messages.log_times, dtype=np.int64) / 1e9
     return SignalGroup(topic=channel.topic, field_names=names,
-                       description=schema_json.get("description", ""),
-                       times_s=times, values=values)
+                       description=json.loads(schema.data).get("description", ""),
+                       times_s=times, values=messages.values())
 
 
 def read_run_mcap(path: str | os.PathLike
@@ -875,11 +897,13 @@ def read_run_mcap(path: str | os.PathLike
 def read_run_log(path: str | os.PathLike) -> RunLog:
     """Read a run log written by :func:`write_run_mcap` or :class:`IncrementalRunLog`.
 
-    The file is read sequentially with the mcap stream reader (no index
-    needed), so a footer-less file (a run killed mid-way) is read too: every
+    A complete (footer-terminated) file is read in one pass of
+    ``mcap.stream_reader.StreamReader``, CRCs checked, errors raised; a footer-less
+    file (a run killed mid-way) is read the same way up to its last complete record: every
     complete chunk before the truncation point is recovered and nothing is
-    raised for the truncation (a warning is logged).  An empty or header-only
-    file gives no groups and no metadata.
+    raised for the truncation (a warning is logged).  Only the public API of the
+    ``mcap`` package is used.  An empty or header-only file gives no groups and
+    no metadata.
 
     Parameters
     ----------
@@ -925,12 +949,11 @@ def read_run_log(path: str | os.PathLike) -> RunLog:
         complete = size >= 2 * len(_MAGIC) and file.read() == _MAGIC
         file.seek(0)
         if complete:
-            _stream_records(file, collector, True, file_path)
+            _read_complete(file, collector)
         else:
             end = _complete_prefix_end(file, size)
             file.seek(0)
-            _stream_records(_BoundedReader(file, end), collector, False,
-                            file_path)
+            _recover_prefix(_BoundedReader(file, end), collector, file_path)
             _LOG.warning("%s: no footer (run interrupted?); recovered %d "
                          "messages from the first %d of %d bytes", file_path,
                          collector.message_count, end, size)
@@ -942,18 +965,17 @@ def read_run_log(path: str | os.PathLike) -> RunLog:
         if (channel.message_encoding != _MESSAGE_ENCODING or schema is None
                 or schema.encoding != _SCHEMA_ENCODING):
             continue
-        log_times, datas = collector.messages.get(channel_id, ([], []))
+        messages = collector.messages.get(channel_id, _ChannelMessages(None))
         if channel.topic == RUN_METADATA_TOPIC:
-            if datas:
+            if messages.pending:
                 fallback_metadata = {
                     str(k): str(v)
-                    for k, v in json.loads(datas[-1]).get("metadata", {}).items()}
+                    for k, v in json.loads(messages.pending[-1]).get("metadata", {}).items()}
             continue
         if channel.topic in groups:
             raise ValueError(f"{file_path}: topic {channel.topic!r} is on "
                              "more than one channel")
-        groups[channel.topic] = _group_from_channel(channel, schema,
-                                                    log_times, datas)
+        groups[channel.topic] = _group_from_channel(channel, schema, messages)
 
     if collector.run_metadata is not None:
         metadata = collector.run_metadata

@@ -69,7 +69,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -78,6 +77,7 @@ from numba import njit
 
 from wdpr_hil.model.kinematics import CACHE, wire_jacobian_dot_kernel, wire_jacobian_kernel
 from wdpr_hil.errors import JacobianTableError
+from wdpr_hil.files import atomic_writer
 
 COORDINATES = ("x", "y", "z", "roll", "pitch", "yaw")
 UNITS = ("m", "m", "m", "rad", "rad", "rad")
@@ -374,14 +374,12 @@ class JacobianTable:
             "errors": self.errors,
         }
         # written beside and renamed: a reader never sees half a table
-        part = path.with_name(f"{path.name}.{os.getpid()}.part")
-        with part.open("wb") as f:
+        with atomic_writer(path) as f:
             np.savez(f, metadata=np.array(json.dumps(metadata)), axes=self.axes,
                      grid_min=self.grid_min, grid_step=self.grid_step,
                      n_points=self.n_points, lower=self.lower, upper=self.upper,
                      fixed_pose=self.fixed_pose, margin=self.margin, J=self.J, dJ=self.dJ,
                      JT_pinv=self.JT_pinv, dJT_pinv=self.dJT_pinv)
-        os.replace(part, path)
         return path
 
 

@@ -10,6 +10,7 @@ its fonts draw the figures; the page lists the versions the run used).
 import shutil
 from pathlib import Path
 
+from wdpr_hil.files import atomic_write_text
 from wdpr_hil.report import html as H
 from wdpr_hil.report.bus_figures import bus_figures
 from wdpr_hil.report.run_figures import pitch_test_figures, simulation_figures
@@ -227,10 +228,9 @@ def write_page(out_dir, text, figures):
     for fig in figures:
         (fresh / f"{fig.slug}.png").write_bytes(fig.png)
     discard_report(out)
+    # a folder, not a file: swapped in by a rename of its own (atomic_write_* is for files)
     fresh.rename(out / "figures")
-    part = out / "index.html.part"
-    part.write_text(text, encoding="utf-8")
-    part.replace(out / "index.html")
+    atomic_write_text(out / "index.html", text)
     return out / "index.html"
 
 

@@ -34,6 +34,7 @@ from wdpr_hil.json_values import json_safe
 from wdpr_hil.runs.summary import run_completed, summarize
 from wdpr_hil.runs.simulation import run_simulation
 from wdpr_hil.errors import CampaignError
+from wdpr_hil.files import atomic_write_text
 
 RUNS_FOLDER = "runs"
 CAMPAIGN_FILE = "campaign.json"
@@ -190,13 +191,11 @@ def run_path(out_dir, index):
 
 
 def write_json_atomically(path, value):
-    """Write ``value`` as JSON to ``path`` through a temporary file and a rename, so a
-    reader (or an interrupted campaign) never sees half a file."""
+    """Write ``value`` as JSON to ``path`` with :func:`wdpr_hil.files.atomic_write_text`,
+    so a reader (or an interrupted campaign) never sees half a file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(value, indent=2, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(value, indent=2, allow_nan=False) + "\n")
 
 
 def read_records(out_dir):

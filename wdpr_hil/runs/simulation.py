@@ -1,11 +1,13 @@
 """Run the closed-loop simulation with progress, divergence stop and no lost data."""
 
 import dataclasses
+import math
 import sys
 import time
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
 
 from drake_systems.simulation_diagram import build_simulation_diagram
 from wdpr_hil.errors import RunStopped
@@ -50,33 +52,104 @@ def divergence_reason(pose, desired_pose, acceptance):
 
 def advance_with_checks(simulator, duration_s, check, check_every_s=0.05,
                         progress=sys.stderr, progress_every_s=1.0, initialize=False):
-    """Advance ``simulator`` to ``duration_s`` in chunks, calling ``check(t)`` after each.
+    """Advance ``simulator`` to ``duration_s`` with one ``AdvanceTo``, checking from a
+    Drake monitor (``Simulator.set_monitor``).
 
-    ``check`` returns None or the reason (str) the run diverged.  Returns
-    (diverged, stop_reason, wall_time_s).  A :class:`RunStopped` raised inside
-    gives ``"stopped: <message>"``; any other exception ``"error: ..."``
-    (reported, never re-raised, so the caller keeps what was logged); Ctrl-C gives
-    ``"stopped: interrupted"``.  ``initialize``: call ``simulator.Initialize()``
-    first, inside the same protection.
+    The monitor runs after every simulator step.  It calls ``check(t)`` at the first
+    step that ends at or after each multiple of `check_every_s` past the start time
+    (every step if `check_every_s` <= 0) and at `duration_s`; a reason (str) returned
+    by ``check`` ends the run there (``EventStatus.ReachedTermination``).  It also
+    writes the progress line to `progress`, at most once per `progress_every_s` of
+    wall time, and once more at the end.
+
+    The monitor only reads the context, so the simulator takes exactly the steps of a
+    plain ``AdvanceTo(duration_s)``: results are bit-identical to those of the former
+    loop of 50-ms ``AdvanceTo`` chunks (the diagrams are discrete-time, so a step ends
+    at each event time whatever the ``AdvanceTo`` boundaries).  A check no longer falls
+    on a chunk boundary but on the step ending there or just after, so where the
+    control period does not divide `check_every_s` a divergence is reported at that
+    step's time (up to one period later, same state); with a smaller `check_every_s`
+    (0: every step) a divergence is detected earlier, by up to `check_every_s`.  The
+    run ends at `duration_s` itself: the former chunks summed 0.05 s steps and could
+    stop a few 1e-15 s short (2.9999999999999973 for 3 s), without the last sample.
+
+    Parameters
+    ----------
+    simulator : pydrake.systems.analysis.Simulator
+        Its monitor is replaced for the call and cleared afterwards.
+    duration_s : float
+        End time, s of simulated (run) time.
+    check : callable
+        ``check(t)`` with ``t`` in s; returns None, or the reason (str) the run diverged.
+    check_every_s : float, optional
+        Simulated time between checks, s (default 0.05).
+    progress : text stream or None, optional
+        Where the progress line goes (None: silent).
+    progress_every_s : float, optional
+        Least wall time between two progress lines, s (default 1.0).
+    initialize : bool, optional
+        Call ``simulator.Initialize()`` first, inside the same protection.
+
+    Returns
+    -------
+    diverged : bool
+        True if a check found a reason or an exception ended the run.
+    stop_reason : str
+        ``"completed"``, ``"diverged: <why> at t = <t> s"``, ``"stopped: <message>"``
+        (a :class:`RunStopped` raised inside; a system of the diagram that ends the
+        simulation itself gives ``"stopped: <its message> at t = <t> s"``),
+        ``"stopped: interrupted (Ctrl-C) at t = <t> s"`` or ``"error: <type>:
+        <message>"`` (any other exception: reported, never re-raised, so the caller
+        keeps what was logged).
+    wall_time_s : float
+        Wall time of the call, s.
     """
     context = simulator.get_context()
+    system = simulator.get_system()
     diverged, reason = False, "completed"
     wall_start = time.perf_counter()
+    start_t = context.get_time()
+    checks_done = 0          # checks are due at start_t + k * check_every_s, k = 1, 2, ...
+    found = None             # (reason, t) of the check that ended the run
+    last_line = wall_start
+
+    def write_progress(t):
+        progress.write(_progress_line(t, duration_s, time.perf_counter() - wall_start,
+                                      progress))
+        progress.flush()
+
+    def monitor(root_context):
+        nonlocal checks_done, found, last_line
+        t = root_context.get_time()
+        if t <= start_t:
+            return EventStatus.Succeeded()   # Initialize(): no check at the start
+        due = (check_every_s <= 0 or t >= duration_s - 1e-12
+               or t >= start_t + (checks_done + 1) * check_every_s - 1e-12)
+        if due:
+            if check_every_s > 0:
+                checks_done = max(checks_done + 1,
+                                  math.floor((t - start_t) / check_every_s + 1e-9))
+            why = check(t)
+            if why is not None:
+                found = (why, t)
+                return EventStatus.ReachedTermination(system, why)
+        if progress is not None and time.perf_counter() - last_line >= progress_every_s:
+            last_line = time.perf_counter()
+            write_progress(t)
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
     try:
         if initialize:
             simulator.Initialize()
-        t = context.get_time()
-        while t < duration_s - 1e-12:
-            t = min(duration_s, t + check_every_s)
-            simulator.AdvanceTo(t)
-            why = check(context.get_time())
-            if why is not None:
-                diverged, reason = True, f"diverged: {why} at t = {context.get_time():.3f} s"
-                break
-            if progress is not None and (t + 1e-9) % progress_every_s < check_every_s:
-                progress.write(_progress_line(t, duration_s, time.perf_counter() - wall_start,
-                                              progress))
-                progress.flush()
+        status = None
+        if context.get_time() < duration_s - 1e-12:
+            status = simulator.AdvanceTo(duration_s)
+        if found is not None:
+            diverged, reason = True, f"diverged: {found[0]} at t = {found[1]:.3f} s"
+        elif status is not None and (status.reason()
+                                     == status.ReturnReason.kReachedTerminationCondition):
+            reason = f"stopped: {status.message()} at t = {context.get_time():.3f} s"
     except RunStopped as err:
         reason = f"stopped: {err}"
     except KeyboardInterrupt:
@@ -84,9 +157,12 @@ def advance_with_checks(simulator, duration_s, check, check_every_s=0.05,
     except Exception as err:  # keep what was logged; report instead of crashing
         diverged, reason = True, f"error: {type(err).__name__}: {err}"
     finally:
+        simulator.clear_monitor()
         wall = time.perf_counter() - wall_start
-        if progress is not None and getattr(progress, "isatty", lambda: False)():
-            progress.write("\n")
+        if progress is not None:
+            write_progress(context.get_time())
+            if getattr(progress, "isatty", lambda: False)():
+                progress.write("\n")
     return diverged, reason, wall
 
 
@@ -113,7 +189,9 @@ def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="e
 
     Any exception inside the simulator is caught and reported in
     ``stop_reason``; the signals logged up to that moment are returned.
-    ``progress`` is a text stream for a progress line (None: silent).
+    ``progress`` is a text stream for a progress line (None: silent), written at most
+    every ``progress_every_s`` s of wall time; the divergence check runs every
+    ``check_every_s`` s of simulated time (see :func:`advance_with_checks`).
     ``jacobian_table`` (optional) makes the controller use the offline table.
     """
     sd = build_simulation_diagram(rig, gains, trajectory, wire_model, external_wrench,

@@ -28,6 +28,7 @@ transfers to the full host size and keeps each guest thread's extra state.
 from __future__ import annotations
 
 import codecs
+import contextlib
 import dataclasses
 import hashlib
 import os
@@ -43,6 +44,8 @@ import threading
 import time
 from pathlib import Path
 from typing import Iterable, TextIO
+
+import psutil
 
 INSTALL_HINT = "install the system packages with: bash scripts/install.sh"
 UML_BINARY_CANDIDATES = ("/usr/bin/linux.uml", "/usr/bin/linux")
@@ -704,34 +707,31 @@ class _OutputFollower(threading.Thread):
         self.join(timeout=10)
 
 
-def _descendants(pid: int) -> list[int]:
-    """All live descendants of ``pid`` (from /proc), deepest last."""
-    children: dict[int, list[int]] = {}
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            stat = Path(f"/proc/{entry}/stat").read_text()
-        except OSError:
-            continue
-        ppid = int(stat.rsplit(")", 1)[1].split()[1])
-        children.setdefault(ppid, []).append(int(entry))
-    out, todo = [], [pid]
-    while todo:
-        for child in children.get(todo.pop(), []):
-            out.append(child)
-            todo.append(child)
-    return out
+def _descendants(pid: int) -> list[psutil.Process]:
+    """All live descendants of ``pid`` (psutil; empty if ``pid`` is gone).
+
+    psutil's Process objects remember each process's start time, so a later signal
+    never reaches another process that reused the pid.
+    """
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
 
 
 def _kill_tree(proc: subprocess.Popen) -> None:
-    """SIGKILL our UML process, its process group and every descendant of it."""
+    """SIGKILL our UML process, its process group and every descendant of it.
+
+    Only processes this runner started are signalled: ``proc`` (by its Popen), its
+    descendants (by pid, through psutil) and the session's process group (``proc`` was
+    started with ``start_new_session``, so the group is ours alone).
+    """
     victims = _descendants(proc.pid)
-    for pid in [proc.pid] + victims:
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+    with contextlib.suppress(ProcessLookupError):
+        os.kill(proc.pid, signal.SIGKILL)
+    for child in victims:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            child.kill()
     try:
         os.killpg(proc.pid, signal.SIGKILL)  # the group we created with start_new_session
     except (ProcessLookupError, PermissionError):
@@ -743,16 +743,20 @@ def _kill_tree(proc: subprocess.Popen) -> None:
     _wait_gone(victims)
 
 
-def _wait_gone(pids: list[int], timeout_s: float = 10.0) -> None:
-    """Wait until each pid has exited (gone or a zombie); SIGKILL is asynchronous."""
+def _wait_gone(processes: list[psutil.Process], timeout_s: float = 10.0) -> None:
+    """Wait until each process has exited (gone or a zombie); SIGKILL is asynchronous.
+
+    A zombie counts as gone: it holds nothing, and its reaper (the nearest subreaper or
+    init, not this process) may take its time.  ``psutil.wait_procs`` would wait for
+    the reaping too, hence this loop over ``Process.status()``.
+    """
     deadline = time.monotonic() + timeout_s
-    for pid in pids:
+    for process in processes:
         while time.monotonic() < deadline:
             try:
-                state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-            except (OSError, IndexError):
-                break
-            if state in ("Z", "X"):
+                if process.status() in (psutil.STATUS_ZOMBIE, psutil.STATUS_DEAD):
+                    break
+            except psutil.NoSuchProcess:
                 break
             time.sleep(0.02)
 
