@@ -15,7 +15,8 @@ import pytest
 from numpy.testing import assert_allclose
 from pydrake.systems.analysis import Simulator
 
-from wdpr_hil.can.host_link import LINK_STATUS_FIELDS, CanBridge
+from drake_systems.can_bridge import CanBridge
+from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
 from drake_systems.cable_plant import wire_stretch_for_tension
 from wdpr_hil.model import kinematics as K
 from wdpr_hil.can.protocol import NUM_AXES, FaultReason, RigFeedback, RigState

@@ -4,6 +4,7 @@ The pitch test is the issue's acceptance run: 10 s of ``pitch_sine`` with the
 designed gains on the elastic, unilateral plant, judged after 1 s.
 """
 
+import inspect
 import json
 import re
 from pathlib import Path
@@ -13,7 +14,9 @@ import pytest
 from mcap.reader import make_reader
 
 from wdpr_hil.cli.app import main
+from wdpr_hil.config.acceptance import load_acceptance
 from wdpr_hil.log.mcap_log import read_run_mcap
+from wdpr_hil.runs.simulation import run_simulation
 
 SUMMARY_KEYS = {"rig", "gains", "trajectory", "target", "duration_s", "control_period_s",
                 "settle_s", "pose_error_max", "pose_error_rms",
@@ -136,14 +139,52 @@ def test_observer_tracks_the_realised_disturbance(tmp_path):
     assert np.median(np.abs(D[steady] - D_hat[steady])) < 0.1 * np.median(np.abs(D[steady]))
 
 
+# The divergence check's period in every CLI run (run_simulation's default).
+CHECK_EVERY_S = inspect.signature(run_simulation).parameters["check_every_s"].default
+# The stop reason prints the error with 3 significant digits: within half a unit of
+# the third digit, 5e-3 relative.
+REASON_DIGITS_RTOL = 5e-3
+STOP_REASON = re.compile(r"diverged: (?P<kind>position|attitude) error (?P<value>\S+) "
+                         r"(?P<unit>m|deg) > (?P<limit>\S+) (?P=unit) at t = (?P<t>\S+) s")
+
+
+def _pose_errors(groups, k):
+    """(position error m, attitude error deg) of logged sample k: max |X - X_d|."""
+    e = groups["/pose/actual"].values[k] - groups["/pose/desired"].values[k]
+    return np.max(np.abs(e[:3])), np.degrees(np.max(np.abs(e[3:])))
+
+
 def test_paper_table2_gains_stop_cleanly_and_say_why(tmp_path):
+    """The paper's Table 2 set diverges at 1 kHz (its forward-Euler observer has h K far
+    above 2, see tests/test_observer_design.py; measured: the command grows about 45-fold
+    a period and leaves the position bound at 0.3 s).  The run must stop cleanly: exit 0,
+    a failing summary that says which bound was left, when and by how much -- and that
+    is what the log shows: the stated error at the stated time, inside both bounds at
+    the check before, and every period logged up to the stop."""
     s = run_cli(tmp_path, "pitch-test", "--gains", "rigs/gains/paper_table2.yaml",
                 "--duration", "2")
-    assert s["diverged"] or s["stop_reason"] == "completed"
-    if s["diverged"]:
-        assert s["stop_reason"].startswith("diverged:")
-        assert not s["pass"] and not criterion(s, "run completed")["pass"]
-    assert (tmp_path / "run.mcap").exists()
+    assert s["diverged"] is True and s["pass"] is False
+    assert not criterion(s, "run completed")["pass"]
+    m = STOP_REASON.fullmatch(s["stop_reason"])
+    assert m, s["stop_reason"]
+    t_stop = float(m["t"])
+    assert t_stop < s["duration_s"]
+    np.testing.assert_allclose(s["simulated_s"], t_stop, rtol=0, atol=0.5e-3)  # "%.3f" s
+    acceptance = load_acceptance("rigs/acceptance/paper_section6.yaml")
+    limits = {"position": acceptance.divergence_position_error_m,
+              "attitude": np.degrees(acceptance.divergence_attitude_error_rad)}
+    np.testing.assert_allclose(float(m["limit"]), limits[m["kind"]], rtol=REASON_DIGITS_RTOL)
+    groups, _ = read_run_mcap(tmp_path / "run.mcap")
+    n_periods = int(round(s["simulated_s"] / s["control_period_s"]))
+    for topic, group in groups.items():
+        assert len(group.times_s) == n_periods + 1, topic
+    errors = {"position": 0, "attitude": 1}
+    stop = _pose_errors(groups, n_periods)
+    np.testing.assert_allclose(stop[errors[m["kind"]]], float(m["value"]),
+                               rtol=REASON_DIGITS_RTOL)
+    assert stop[errors[m["kind"]]] > limits[m["kind"]]
+    before = _pose_errors(groups, n_periods - int(round(CHECK_EVERY_S / s["control_period_s"])))
+    assert before[0] <= limits["position"] and before[1] <= limits["attitude"], before
 
 
 @pytest.fixture(scope="module")

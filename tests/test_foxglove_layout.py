@@ -13,6 +13,9 @@ What is tested
   plotted fields are numbers, and the series' timestamp method exists in the
   messages (``receiveTime`` = MCAP log time; ``headerStamp`` would need a
   ``header.stamp`` field, which these messages do not have).
+* The same paths against the messages themselves: each plotted field holds a
+  finite number in every message, one message per control period over the
+  whole run (the series' length); each Raw Messages topic has messages.
 * The log's ``timestamp`` field equals the MCAP log time, which is why the
   layout plots against receive (log) time.
 * The layout opens the panels of the paper's pitch test (Figures 13-17) plus
@@ -26,8 +29,11 @@ import copy
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
+
+from conftest import read_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYOUT_PATH = ROOT / "reports" / "foxglove" / "wdpr_hil_pitch_test.json"
@@ -411,7 +417,8 @@ def test_layout_is_json_with_foxglove_top_level_keys():
     assert isinstance(data["globalVariables"], dict)
     assert isinstance(data["userNodes"], dict)
     assert isinstance(data["playbackConfig"], dict)
-    assert data["layout"] is not None
+    # what the mosaic shows: test_mosaic_panels_and_configs_match; what the panels
+    # plot: test_every_plotted_path_gives_a_finite_number_per_control_period
 
 
 def test_mosaic_panels_and_configs_match(layout):
@@ -481,6 +488,58 @@ def test_every_message_path_names_a_logged_field(layout, channels):
     checked = {e["panel"] for e in panel_message_paths(layout)}
     assert checked == {p for p in layout["configById"]
                        if panel_type(p) in ("Plot", "RawMessages")}
+
+
+def read_messages(mcap_path, topics):
+    """The messages of ``topics`` in an MCAP file, in log order.
+
+    Returns
+    -------
+    dict
+        ``topic -> (log times in ns (list of int), decoded JSON messages (list))``.
+    """
+    out = {topic: ([], []) for topic in topics}
+    with open(mcap_path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=list(topics)):
+            out[channel.topic][0].append(message.log_time)
+            out[channel.topic][1].append(json.loads(message.data))
+    return out
+
+
+def field_value(message, fields):
+    """The value at ``fields`` (outermost first) of a decoded message (KeyError if absent)."""
+    for name in fields:
+        message = message[name]
+    return message
+
+
+def test_every_plotted_path_gives_a_finite_number_per_control_period(layout, run_mcap,
+                                                                     sim_pitch_report_run):
+    """What each panel would show, read from the messages themselves (the schema check
+    above trusts the schemas): every plotted path has, in every message of its topic,
+    a finite JSON number (not null, a string or a boolean), one message per control
+    period at log times k h from 0 to the run's end, so a series is as long as the run;
+    the Raw Messages topics have at least one message, a JSON object."""
+    summary = read_summary(sim_pitch_report_run)
+    period_ns = summary["control_period_s"] * 1e9
+    n = int(round(summary["duration_s"] / summary["control_period_s"])) + 1
+    entries = panel_message_paths(layout)
+    parsed = [(e, *parse_message_path(e["path"])) for e in entries]
+    messages = read_messages(run_mcap, {topic for _, topic, _ in parsed})
+    plotted = 0
+    for entry, topic, fields in parsed:
+        times, decoded = messages[topic]
+        where = f"{entry['panel']} {entry['path']}"
+        if not entry["plotted"]:
+            assert decoded and all(isinstance(m, dict) for m in decoded), where
+            continue
+        plotted += 1
+        assert times == [round(k * period_ns) for k in range(n)], where
+        values = [field_value(m, fields) for m in decoded]
+        bad = [v for v in values if type(v) not in (int, float)]
+        assert not bad, f"{where}: not numbers: {bad[:3]}"
+        assert np.all(np.isfinite(values)), f"{where}: {np.count_nonzero(~np.isfinite(values))}"
+    assert plotted == sum(e["plotted"] for e in entries) > 0
 
 
 def test_log_timestamp_field_is_the_log_time(run_mcap):

@@ -16,6 +16,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from numpy.testing import assert_allclose, assert_array_equal
 
 from hil_support import RIG_FACTORIES, ROOT, rig_file_variant
 from wdpr_hil.cli import app as cli
@@ -116,11 +117,90 @@ def test_hil_pitch_test_meets_the_simulation_criteria(hil_pitch_run, sim_pitch_r
         assert hil[hil_name]["pass"], f"HIL fails {hil_name}: {hil[hil_name]['value']}"
 
 
-def test_hil_motor1_velocity_error_as_in_simulation(hil_pitch_run, sim_pitch_run):
-    """Motor #1's speed error stays near the simulation's figure (its reversal spike)."""
-    hil = _criteria(hil_pitch_run[0])["motor #1 velocity error max (rad/s)"]["value"]
-    sim = _criteria(sim_pitch_run[0])["motor #1 velocity error max (rad/s)"]["value"]
-    assert hil <= 2.0 * sim + 0.05, (hil, sim)
+# Motor #1's speed error, HIL against simulation (see the test below).
+MOTOR1_MEAN_PERIODS = 20      # means over 20 control periods (20 ms)
+REVERSAL_EXCLUSION_S = 0.2    # left out on both sides of each reversal of motor #1
+REVERSAL_SPIKE_S = 0.05       # the largest error lies this close to a reversal
+# The simulation must predict HIL's trace: what it leaves unexplained (RMS of the
+# difference) at most half the simulated error's RMS, and nowhere more than a fifth of
+# the criterion's limit.
+UNEXPLAINED_RMS_FRACTION = 0.5
+DIFFERENCE_LIMIT_FRACTION = 0.2
+
+
+def _means_over(values, n):
+    """Means of ``values`` over the n samples ending at each sample from n - 1 on."""
+    total = np.concatenate([[0.0], np.cumsum(values)])
+    return (total[n:] - total[:-n]) / n
+
+
+def test_hil_motor1_velocity_error_follows_the_simulation(hil_pitch_run, sim_pitch_run):
+    """Motor #1's speed error (the drive's speed minus the rigid-model speed of the
+    desired motion, the criterion's signal), HIL lock-step against the simulation.
+
+    The reversal spikes are left out of the comparison (REVERSAL_EXCLUSION_S either
+    side).  At each reversal motor #1 stops and the drive's Coulomb friction (0.01 N m)
+    holds it until the command overcomes it; when it breaks away hangs on torque
+    differences of a few 1e-3 N m, so the spike's height differs between any two loops
+    that differ at all (measured 0.110 against 0.136 rad/s at t = 4.71 s, 0.070 against
+    0.070 at 1.57 s).  What both loops must share is where the criterion is decided:
+    their largest error lies within REVERSAL_SPIKE_S of a reversal (measured: both at
+    4.73 s, 17 ms after it).
+
+    Elsewhere the traces must agree.  Per sample they differ mostly by quantisation,
+    independent in the two loops: a speed from encoder counts is within one count per
+    period of the mean true speed, q = 2 pi / (counts h) = 6.0e-3 rad/s, and the rig
+    reports it on the bus rounded to the velocity signal's resolution (0.01 rad/s).  So
+    the test compares means over MOTOR1_MEAN_PERIODS periods: the count differences
+    telescope (the mean is within q / N of the true mean speed, 3e-4 rad/s) and the bus
+    rounding averages (RMS 0.01 / sqrt(12 N) = 6.5e-4 rad/s, at worst 5e-3 rad/s).
+    Measured over 20 ms after the settling second: RMS difference 0.0018 against a
+    simulated RMS of 0.0088 (ratio 0.2, asserted 0.5), largest difference 0.0091 rad/s
+    (asserted a fifth of the 0.1-rad/s limit, which covers the worst-case rounding
+    above), correlation 0.98.
+    """
+    summary, hil_log, _, _ = hil_pitch_run
+    sim_summary, sim_log = sim_pitch_run
+    error, theory = "/motor/velocity_error", "/motor/velocity_theoretical"
+    t = sim_log[error].times_s
+    assert_array_equal(hil_log[error].times_s, t)
+    # the same desired motion in both: the same rigid-model speeds
+    assert_allclose(hil_log[theory].values[:, 0], sim_log[theory].values[:, 0],
+                    rtol=0, atol=1e-12)
+    e_hil, e_sim = hil_log[error].values[:, 0], sim_log[error].values[:, 0]
+    speed = sim_log[theory].values[:, 0]
+    settle = summary["settle_s"]
+    assert sim_summary["settle_s"] == settle
+    reversals = t[1:][np.sign(speed[1:]) != np.sign(speed[:-1])]
+    reversals = reversals[reversals > settle]
+    assert reversals.size >= 2, reversals   # 10 s of sin t: at pi/2, 3 pi/2, 5 pi/2
+    judged = t >= settle - 1e-9
+    for name, e in (("HIL", e_hil), ("simulation", e_sim)):
+        t_max = t[judged][np.argmax(np.abs(e[judged]))]
+        assert np.min(np.abs(t_max - reversals)) <= REVERSAL_SPIKE_S, (name, t_max, reversals)
+
+    n = MOTOR1_MEAN_PERIODS
+    end = t[n - 1:]                       # each mean covers [end - (n - 1) h, end]
+    span = (n - 1) * summary["control_period_s"]
+    away = end - span >= settle - 1e-9
+    for t_rev in reversals:
+        away &= (end < t_rev - REVERSAL_EXCLUSION_S) | (end - span > t_rev + REVERSAL_EXCLUSION_S)
+    mean_hil, mean_sim = _means_over(e_hil, n)[away], _means_over(e_sim, n)[away]
+    assert away.sum() > 0.7 * len(end), away.sum()
+    difference = mean_hil - mean_sim
+
+    def rms(x):
+        return float(np.sqrt(np.mean(x ** 2)))
+    assert rms(difference) <= UNEXPLAINED_RMS_FRACTION * rms(mean_sim), \
+        (rms(difference), rms(mean_sim))
+    limit = _criteria(summary)["motor #1 velocity error max (rad/s)"]["limit"]
+    assert np.max(np.abs(difference)) <= DIFFERENCE_LIMIT_FRACTION * limit, \
+        np.max(np.abs(difference))
+    # that bound holds the worst case of the quantisation alone, with room for the motion
+    rig = load_rig(RIG)
+    q = 2 * np.pi / (rig.encoder_counts_per_rev * rig.period_s)
+    bus = ImacProtocol(rig.dbc_path, rig.can.variant).resolution("velocity_rad_s")
+    assert 2 * q / n + bus / 2 < 0.5 * DIFFERENCE_LIMIT_FRACTION * limit, (q, bus)
 
 
 def rig_pose_on_harness_clock(rig_log, times):

@@ -21,7 +21,8 @@ Tolerances and what they rest on (measured on the shipped rig, pitch test)
 * Tabulated vs online controller_step on sampled pitch-test states:
   measured 9e-12 (pseudo-inverse map) and 1e-12 (tension distribution)
   relative; asserted 1e-9.
-* Closed loop: see test_closed_loop_torques_with_and_without_table.
+* Closed loop (judged after the start transient, whose tension-distribution
+  tie rounding decides): see test_closed_loop_torques_with_and_without_table.
 """
 
 import argparse
@@ -38,6 +39,7 @@ from drake_systems.controller import (BacksteppingSmcController,
                                       NonlinearDisturbanceObserver)
 from drake_systems.simulation_diagram import home_tensions
 from wdpr_hil.model import control_law as law
+from wdpr_hil.cli import tables as tables_cli
 from wdpr_hil.model import jacobian_tables as JT
 from wdpr_hil.config.acceptance import load_acceptance
 from wdpr_hil.config.gains import load_gains
@@ -386,23 +388,26 @@ def test_corrupt_or_foreign_files_are_refused(rig, tmp_path, table):
 
 def test_tables_build_cli(rig_path, tmp_path, capsys):
     parser = argparse.ArgumentParser()
-    JT.add_tables_arguments(parser)
+    tables_cli.add_tables_arguments(parser)
     out = tmp_path / "cli.npz"
     args = parser.parse_args(["build", "--rig", str(rig_path), "--trajectory", str(PITCH_PATH),
                               "--out", str(out), "--points", "65"])
-    assert args.handler is JT.tables_main
-    assert JT.tables_main(args) == 0
+    assert args.handler is tables_cli.tables_main
+    assert tables_cli.tables_main(args) == 0
     text = capsys.readouterr().out
     assert "pitch" in text and "65 points" in text and "interpolation error" in text
     assert str(out) in text
     loaded = JT.load_jacobian_table(out, load_rig(rig_path))
     assert loaded.n_points[0] == 65
-    args = parser.parse_args(["build", "--rig", "r.yaml", "--trajectory", "t.yaml"])
+    args = parser.parse_args(["build", "--rig", "wind_tunnel_8w", "--trajectory", "pitch_sine"])
     assert args.out is None and args.points is None
+    assert Path(args.rig) == Path(rig_path).resolve() or Path(args.rig).samefile(rig_path)
 
 
-def test_default_table_path(rig, pitch):
-    assert JT.default_table_path(rig, pitch) == Path("tables") / "wind_tunnel_8w__pitch_sine.npz"
+def test_default_table_path_is_in_the_user_cache(rig, pitch, tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert (tables_cli.default_table_path(rig, pitch)
+            == tmp_path / "wdpr-hil" / "tables" / "wind_tunnel_8w__pitch_sine.npz")
 
 
 # ------------------------------------------------------- use in the controller
@@ -476,6 +481,20 @@ def test_tabulated_observer_step_matches_online(table, rig, gains, pitch, rng):
 
 CLOSED_LOOP_S = 0.5
 FINE_ENCODER_COUNTS = 2**44
+# The tension distribution fixes wires at a bound only in the abrupt start (measured:
+# samples 1-8); after this time it is the closed-form solution, continuous in its inputs.
+BOUND_DECISIONS_END_S = 0.01
+# The two runs are compared from here on (see the test's docstring).
+JUDGED_FROM_S = 0.3
+# A relative J error e_J moves the torques by about e_J |tau| per sample and the stable
+# loop keeps the accumulated difference of the same order: measured dtau / (e_J |tau|)
+# up to 2.2 in any 50-ms window of the run, 0.94 from JUDGED_FROM_S on.
+TORQUE_PER_J_ERROR = 5.0
+# Encoder count flips a run may show against the other (measured: 2, see the test).
+COUNT_FLIPS = 4
+# 1e-5 m / rad is 2 % of the 0.5-mm position bound and 1.1 % of the 0.05-deg pitch bound:
+# a table whose loop moves the pose less than that leaves every criterion as it was.
+POSE_ATOL = 1e-5
 
 
 def _closed_loop_pair(rig, gains, pitch, table):
@@ -487,11 +506,11 @@ def _closed_loop_pair(rig, gains, pitch, table):
     return online, tabulated
 
 
-def _J_error_along_run(table, rig, run):
+def _J_error_along_run(table, rig, measured_states):
     """Max relative error of the table's J at the measured poses of a run,
     and the part due to interpolation alone (held coordinates reset)."""
     total = on_manifold = 0.0
-    for X in run.signals["measured_state"][:, :6]:
+    for X in measured_states[:, :6]:
         total = max(total, relative_error(table.lookup(X)[0], wire_jacobian(rig, X)))
         Y = table.fixed_pose.copy()
         Y[PITCH] = X[PITCH]
@@ -499,31 +518,66 @@ def _J_error_along_run(table, rig, run):
     return total, on_manifold
 
 
-def test_closed_loop_torques_with_and_without_table(table, rig, gains, pitch):
-    """The pitch test's first 0.5 s with the designed gains, elastic plant.
+def _times_with_a_wire_at_a_bound(run, rig):
+    """Sample times (s) at which the controller's tension distribution held a wire at
+    T_min or T_max (where it chose which wire to fix)."""
+    T = run.signals["commanded_tension"]
+    at_bound = np.any((T <= rig.tension_min_N) | (T >= rig.tension_max_N), axis=1)
+    return run.times[at_bound]
 
-    Tolerance.  On the measured poses the table's J differs from the online
-    J by e_J: the interpolation error (<= 1e-11) plus the off-manifold error
-    of the held coordinates, whose tracking errors reach 1.6e-4 m (z, at the
-    abrupt start) -- e_J measured 1.3e-4, almost all off-manifold.  A
-    relative error e_J in J changes the commanded torques by about e_J
-    |tau| per sample, and the loop, which is stable, keeps the accumulated
-    difference of the same order: with an ideal encoder (2^44 counts) the
-    measured max|dtau| / (e_J max|tau|) is 1.4; asserted <= 5.  With the
-    shipped 20-bit encoder a state difference of 1e-7 rad flips encoder
-    counts now and then; one count changes a drive's speed estimate by
-    2 pi / (counts h) and its torque by drive_damping times that (1.5e-4 N m):
-    measured 3.0e-4 N m (two quanta); asserted 5 e_J max|tau| + 4 quanta.
-    The poses differ by 4.6e-7 m / rad (asserted 1e-5).
+
+def test_closed_loop_torques_with_and_without_table(table, rig, gains, pitch):
+    """The pitch test's first 0.5 s with the designed gains, elastic plant, online J
+    against the table's, judged from JUDGED_FROM_S = 0.3 s on.
+
+    Why not from t = 0.  The abrupt start (0.52 rad/s at t = 0) drives the tension
+    distribution to its bounds in samples 1-8 and makes it infeasible in samples 6
+    and 7.  The rig and the pitch motion are symmetric about the y = 0 plane, so in
+    sample 6 wires 5 and 8 (mirror images) violate T_min by the same amount, and
+    rounding alone decides which of them the distribution fixes at T_min: the two
+    choices give torques 9.3e-3 N m apart (drives 3 and 4).  Which way it goes changes
+    with a table perturbed by 1e-12 relative (a tenth of its own tolerance; about half
+    of such perturbations flip it) and with the floating-point path (it flipped on an
+    AMD EPYC, and on an Intel Xeon with OPENBLAS_CORETYPE=Haswell, Zen or Sandybridge).  That
+    decision is a property of the loop, not of the table, and no tolerance on the
+    first milliseconds could tell a right table from a wrong one.  The stable loop
+    forgets it: with the tie gone the other way (perturbed tables), the tabulated run's
+    torques differ from the online run's by at most 1.2e-5 N m from 0.1 s on
+    (5.6e-6 otherwise) and 2.6e-7 from 0.3 s on (2.4e-7 otherwise): the decision's own
+    share is 2e-8 N m there.  The test checks the premise: the distribution holds no
+    wire at a bound after BOUND_DECISIONS_END_S in either run.
+
+    Tolerance from 0.3 s on.  On the measured poses the table's J differs from the
+    online J by e_J: the interpolation error (<= 1e-11) plus the off-manifold error of
+    the held coordinates (1.3e-4 at the abrupt start, where z strays 1.6e-4 m; 2.1e-6
+    from 0.3 s on).  The torques then differ by about e_J |tau|; asserted
+    TORQUE_PER_J_ERROR e_J max|tau| with e_J and |tau| over the judged part: with an
+    ideal encoder (2^44 counts) 1.4e-6 N m against 2.6e-7 measured (2.4e-7 when the
+    start's tie goes the other way).  With the shipped 20-bit encoder a state
+    difference of 1e-7 rad flips encoder counts now and then; one count changes a
+    drive's speed estimate by 2 pi / (counts h) and its torque by drive_damping times
+    that (1.5e-4 N m): measured 3.1e-4 N m (two quanta); asserted COUNT_FLIPS quanta
+    more.  The poses differ by 3.6e-8 (ideal encoder) and 3.7e-7 m / rad (20 bits)
+    from 0.3 s on; asserted POSE_ATOL.
     """
     for counts in (FINE_ENCODER_COUNTS, rig.encoder_counts_per_rev):
         r = dataclasses.replace(rig, encoder_counts_per_rev=counts)
         online, tabulated = _closed_loop_pair(r, gains, pitch, table)
-        e_J, e_interp = _J_error_along_run(table, r, tabulated)
+        for run in (online, tabulated):
+            late = _times_with_a_wire_at_a_bound(run, r)
+            late = late[late >= BOUND_DECISIONS_END_S]
+            assert late.size == 0, f"tension distribution at a bound at t = {late} s"
+        judged = online.times >= JUDGED_FROM_S - 1e-9
+        assert_array_equal(tabulated.times, online.times)
+        e_J, e_interp = _J_error_along_run(table, r, tabulated.signals["measured_state"])
         assert e_interp <= BETWEEN_RTOL
         assert e_J < 3e-4
-        tau, tau_tab = online.signals["torque_command"], tabulated.signals["torque_command"]
+        e_J_judged, _ = _J_error_along_run(table, r,
+                                           tabulated.signals["measured_state"][judged])
+        tau = online.signals["torque_command"][judged]
+        tau_tab = tabulated.signals["torque_command"][judged]
         quantum = gains.drive_damping_N_m_s_per_rad * 2 * np.pi / (counts * r.period_s)
-        tolerance = 5.0 * e_J * np.abs(tau).max() + 4 * quantum
-        assert np.abs(tau_tab - tau).max() <= tolerance, (counts, np.abs(tau_tab - tau).max())
-        assert_allclose(tabulated.signals["pose"], online.signals["pose"], rtol=0, atol=1e-5)
+        tolerance = TORQUE_PER_J_ERROR * e_J_judged * np.abs(tau).max() + COUNT_FLIPS * quantum
+        assert_allclose(tau_tab, tau, rtol=0, atol=tolerance, err_msg=f"{counts} counts")
+        assert_allclose(tabulated.signals["pose"][judged], online.signals["pose"][judged],
+                        rtol=0, atol=POSE_ATOL, err_msg=f"{counts} counts")

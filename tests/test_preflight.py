@@ -3,6 +3,7 @@ wrench and drive rates, the verdicts on the shipped trajectories, and the CLI.""
 
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -347,8 +348,33 @@ def test_an_aerodynamic_load_is_part_of_the_required_wrench(rig):
         check_trajectory(rig, load_trajectory(PITCH), T_REF, aero_wrench_W=[1.0, 2.0])
 
 
+def mirror_wires(rig):
+    """(8,) int: the wire (0-based) that is each wire's mirror image in the plane y = 0
+    (attachment and pulley points with y negated, exactly as in the rig file)."""
+    flip = np.array([1.0, -1.0, 1.0])
+    mirror = [[j for j in range(len(rig.p_PA))
+               if np.array_equal(rig.p_PA[j], flip * rig.p_PA[i])
+               and np.array_equal(rig.p_WB[j], flip * rig.p_WB[i])] for i in range(len(rig.p_PA))]
+    assert all(len(m) == 1 for m in mirror), "the rig is not mirror-symmetric about y = 0"
+    return np.array([m[0] for m in mirror])
+
+
+def with_mirror_pair(text, rig):
+    """``text`` and, when it names a pair ("Wires 5 and 6 ..."), the same text naming the
+    pair's mirror image: a motion that keeps the rig's symmetry brings both pairs equally
+    close, and rounding alone picks the one reported."""
+    m = re.match(r"Wires (\d+) and (\d+)", text)
+    if m is None:
+        return {text}
+    mirror = mirror_wires(rig)
+    a, b = sorted(int(mirror[int(w) - 1]) + 1 for w in m.groups())
+    return {text, f"Wires {a} and {b}" + text[m.end():]}
+
+
 @pytest.mark.parametrize("field, value, criterion, says", [
     ("max_jacobian_condition_number", 19.0, "jacobian_condition", "cond(J) reaches 20.14"),
+    # pitch_sine keeps the rig's y = 0 symmetry: wires 5, 6 and their mirror images 8, 7
+    # come equally close (the two sampled distances measured 1 ulp apart)
     ("clearance_m", 0.015, "wire_wire_clearance", "Wires 5 and 6 come within 13.91 mm"),
 ])
 def test_a_tighter_rig_limit_fails_its_criterion(tmp_path, pitch_result, field, value,
@@ -361,7 +387,16 @@ def test_a_tighter_rig_limit_fails_its_criterion(tmp_path, pitch_result, field, 
     rig = load_rig(rig_file_variant(tmp_path, preflight={field: value}))
     r = check_trajectory(rig, load_trajectory(PITCH), T_REF, duration_s=3.2)
     assert r.failed == [criterion]
-    assert r.explanation[0].startswith(says)
+    accepted = with_mirror_pair(says, rig)
+    assert any(r.explanation[0].startswith(s) for s in accepted), (r.explanation[0], accepted)
+
+
+def test_mirror_pairs_of_the_shipped_rig(rig):
+    """The helper above: wires 1-2, 3-4, 5-8 and 6-7 are mirror images (rig file)."""
+    assert (mirror_wires(rig) + 1).tolist() == [2, 1, 4, 3, 8, 7, 6, 5]
+    assert with_mirror_pair("Wires 5 and 6 come within 13.91 mm", rig) == {
+        "Wires 5 and 6 come within 13.91 mm", "Wires 7 and 8 come within 13.91 mm"}
+    assert with_mirror_pair("cond(J) reaches 20.14", rig) == {"cond(J) reaches 20.14"}
 
 
 def test_every_failed_limit_is_explained(tmp_path):
@@ -421,10 +456,14 @@ def test_cli_text_options_and_errors(capsys):
     assert cli_main(["check-trajectory", "--trajectory", str(PITCH), "--duration", "2",
                      "--aero-wrench", "0", "0", "-80", "0", "0", "0"]) == 6
     assert "FAIL  wrench_feasible" in capsys.readouterr().out
-    assert cli_main(["check-trajectory", "--trajectory", "rigs/trajectories/missing.yaml"]) == 2
-    assert "missing.yaml" in capsys.readouterr().err
-    assert cli_main(["check-trajectory", "--trajectory", str(PITCH), "--duration", "-1"]) == 2
-    assert "duration" in capsys.readouterr().err
+    for argv, says in ((["--trajectory", "rigs/trajectories/missing.yaml"],
+                        "argument --trajectory: rigs/trajectories/missing.yaml: no such file"),
+                       (["--trajectory", str(PITCH), "--duration", "-1"],
+                        "argument --duration: must be a number > 0, got -1")):
+        with pytest.raises(SystemExit) as refused:  # argparse's own exit code 2
+            cli_main(["check-trajectory", *argv])
+        assert refused.value.code == 2
+        assert says in capsys.readouterr().err
 
 
 def test_command_module_imports_nothing_heavy():

@@ -6,13 +6,15 @@ dumped into tmp_path (PyYAML writes NaN as ``.nan`` and infinity as ``.inf``).
 """
 
 import copy
+import hashlib
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from numpy.testing import assert_allclose
+from numpy.testing import assert_allclose, assert_array_equal
 
 from wdpr_hil.config.loading import ConfigError
 from wdpr_hil.model.kinematics import wire_jacobian
@@ -96,8 +98,41 @@ def test_shipped_rig_loads(rig, rig_path, raw):
     assert sv[-1] == pytest.approx(0.1228, abs=5e-4)
 
 
-def test_loading_twice_gives_same_hash(rig, rig_path):
-    assert load_rig(rig_path).sha256 == rig.sha256
+def _sha256_of(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def test_rig_hash_is_the_sha256_of_the_file_bytes(rig, rig_path, tmp_path):
+    """``Rig.sha256`` is the SHA-256 of the file's bytes, so it names the very file a run
+    used: a byte-for-byte copy elsewhere has the same hash, and any change of the bytes
+    -- a value, or only a comment -- gives another one."""
+    assert rig.sha256 == _sha256_of(rig_path)
+    # a copy in another folder (its DBC path made absolute so that it still loads)
+    dbc = (rig_path.parent / "can" / "imac_torque_mode.dbc").resolve()
+    text = rig_path.read_text()
+    assert text.count("dbc: can/imac_torque_mode.dbc") == 1
+    moved = tmp_path / "copy.yaml"
+    moved.write_text(text.replace("dbc: can/imac_torque_mode.dbc", f"dbc: {dbc}"))
+    copied = load_rig(moved)
+    assert copied.sha256 == _sha256_of(moved) != rig.sha256
+    same = tmp_path / "elsewhere" / "same_bytes.yaml"
+    same.parent.mkdir()
+    same.write_bytes(moved.read_bytes())
+    assert load_rig(same).sha256 == copied.sha256
+    # a comment: every value as before, other bytes, another hash
+    commented = tmp_path / "commented.yaml"
+    commented.write_bytes(moved.read_bytes() + b"# checked 2026-12-18\n")
+    with_comment = load_rig(commented)
+    assert with_comment.sha256 == _sha256_of(commented)
+    assert with_comment.sha256 != copied.sha256
+    assert_array_equal(with_comment.p_WB, copied.p_WB)
+    assert with_comment.mass_kg == copied.mass_kg
+    # one value: another hash
+    assert text.count("mass_kg: 1.028") == 1
+    heavier = tmp_path / "heavier.yaml"
+    heavier.write_text(moved.read_text().replace("mass_kg: 1.028", "mass_kg: 1.029"))
+    assert load_rig(heavier).sha256 == _sha256_of(heavier)
+    assert len({_sha256_of(p) for p in (rig_path, moved, commented, heavier)}) == 4
 
 
 # ------------------------------------------------------------- bad files

@@ -7,13 +7,15 @@ import shlex
 import sys
 from datetime import datetime, timezone
 
-from wdpr_hil.cli.arguments import (add_input_arguments, input_file, nonnegative_int,
-                                    positive_float)
+from wdpr_hil.can.host_link import MODES, PACED
+from wdpr_hil.cli.arguments import (add_input_arguments, existing_path, input_file,
+                                    nonnegative_int, positive_float)
 from wdpr_hil.cli.check_trajectory import check_before_run
 from wdpr_hil.errors import JacobianTableError
 
 
 def add_run_arguments(parser, trajectory_default=None):
+    """Options of ``simulate`` and ``pitch-test`` (``trajectory_default`` None: required)."""
     add_input_arguments(parser, trajectory_default=trajectory_default)
     parser.add_argument("--duration", type=positive_float, default=None,
                         help="simulated seconds (default: the trajectory's duration_s)")
@@ -25,7 +27,7 @@ def add_run_arguments(parser, trajectory_default=None):
     parser.add_argument("--no-report", action="store_true",
                         help="write summary.json and run.mcap only (`wdpr-hil report` makes "
                              "the report later)")
-    parser.add_argument("--jacobian-table", default=None,
+    parser.add_argument("--jacobian-table", type=existing_path, default=None,
                         help="offline J / (J^T)^+ table (`wdpr-hil tables build`); "
                              "HIL runs use (and build if missing) the default table of the "
                              "rig and trajectory")
@@ -34,19 +36,20 @@ def add_run_arguments(parser, trajectory_default=None):
     parser.add_argument("--campaign", type=input_file("campaign"), default=None,
                         help="simulation only: draw the plant's parameters as run "
                              "--campaign-run of this campaign file (`wdpr-hil campaign`)")
-    parser.add_argument("--campaign-seed", type=int, default=None,
+    parser.add_argument("--campaign-seed", type=nonnegative_int, default=None,
                         help="seed of that campaign (default: the campaign file's)")
     parser.add_argument("--campaign-run", type=nonnegative_int, default=None,
                         help="index of the campaign run to reproduce")
 
 
 def add_hil_arguments(parser):
+    """Options of ``pitch-test`` for a run over CAN (``--target hil``)."""
     parser.add_argument("--target", choices=["sim", "hil"], default="sim",
                         help="sim (the plant model) or hil (the rig, or its emulator, over CAN)")
     parser.add_argument("--can-interface", default=None,
                         help="python-can interface for --target hil (socketcan, virtual, ...)")
     parser.add_argument("--can-channel", default=None, help="CAN channel, e.g. vcan0")
-    parser.add_argument("--mode", choices=["lockstep", "paced"], default="paced",
+    parser.add_argument("--mode", choices=MODES, default=PACED,
                         help="HIL: paced to the wall clock (default) or lockstep with an "
                              "emulator in lock-step mode")
     parser.add_argument("--inject-fault", action="append", default=[],
