@@ -2,9 +2,13 @@
 
 The frame layouts and CAN ids live in one CAN database,
 ``rigs/can/imac_torque_mode.dbc``; this module reads every id, length, scaling
-and value range from it and encodes and decodes with cantools only (raw
-values, ``scaling=False``; the physical scaling is applied to whole numpy
-arrays here).  The Python side knows the DBC only by names:
+and value range from it.  Each message's layout is compiled once, at load,
+from cantools' ``Message`` / ``Signal`` objects into a fast raw codec
+(:class:`wdpr_hil.can.compiled_codec.CompiledMessage`: bitstruct C formats
+over tuples, bit masks, the checksum's affine form), tested byte for byte
+against cantools' own encode / decode; the physical scaling is applied to
+whole signal families (Torque1..8, ...) as numpy vectors here.  The Python
+side knows the DBC only by names:
 
 * message attributes ``ProtocolVariant`` ("fd" / "classic") and ``FrameKind``
   ("command", "feedback", "heartbeat_host", "heartbeat_rig",
@@ -26,12 +30,12 @@ End-to-end protection of every frame (both directions):
   period index mod 256.  All frames of one multi-frame record share it.
 * ``Checksum``: CRC-8 SAE J1850 (:func:`crc8_j1850`) over the low byte of the
   frame id followed by the payload encoded with ``Checksum = 0``, so a payload
-  sent on another frame's id fails.  The payload is produced by cantools, so no
-  byte offset appears here: encode with checksum 0, CRC the bytes, set the
-  checksum signal, encode again.  On receipt the frame is decoded raw,
-  re-encoded with checksum 0 and the CRC compared; the received bytes must
-  also equal the re-encoding with the received checksum, so a set bit outside
-  every signal (unused bits, FD padding) fails the check too.
+  sent on another frame's id fails.  The checksum signal's placement comes
+  from the DBC like every other signal, so no byte offset appears here: the
+  payload is packed with checksum 0, CRC-ed, and the checksum signal's bits
+  set.  On receipt the CRC of the payload with the checksum bits cleared is
+  compared with the received checksum, and a set bit outside every signal
+  (unused bits, FD padding) fails the check too.
 
 Records leave the encoder saturated to the DBC ranges (torques, velocities,
 error counters); values that must not be altered (alive counters, encoder
@@ -40,7 +44,6 @@ counts, enums, the fault axis) raise ``ValueError`` when out of range.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import enum
 import operator
@@ -51,6 +54,7 @@ import numpy as np
 from crccheck.crc import Crc8SaeJ1850
 
 from wdpr_hil import defaults
+from wdpr_hil.can.compiled_codec import ChecksumError, CompiledMessage
 
 NUM_AXES = 8
 VARIANTS = ("fd", "classic")
@@ -258,12 +262,10 @@ def _check_counter(counter, what="alive counter"):
 class _FrameCodec:
     """One DBC message: id, format, raw encode/decode with checksum protection.
 
-    Setting the checksum signal after the CRC: rather than a second full
-    cantools encode, the codec ORs in the cantools encoding of a one-signal
-    message that holds only this message's ``Checksum`` signal (copied from
-    the DBC, precomputed for the 256 values).  The bytes are the same as
-    encoding everything again (signals never overlap; cantools itself ORs the
-    packed signals), at the cost of one encode instead of two.
+    The bytes are produced by the message's :class:`CompiledMessage` (layout
+    compiled once from the cantools message, checksum signal placement
+    included), which works on raw value tuples in its own signal order
+    (:attr:`names`); the protocol maps record fields to tuple positions once.
     """
 
     def __init__(self, message, kind, bitrate_switch):
@@ -275,50 +277,26 @@ class _FrameCodec:
         self.bitrate_switch = bool(bitrate_switch) and self.is_fd
         self.kind = kind
         self.signal_names = frozenset(s.name for s in message.signals)
-        self._id_byte = bytes((_low_id_byte(message.frame_id),))
-        self._encode = message.encode
-        self._decode = message.decode
-        self._checksum_patterns = self._checksum_encodings(message)
-        # enum signals whose bit field can hold values outside the value table
-        self._enum_checks = tuple((s.name, frozenset(s.choices)) for s in message.signals
-                                  if s.choices and len(s.choices) < 2 ** s.length)
+        self.compiled = None
+        if (CHECKSUM_SIGNAL in self.signal_names
+                and message.get_signal_by_name(CHECKSUM_SIGNAL).length == 8):
+            # (otherwise refused by ImacProtocol's checks)
+            self.compiled = CompiledMessage(message, checksum_signal=CHECKSUM_SIGNAL,
+                                            crc=crc8_j1850,
+                                            crc_prefix=bytes((_low_id_byte(message.frame_id),)))
+            self.names = self.compiled.names
+            self.index = self.compiled.index
+            self.counter_index = self.index.get(COUNTER_SIGNAL)
+            self._pack = self.compiled.protected_pack
+            self._unpack = self.compiled.checked_unpack
+            # enum signals whose bit field can hold values outside the value table
+            self._enum_checks = tuple((self.index[s.name], s.name, frozenset(s.choices))
+                                      for s in message.signals
+                                      if s.choices and len(s.choices) < 2 ** s.length)
 
-    @staticmethod
-    def _checksum_encodings(message):
-        """Payload (as a big-endian int) of each checksum value 0..255 with
-        every other signal 0, encoded by cantools from the DBC's signal."""
-        signal = next((s for s in message.signals if s.name == CHECKSUM_SIGNAL), None)
-        if signal is None or signal.length != 8:
-            return None          # refused by ImacProtocol's checks
-        only = cantools.database.can.Message(
-            frame_id=message.frame_id, name=f"{message.name}_{CHECKSUM_SIGNAL}",
-            length=message.length, is_fd=message.is_fd, signals=[copy.deepcopy(signal)])
-        return [int.from_bytes(only.encode({CHECKSUM_SIGNAL: value}, scaling=False,
-                                           padding=False, strict=False), "big")
-                for value in range(COUNTER_MODULUS)]
-
-    def _unprotected(self, raw):
-        """Payload of ``raw`` with the checksum signal 0 (``raw`` is modified)."""
-        raw[CHECKSUM_SIGNAL] = 0
-        return self._encode(raw, scaling=False, padding=False, strict=False)
-
-    def _crc(self, unprotected):
-        return crc8_j1850(self._id_byte + unprotected)
-
-    def payload(self, raw):
-        """Payload bytes of the raw signal values ``raw`` with the checksum set.
-
-        ``raw`` may hold signals of other messages (ignored); its checksum
-        entry is overwritten.
-        """
-        unprotected = self._unprotected(raw)
-        checksum = raw[CHECKSUM_SIGNAL] = self._crc(unprotected)
-        protected = int.from_bytes(unprotected, "big") | self._checksum_patterns[checksum]
-        return protected.to_bytes(self.length, "big")
-
-    def frame(self, raw):
-        """A python-can message of this DBC message carrying ``raw``."""
-        return can.Message(arbitration_id=self.frame_id, data=self.payload(raw),
+    def frame(self, values):
+        """A python-can message of this DBC message carrying the raw ``values``."""
+        return can.Message(arbitration_id=self.frame_id, data=self._pack(values),
                            is_extended_id=False, is_fd=self.is_fd,
                            bitrate_switch=self.bitrate_switch)
 
@@ -335,83 +313,88 @@ class _FrameCodec:
                              f"{len(msg.data)} data bytes, {self.name} has {self.length}")
 
     def decode(self, data, arbitration_id):
-        """Raw signal values of ``data`` after the checksum and value checks."""
-        raw = self._decode(data, decode_choices=False, scaling=False)
-        received = raw[CHECKSUM_SIGNAL]
-        unprotected = self._unprotected(raw)
-        raw[CHECKSUM_SIGNAL] = received
-        canonical = int.from_bytes(unprotected, "big") | self._checksum_patterns[received]
-        if canonical != int.from_bytes(data, "big"):
-            raise FrameError("checksum", arbitration_id,
-                             f"{self.name}: bits set outside the DBC signals")
-        expected = self._crc(unprotected)
-        if received != expected:
-            raise FrameError("checksum", arbitration_id,
-                             f"{self.name}: checksum 0x{received:02X}, expected 0x{expected:02X}")
-        for name, allowed in self._enum_checks:
-            if raw[name] not in allowed:
+        """Raw signal values (tuple in :attr:`names` order) of ``data`` after
+        the checksum and value checks."""
+        try:
+            values = self._unpack(data)
+        except ChecksumError as error:
+            raise FrameError("checksum", arbitration_id, error.detail) from None
+        for i, name, allowed in self._enum_checks:
+            if values[i] not in allowed:
                 raise FrameError("length", arbitration_id,
-                                 f"{self.name}: {name} = {raw[name]} is not in its value table")
-        return raw
+                                 f"{self.name}: {name} = {values[i]} is not in its value table")
+        return values
+
+    def raw_dict(self, values):
+        """``values`` as a dict signal name -> raw value."""
+        return dict(zip(self.names, values))
 
 
 # ---------------------------------------------------------------- signal families
 
-def _raw_limits(signal):
-    """Raw integer range of ``signal``: its DBC [minimum|maximum] in raw units."""
-    conv = signal.conversion
-    lo = round((signal.minimum - conv.offset) / conv.scale)
-    hi = round((signal.maximum - conv.offset) / conv.scale)
-    return min(lo, hi), max(lo, hi)
-
-
 class _AxisSignals:
-    """The 8 per-axis signals of one record field (e.g. Torque1..Torque8)."""
+    """The 8 per-axis signals of one record field (e.g. Torque1..Torque8).
 
-    def __init__(self, field, signals, saturate):
-        first = signals[0]
-        for s in signals[1:]:
-            if (s.conversion.scale, s.conversion.offset, s.minimum, s.maximum) != (
-                    first.conversion.scale, first.conversion.offset, first.minimum,
-                    first.maximum):
+    Built from the compiled layouts (:class:`SignalLayout`) of the signals;
+    they must share scaling and range, so the family converts as one vector.
+    """
+
+    def __init__(self, field, layouts, saturate):
+        first = layouts[0]
+        for s in layouts[1:]:
+            if (s.scale, s.offset, s.raw_min, s.raw_max) != (
+                    first.scale, first.offset, first.raw_min, first.raw_max):
                 raise ValueError(f"DBC signals of {field} differ in scaling or range: "
                                  f"{first.name} and {s.name}")
         self.field = field
-        self.names = tuple(s.name for s in signals)
-        self.scale = float(first.conversion.scale)
-        self.offset = float(first.conversion.offset)
-        self.raw_min, self.raw_max = _raw_limits(first)
+        self.names = tuple(s.name for s in layouts)
+        self.scale = float(first.scale)
+        self.offset = float(first.offset)
+        self.raw_min, self.raw_max = first.raw_min, first.raw_max
         self.saturate = saturate
         self.resolution = abs(self.scale)
+        # raw * scale + 0.0 is raw * scale except -0.0 (raw 0, negative scale)
+        self.adds_offset = self.offset != 0 or self.scale < 0
+        self.integer = not saturate
+        self.int_scale, self.int_offset = int(first.scale), int(first.offset)
+        self.identity = self.integer and (first.scale, first.offset) == (1, 0)
 
     def raw_values(self, values):
         """Raw ints of the 8 physical ``values`` (saturated or range-checked).
 
         Plain Python on the 8 numbers: several times faster than numpy
-        ufuncs on arrays this short.  Rounds half to even like ``np.rint``.
+        ufuncs on arrays this short.  Rounds half to even like ``np.rint``
+        (and like cantools' ``round((value - offset) / scale)``).  An integer
+        array of an identity-scaled field is taken as is (the same ints).
         """
-        items = values.tolist() if isinstance(values, np.ndarray) else list(values)
-        if (not isinstance(items, list) or len(items) != NUM_AXES
-                or any(isinstance(v, list) for v in items)):
-            raise ValueError(f"{self.field} must have shape ({NUM_AXES},), "
-                             f"got {np.shape(values)}")
+        if type(values) is np.ndarray and values.shape == (NUM_AXES,):
+            items = values.tolist()
+            kind = values.dtype.kind
+        else:
+            items = values.tolist() if isinstance(values, np.ndarray) else list(values)
+            if (not isinstance(items, list) or len(items) != NUM_AXES
+                    or any(isinstance(v, list) for v in items)):
+                raise ValueError(f"{self.field} must have shape ({NUM_AXES},), "
+                                 f"got {np.shape(values)}")
+            kind = None
         offset, scale, lo, hi = self.offset, self.scale, self.raw_min, self.raw_max
-        try:
-            raw = [round((v - offset) / scale) for v in items]
-        except (ValueError, OverflowError):
-            raise ValueError(f"{self.field} contains NaN or infinity: {items}") from None
-        if self.saturate:
-            return [lo if r < lo else hi if r > hi else r for r in raw]
+        if kind in ("i", "u") and self.integer and self.identity:
+            raw = items
+        else:
+            # (conditional expressions, not min / max: no call per value, ~2x faster)
+            try:
+                if self.saturate and not offset:   # v - 0.0 is v: the same ints, faster
+                    return [lo if (r := round(v / scale)) < lo else hi if r > hi else r  # noqa: FURB136
+                            for v in items]
+                if self.saturate:
+                    return [lo if (r := round((v - offset) / scale)) < lo else hi if r > hi else r  # noqa: FURB136
+                            for v in items]
+                raw = [round((v - offset) / scale) for v in items]
+            except (ValueError, OverflowError):
+                raise ValueError(f"{self.field} contains NaN or infinity: {items}") from None
         if min(raw) < lo or max(raw) > hi:
             raise ValueError(f"{self.field} outside the DBC range [{lo}, {hi}] raw: {items}")
         return raw
-
-    def physical(self, raw, integer):
-        """The 8 values of the raw signal dict ``raw``, scaled (int64 if ``integer``)."""
-        values = [raw[n] for n in self.names]
-        if integer:
-            return np.array(values, dtype=np.int64) * int(self.scale) + int(self.offset)
-        return np.array(values, dtype=float) * self.scale + self.offset
 
 
 def _expected_signal_names(kind):
@@ -431,6 +414,59 @@ def _expected_signal_names(kind):
     return set()
 
 
+class _RecordLayout:
+    """Where the signals of a (multi-frame) record sit, compiled once.
+
+    Encoding: the record is first written as one flat list of raw values in
+    ``encode_names`` order followed by a 0 (the checksum slot of every
+    frame); each frame takes its values from it with one ``itemgetter``.
+    Decoding: the frames' raw tuples are concatenated in ``frame_ids`` order;
+    :meth:`getter` gives the ``itemgetter`` of signals in that tuple.
+    """
+
+    def __init__(self, codecs, encode_names):
+        self.frame_ids = tuple(c.frame_id for c in codecs)
+        self.encode_names = tuple(encode_names)
+        where = {name: i for i, name in enumerate(self.encode_names)}
+        zero = len(self.encode_names)                  # the checksum slot
+        self.takers = []
+        for c in codecs:
+            slots = [zero if n == CHECKSUM_SIGNAL else where[n] for n in c.names]
+            self.takers.append((c, operator.itemgetter(*slots)))
+        self.position = {}
+        offset = 0
+        for c in codecs:
+            for name, i in c.index.items():
+                if name not in (CHECKSUM_SIGNAL, COUNTER_SIGNAL):
+                    self.position[name] = offset + i
+            offset += len(c.names)
+        first = codecs[0]
+        self.position[COUNTER_SIGNAL] = first.counter_index
+
+    def getter(self, names):
+        """``itemgetter`` of the signals ``names`` (a tuple even for one name)."""
+        slots = [self.position[n] for n in names]
+        if len(slots) == 1:
+            return lambda flat, _i=slots[0]: (flat[_i],)
+        return operator.itemgetter(*slots)
+
+    def frames(self, flat):
+        """The frames of the record whose raw values (``encode_names`` order)
+        are ``flat`` (a list, extended here by the checksum slot)."""
+        flat.append(0)
+        return [c.frame(take(flat)) for c, take in self.takers]
+
+    def concatenated(self, parts):
+        """The raw tuples of ``parts`` (frame id -> tuple), in ``frame_ids`` order, as one."""
+        ids = self.frame_ids
+        if len(ids) == 1:
+            return parts[ids[0]]
+        flat = parts[ids[0]]
+        for i in ids[1:]:
+            flat = flat + parts[i]
+        return flat
+
+
 # ---------------------------------------------------------------- the protocol
 
 def _message_enum_attribute(database, message, name):
@@ -441,6 +477,19 @@ def _message_enum_attribute(database, message, name):
     if isinstance(value, int):
         return definition.choices[value]
     return str(value)
+
+
+# Enum member of each value (a dict lookup instead of the Enum call, ~10x faster).
+_CONTROL_VALUES = {int(e): int(e) for e in Control}
+_STATE_VALUES = {int(e): int(e) for e in RigState}
+_FAULT_VALUES = {int(e): int(e) for e in FaultReason}
+_STATES = {int(e): e for e in RigState}
+_FAULTS = {int(e): e for e in FaultReason}
+_CONTROLS = {int(e): e for e in Control}
+# DRIVE_* status bits -> the 4 flag values (order of _DRIVE_FLAG_SIGNALS)
+_FLAGS_OF_STATUS = {bits: tuple(1 if bits & bit else 0 for _, bit in _DRIVE_FLAG_SIGNALS)
+                    for bits in range(_ALL_DRIVE_BITS + 1)}
+_FLAG_WEIGHTS = np.array([bit for _, bit in _DRIVE_FLAG_SIGNALS], dtype=np.int64)
 
 
 class ImacProtocol:
@@ -479,11 +528,16 @@ class ImacProtocol:
         self._feedback_axes = self._axis_families(KIND_FEEDBACK, _FEEDBACK_AXIS_SIGNALS)
         self._drive_flags = tuple(tuple((f"{base}{axis}", bit) for base, bit in _DRIVE_FLAG_SIGNALS)
                                   for axis in range(1, NUM_AXES + 1))
-        feedback = self._record_signals(KIND_FEEDBACK)
-        self._fault_axis_limits = _raw_limits(feedback[FAULT_AXIS_SIGNAL])
-        self._error_counter_limits = {field: _raw_limits(feedback[name])
+        feedback = self._record_layouts(KIND_FEEDBACK)
+        axis = feedback[FAULT_AXIS_SIGNAL]
+        self._fault_axis_limits = (axis.raw_min, axis.raw_max)
+        self._error_counter_limits = {field: (feedback[name].raw_min, feedback[name].raw_max)
                                       for field, name in _ERROR_COUNTER_SIGNALS.items()}
+        self._get_error_counters = operator.attrgetter(*_ERROR_COUNTER_SIGNALS)
+        self._error_counter_max = tuple(self._error_counter_limits[f][1]
+                                        for f in _ERROR_COUNTER_SIGNALS)
         self._frame_kinds = {c.frame_id: c.kind for c in self._codecs}
+        self._compile_records()
 
     # ---- DBC reading and checks
 
@@ -545,6 +599,11 @@ class ImacProtocol:
                 signals[s.name] = s
         return signals
 
+    def _record_layouts(self, kind):
+        """Compiled layouts (:class:`SignalLayout`) of the signals of ``kind``, by name."""
+        return {s.name: s for c in self._by_kind[kind] for s in c.compiled.layouts
+                if s.name not in (CHECKSUM_SIGNAL, COUNTER_SIGNAL)}
+
     def _check_record_signals(self):
         """Each record's messages hold exactly the signals the records map,
         and the DBC value tables are the Python enums."""
@@ -564,11 +623,40 @@ class ImacProtocol:
                                          f"not {enum_type.__name__}")
 
     def _axis_families(self, kind, fields):
-        signals = self._record_signals(kind)
-        return {field: _AxisSignals(field, [signals[f"{base}{axis}"]
+        layouts = self._record_layouts(kind)
+        return {field: _AxisSignals(field, [layouts[f"{base}{axis}"]
                                             for axis in range(1, NUM_AXES + 1)],
                                     saturate=field not in _INTEGER_AXIS_FIELDS)
                 for field, base in fields.items()}
+
+    def _compile_records(self):
+        """Record layouts of the command and the feedback, and their getters."""
+        torque = self._command_axes["torque_N_m"]
+        self._command_layout = _RecordLayout(
+            self._by_kind[KIND_COMMAND], torque.names + (CONTROL_SIGNAL, COUNTER_SIGNAL))
+        layout = self._command_layout
+        self._get_command = (layout.getter((COUNTER_SIGNAL, CONTROL_SIGNAL)),
+                             layout.getter(torque.names))
+        axes = self._feedback_axes
+        flag_names = tuple(name for flags in self._drive_flags for name, _ in flags)
+        names = (sum((family.names for family in axes.values()), ()) + flag_names
+                 + (STATE_SIGNAL, FAULT_SIGNAL, FAULT_AXIS_SIGNAL)
+                 + tuple(_ERROR_COUNTER_SIGNALS.values()) + (COUNTER_SIGNAL,))
+        self._feedback_layout = layout = _RecordLayout(self._by_kind[KIND_FEEDBACK], names)
+        # decoding: integer families one by one, the float families as one vector
+        self._feedback_integer = tuple((field, layout.getter(f.names), f)
+                                       for field, f in axes.items() if f.integer)
+        floats = [(field, f) for field, f in axes.items() if not f.integer]
+        self._feedback_floats = tuple(
+            (field, slice(k * NUM_AXES, (k + 1) * NUM_AXES)) for k, (field, _) in enumerate(floats))
+        self._feedback_float_get = layout.getter(sum((f.names for _, f in floats), ()))
+        self._feedback_float_scale = np.repeat([f.scale for _, f in floats], NUM_AXES)
+        self._feedback_float_offset = np.repeat([f.offset for _, f in floats], NUM_AXES)
+        self._feedback_float_add = any(f.adds_offset for _, f in floats)
+        self._feedback_flag_get = layout.getter(flag_names)
+        self._feedback_scalar_get = layout.getter(
+            (COUNTER_SIGNAL, STATE_SIGNAL, FAULT_SIGNAL, FAULT_AXIS_SIGNAL)
+            + tuple(_ERROR_COUNTER_SIGNALS.values()))
 
     # ---- introspection
 
@@ -615,11 +703,11 @@ class ImacProtocol:
             On a counter outside 0..255, an unknown control value, a torque
             array not of shape (8,) or containing NaN / infinity.
         """
-        raw = dict(zip(self._command_axes["torque_N_m"].names,
-                       self._command_axes["torque_N_m"].raw_values(cmd.torque_N_m)))
-        raw[CONTROL_SIGNAL] = int(Control(cmd.control))
-        raw[COUNTER_SIGNAL] = _check_counter(cmd.counter)
-        return [c.frame(raw) for c in self._by_kind[KIND_COMMAND]]
+        flat = self._command_axes["torque_N_m"].raw_values(cmd.torque_N_m)
+        control = _CONTROL_VALUES.get(cmd.control)
+        flat.append(int(Control(cmd.control)) if control is None else control)
+        flat.append(_check_counter(cmd.counter))
+        return self._command_layout.frames(flat)
 
     def feedback_frames(self, fb: RigFeedback) -> list[can.Message]:
         """The frames of one period's feedback.
@@ -633,36 +721,46 @@ class ImacProtocol:
             On out-of-range counters, positions, fault axis, unknown enums or
             drive status bits, wrong array shapes, NaN / infinity.
         """
-        raw = {}
+        flat = []
         for field, family in self._feedback_axes.items():
-            raw.update(zip(family.names, family.raw_values(getattr(fb, field))))
-        raw.update(self._drive_flag_values(fb.drive_status))
-        raw[STATE_SIGNAL] = int(RigState(fb.state))
-        raw[FAULT_SIGNAL] = int(FaultReason(fb.fault))
+            flat += family.raw_values(getattr(fb, field))
+        flat += self._drive_flag_values(fb.drive_status)
+        state, fault = _STATE_VALUES.get(fb.state), _FAULT_VALUES.get(fb.fault)
+        flat.append(int(RigState(fb.state)) if state is None else state)
+        flat.append(int(FaultReason(fb.fault)) if fault is None else fault)
         lo, hi = self._fault_axis_limits
         axis = operator.index(fb.fault_axis)
         if not lo <= axis <= hi:
             raise ValueError(f"fault_axis must be in {lo}..{hi}, got {axis}")
-        raw[FAULT_AXIS_SIGNAL] = axis
-        for field, name in _ERROR_COUNTER_SIGNALS.items():
-            value = operator.index(getattr(fb, field))
-            if value < 0:
-                raise ValueError(f"{field} must be >= 0, got {value}")
-            raw[name] = min(value, self._error_counter_limits[field][1])
-        raw[COUNTER_SIGNAL] = _check_counter(fb.counter)
-        return [c.frame(raw) for c in self._by_kind[KIND_FEEDBACK]]
+        flat.append(axis)
+        counters = list(map(operator.index, self._get_error_counters(fb)))
+        if min(counters) < 0:
+            field, value = next((f, v) for f, v in zip(_ERROR_COUNTER_SIGNALS, counters) if v < 0)
+            raise ValueError(f"{field} must be >= 0, got {value}")
+        flat += [v if v < limit else limit  # noqa: FURB136 (no call per value)
+                 for v, limit in zip(counters, self._error_counter_max)]
+        flat.append(_check_counter(fb.counter))
+        return self._feedback_layout.frames(flat)
 
     def _drive_flag_values(self, drive_status):
+        """The flag signal values (axis by axis, flags in _DRIVE_FLAG_SIGNALS
+        order) of the 8 DRIVE_* status ints."""
         status = np.asarray(drive_status)
         if status.shape != (NUM_AXES,):
             raise ValueError(f"drive_status must have shape ({NUM_AXES},), got {status.shape}")
-        values = {}
-        for flags, bits in zip(self._drive_flags, status.tolist()):
+        values = []
+        if status.dtype.kind in "iub":      # fast path: ints, looked up as a whole
+            try:
+                for bits in status.tolist():
+                    values += _FLAGS_OF_STATUS[bits]
+                return values
+            except KeyError:
+                values = []
+        for bits in status.tolist():
             bits = operator.index(bits)
             if bits < 0 or bits & ~_ALL_DRIVE_BITS:
                 raise ValueError(f"drive status {bits} has bits other than the DRIVE_* flags")
-            for name, bit in flags:
-                values[name] = 1 if bits & bit else 0
+            values += _FLAGS_OF_STATUS[bits]
         return values
 
     def heartbeat_frame(self, hb: Heartbeat) -> can.Message:
@@ -673,18 +771,21 @@ class ImacProtocol:
         raw = {STATE_SIGNAL: int(RigState(hb.state)), FAULT_SIGNAL: int(FaultReason(hb.fault)),
                COUNTER_SIGNAL: _check_counter(hb.counter),
                PERIOD_SIGNAL: _check_unsigned(hb.period_us, 16, "period_us"),
-               RIG_HASH_SIGNAL: _check_unsigned(hb.rig_hash, 24, "rig_hash")}
-        return self._by_kind[kinds[hb.sender]][0].frame(raw)
+               RIG_HASH_SIGNAL: _check_unsigned(hb.rig_hash, 24, "rig_hash"),
+               CHECKSUM_SIGNAL: 0}
+        codec = self._by_kind[kinds[hb.sender]][0]
+        return codec.frame([raw[name] for name in codec.names])
 
     def emergency_stop_frame(self, es: EmergencyStop) -> can.Message:
         """The emergency stop frame."""
-        raw = {COUNTER_SIGNAL: _check_counter(es.counter)}
-        return self._by_kind[KIND_EMERGENCY_STOP][0].frame(raw)
+        raw = {COUNTER_SIGNAL: _check_counter(es.counter), CHECKSUM_SIGNAL: 0}
+        codec = self._by_kind[KIND_EMERGENCY_STOP][0]
+        return codec.frame([raw[name] for name in codec.names])
 
     # ---- decoding (used by the assemblers)
 
     def _received(self, msg, accepted_kinds):
-        """Codec and checked raw values of a received frame of ``accepted_kinds``."""
+        """Codec and checked raw values (tuple) of a received frame of ``accepted_kinds``."""
         codec = None if msg.is_extended_id else self._by_id.get(msg.arbitration_id)
         if codec is None:
             what = "extended id" if msg.is_extended_id else f"not a {self.variant} frame of the DBC"
@@ -693,27 +794,46 @@ class ImacProtocol:
             raise FrameError("unknown_id", msg.arbitration_id,
                              f"{codec.name} ({codec.kind}) is not for this receiver")
         codec.check_format(msg)
-        return codec, codec.decode(bytes(msg.data), msg.arbitration_id)
+        return codec, codec.decode(msg.data, msg.arbitration_id)
 
-    def _command_from_raw(self, raw):
-        return TorqueCommand(counter=raw[COUNTER_SIGNAL],
-                             torque_N_m=self._command_axes["torque_N_m"].physical(raw, False),
-                             control=Control(raw[CONTROL_SIGNAL]))
+    def _command_from_parts(self, parts):
+        flat = self._command_layout.concatenated(parts)
+        get_scalars, get_torques = self._get_command
+        counter, control = get_scalars(flat)
+        family = self._command_axes["torque_N_m"]
+        torque = np.array(get_torques(flat), dtype=float) * family.scale
+        if family.adds_offset:
+            torque += family.offset
+        return TorqueCommand(counter=counter, torque_N_m=torque, control=_CONTROLS[control])
 
-    def _feedback_from_raw(self, raw):
-        axes = {field: family.physical(raw, field in _INTEGER_AXIS_FIELDS)
-                for field, family in self._feedback_axes.items()}
-        status = np.array([_drive_bits(raw, flags) for flags in self._drive_flags], dtype=np.int64)
-        counters = {field: raw[name] for field, name in _ERROR_COUNTER_SIGNALS.items()}
-        return RigFeedback(counter=raw[COUNTER_SIGNAL], drive_status=status,
-                           state=RigState(raw[STATE_SIGNAL]), fault=FaultReason(raw[FAULT_SIGNAL]),
-                           fault_axis=raw[FAULT_AXIS_SIGNAL], **axes, **counters)
+    def _feedback_from_parts(self, parts):
+        flat = self._feedback_layout.concatenated(parts)
+        axes = {}
+        for field, get, family in self._feedback_integer:
+            values = np.array(get(flat), dtype=np.int64)
+            axes[field] = values if family.identity else (
+                values * family.int_scale + family.int_offset)
+        # all float families in one vector: raw * scale + offset, as cantools computes
+        floats = np.array(self._feedback_float_get(flat), dtype=float) * self._feedback_float_scale
+        if self._feedback_float_add:
+            floats += self._feedback_float_offset
+        for field, where in self._feedback_floats:
+            axes[field] = floats[where]
+        status = np.array(self._feedback_flag_get(flat), dtype=np.int64).reshape(
+            NUM_AXES, len(_DRIVE_FLAG_SIGNALS)) @ _FLAG_WEIGHTS
+        (counter, state, fault, fault_axis, commands_lost, checksum_errors, counter_errors,
+         bad_frames) = self._feedback_scalar_get(flat)
+        return RigFeedback(counter=counter, drive_status=status, state=_STATES[state],
+                           fault=_FAULTS[fault], fault_axis=fault_axis,
+                           commands_lost=commands_lost, checksum_errors=checksum_errors,
+                           counter_errors=counter_errors, bad_frames=bad_frames, **axes)
 
-    def _single_frame_record(self, kind, raw):
+    def _single_frame_record(self, codec, values):
+        raw = codec.raw_dict(values)
         counter = raw[COUNTER_SIGNAL]
-        if kind == KIND_EMERGENCY_STOP:
+        if codec.kind == KIND_EMERGENCY_STOP:
             return EmergencyStop(counter=counter)
-        sender = "host" if kind == KIND_HEARTBEAT_HOST else "rig"
+        sender = "host" if codec.kind == KIND_HEARTBEAT_HOST else "rig"
         return Heartbeat(sender=sender, counter=counter, state=RigState(raw[STATE_SIGNAL]),
                          fault=FaultReason(raw[FAULT_SIGNAL]), period_us=raw[PERIOD_SIGNAL],
                          rig_hash=raw[RIG_HASH_SIGNAL])
@@ -731,15 +851,6 @@ def heartbeat_identity(rig):
     """(period_us, rig_hash) a heartbeat carries for ``rig``: the control period in us
     and the first 24 bits of the rig file's SHA-256."""
     return int(round(rig.period_s * 1e6)), int(rig.sha256[:6], 16)
-
-
-def _drive_bits(raw, flags):
-    """DRIVE_* bits of one drive from its flag signals ``flags`` ((name, bit), ...)."""
-    bits = 0
-    for name, bit in flags:
-        if raw[name]:
-            bits |= bit
-    return bits
 
 
 # ---------------------------------------------------------------- assembly
@@ -764,13 +875,13 @@ class _RecordAssembler:
         self._accepted = frozenset(accepted_kinds)
         self._build = build
         self._part_ids = frozenset(c.frame_id for c in protocol._by_kind[record_kind])
+        self._part_count = len(self._part_ids)
         self.reset()
 
     def reset(self):
         """Forget the partial record."""
         self._partial_counter = None
-        self._partial_ids = set()
-        self._partial_raw = {}
+        self._partial_parts = {}     # frame id -> raw tuple
 
     def feed(self, msg: can.Message):
         """Take one received frame; return a complete record or None.
@@ -782,25 +893,25 @@ class _RecordAssembler:
             partial record is kept), or "incomplete" when this frame's counter
             dropped an unfinished record (this frame starts the next one).
         """
-        codec, raw = self._protocol._received(msg, self._accepted)
+        codec, values = self._protocol._received(msg, self._accepted)
         if codec.kind != self._record_kind:
-            return self._protocol._single_frame_record(codec.kind, raw)
-        counter = raw[COUNTER_SIGNAL]
+            return self._protocol._single_frame_record(codec, values)
+        counter = values[codec.counter_index]
         dropped = None
         if self._partial_counter is not None and counter != self._partial_counter:
-            dropped = (self._partial_counter, sorted(self._part_ids - self._partial_ids))
+            dropped = (self._partial_counter, sorted(self._part_ids - set(self._partial_parts)))
             self.reset()
         self._partial_counter = counter
-        self._partial_ids.add(codec.frame_id)
-        self._partial_raw.update(raw)
+        parts = self._partial_parts
+        parts[codec.frame_id] = values
         if dropped is not None:
             old, missing = dropped
             names = ", ".join(self._protocol.frame_name(i) for i in missing)
             raise FrameError("incomplete", msg.arbitration_id,
                              f"{self._record_kind} of counter {old} dropped by a frame of counter "
                              f"{counter}; missing {names}", counter=old)
-        if self._partial_ids == self._part_ids:
-            record = self._build(self._partial_raw)
+        if len(parts) == self._part_count:
+            record = self._build(parts)
             self.reset()
             return record
         return None
@@ -810,14 +921,15 @@ class CommandAssembler(_RecordAssembler):
     """Rig side: turns host frames into TorqueCommand, EmergencyStop, Heartbeat."""
 
     def __init__(self, protocol):
-        super().__init__(protocol, KIND_COMMAND, HOST_TO_RIG_KINDS, protocol._command_from_raw)
+        super().__init__(protocol, KIND_COMMAND, HOST_TO_RIG_KINDS, protocol._command_from_parts)
 
 
 class FeedbackAssembler(_RecordAssembler):
     """Host side: turns rig frames into RigFeedback and Heartbeat."""
 
     def __init__(self, protocol):
-        super().__init__(protocol, KIND_FEEDBACK, RIG_TO_HOST_KINDS, protocol._feedback_from_raw)
+        super().__init__(protocol, KIND_FEEDBACK, RIG_TO_HOST_KINDS,
+                         protocol._feedback_from_parts)
 
 
 # ---------------------------------------------------------------- counters
