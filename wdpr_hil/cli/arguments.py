@@ -8,6 +8,7 @@ any command runs.  Input files take a bundled name or a path
 
 import argparse
 import math
+from pathlib import Path
 
 from wdpr_hil import defaults
 
@@ -32,7 +33,6 @@ def input_file(kind):
 
 def existing_path(text):
     """``type=`` callable: a path that exists (file or folder)."""
-    from pathlib import Path
     if not Path(text).exists():
         raise argparse.ArgumentTypeError(f"{text}: no such file or folder")
     return text
