@@ -84,13 +84,25 @@ def resolve_input(kind, name_or_path):
         f"(bundled: {', '.join(bundled_names(kind)) or 'none'})")
 
 
+def cache_dir():
+    """The harness's per-user cache folder (numba kernels, Jacobian tables, the UML shim).
+
+    Returns
+    -------
+    pathlib.Path
+        ``$XDG_CACHE_HOME/wdpr-hil``, or ``~/.cache/wdpr-hil`` where XDG_CACHE_HOME is
+        unset or empty (as the XDG base-directory specification says).
+    """
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "wdpr-hil"
+
+
 def table_cache_dir():
     """Folder of the Jacobian tables a HIL run builds on first use.
 
     Returns
     -------
     pathlib.Path
-        ``$XDG_CACHE_HOME/wdpr-hil/tables`` (``~/.cache`` without XDG_CACHE_HOME).
+        ``<cache_dir()>/tables``.
     """
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return base / "wdpr-hil" / "tables"
+    return cache_dir() / "tables"

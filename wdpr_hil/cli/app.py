@@ -15,12 +15,10 @@ import can
 from wdpr_hil import defaults
 from wdpr_hil.cli import (bus_load, campaign, check_trajectory, design_observer,
                           emulate_rig, report, run, tables)
+from wdpr_hil.cli.exit_codes import (EXIT_BAD_INPUT, EXIT_BUS_OVERLOADED, EXIT_CHECK_FAILED,
+                                     EXIT_RIG_LINK)
 from wdpr_hil.errors import (BusOverloadError, ConfigError, JacobianTableError,
                              PreflightRefused, RigLinkError, RunRecordError)
-
-EXIT_BAD_INPUT = 2        # as argparse's own code for a bad argument
-EXIT_BUS_OVERLOADED = 3
-EXIT_RIG_LINK = 4
 
 
 def build_parser():
@@ -74,7 +72,7 @@ def main(argv=None):
         return EXIT_BAD_INPUT
     except PreflightRefused as err:
         print(f"wdpr-hil: refused: {err}", file=sys.stderr)
-        return check_trajectory.EXIT_CHECK_FAILED
+        return EXIT_CHECK_FAILED
     except BusOverloadError as err:
         print(f"wdpr-hil: refused: {err}", file=sys.stderr)
         return EXIT_BUS_OVERLOADED

@@ -5,10 +5,9 @@ import sys
 from wdpr_hil import defaults
 from wdpr_hil.can.bus_load import bus_load_for_rig, require_bus_capacity
 from wdpr_hil.cli.arguments import input_file, positive_float
+from wdpr_hil.cli.exit_codes import EXIT_BUS_OVERLOADED
 from wdpr_hil.config.rig import load_rig
 from wdpr_hil.errors import BusOverloadError
-
-EXIT_OVERLOADED = 3  # the command line's code for a refused bus configuration
 
 
 def add_bus_load_arguments(parser):
@@ -34,5 +33,5 @@ def bus_load_main(args) -> int:
         require_bus_capacity(report)
     except BusOverloadError as err:
         print(f"wdpr-hil bus-load: {err}", file=sys.stderr)
-        return EXIT_OVERLOADED
+        return EXIT_BUS_OVERLOADED
     return 0

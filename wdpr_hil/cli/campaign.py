@@ -11,9 +11,8 @@ from wdpr_hil import defaults
 from wdpr_hil.cli.arguments import (add_input_arguments, input_file, nonnegative_int,
                                     positive_float, positive_int)
 from wdpr_hil.cli.check_trajectory import check_before_run
+from wdpr_hil.cli.exit_codes import EXIT_INTERRUPTED, EXIT_REPORT_FAILED
 
-EXIT_INTERRUPTED = 130  # the shell's code for a process ended by SIGINT
-EXIT_REPORT_FAILED = 5  # as a run whose report failed
 
 
 def add_campaign_arguments(parser):

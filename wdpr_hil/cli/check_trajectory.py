@@ -8,9 +8,8 @@ import json
 import sys
 
 from wdpr_hil.cli.arguments import add_input_arguments, finite_float, positive_float
+from wdpr_hil.cli.exit_codes import EXIT_CHECK_FAILED
 from wdpr_hil.errors import PreflightRefused
-
-EXIT_CHECK_FAILED = 6
 
 
 def add_check_trajectory_arguments(parser):

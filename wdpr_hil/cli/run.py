@@ -11,6 +11,7 @@ from wdpr_hil.can.host_link import MODES, PACED
 from wdpr_hil.cli.arguments import (add_input_arguments, existing_path, input_file,
                                     nonnegative_int, positive_float)
 from wdpr_hil.cli.check_trajectory import check_before_run
+from wdpr_hil.cli.exit_codes import EXIT_REPORT_FAILED
 from wdpr_hil.errors import JacobianTableError
 
 
@@ -254,6 +255,6 @@ def run_simulation_command(args, target="sim"):
         print(f"wdpr-hil: the report failed ({type(err).__name__}: {err}); the run's "
               f"{summary_path} and {mcap_path} are complete: make the report again with "
               f"`wdpr-hil report {mcap_path} --out {args.out}`", file=sys.stderr)
-        return 5
+        return EXIT_REPORT_FAILED
     print(f"  wrote {summary_path}, {mcap_path} and {report_path}")
     return 0

@@ -877,11 +877,10 @@ def _recover_prefix(source: Any, collector: _Collector, path: str) -> None:
 def _group_from_channel(channel: Channel, schema: Schema,
                         messages: _ChannelMessages) -> SignalGroup:
     """The messages of one JSON channel as a SignalGroup."""
-    names = _signal_field_names(schema)
     if messages.field_names is None:  # seen before its schema (not so in valid MCAP)
-        messages.field_names = names
+        messages.field_names = _signal_field_names(schema)
     times = np.asarray(messages.log_times, dtype=np.int64) / 1e9
-    return SignalGroup(topic=channel.topic, field_names=names,
+    return SignalGroup(topic=channel.topic, field_names=messages.field_names,
                        description=json.loads(schema.data).get("description", ""),
                        times_s=times, values=messages.values())
 

@@ -13,10 +13,11 @@ user's own wins.
 """
 
 import hashlib
-import os
 from pathlib import Path
 
 import numba
+
+from wdpr_hil import defaults
 
 _COMPILED_MODULES = ("kinematics.py", "nominal_model.py", "plant_dynamics.py",
                      "tension_distribution.py", "control_law.py", "jacobian_tables.py",
@@ -29,14 +30,13 @@ def numba_cache_dir():
     Returns
     -------
     pathlib.Path
-        ``$XDG_CACHE_HOME/wdpr-hil/numba-<digest>`` (``~/.cache`` without XDG_CACHE_HOME).
+        ``<wdpr_hil.defaults.cache_dir()>/numba-<digest>``.
     """
     here = Path(__file__).resolve().parent
     digest = hashlib.sha256()
     for name in _COMPILED_MODULES:
         digest.update((here / name).read_bytes())
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return base / "wdpr-hil" / f"numba-{digest.hexdigest()[:16]}"
+    return defaults.cache_dir() / f"numba-{digest.hexdigest()[:16]}"
 
 
 if not numba.config.CACHE_DIR:

@@ -47,6 +47,8 @@ from typing import Iterable, TextIO
 
 import psutil
 
+from wdpr_hil import defaults
+
 INSTALL_HINT = "install the system packages with: bash scripts/install.sh"
 UML_BINARY_CANDIDATES = ("/usr/bin/linux.uml", "/usr/bin/linux")
 UML_MODULE_ROOTS = ("/usr/lib/uml/modules", "/usr/lib/uml/modules/lib/modules")
@@ -426,8 +428,7 @@ _shim_lock = threading.Lock()
 
 def _shim_cache_dir() -> Path:
     """Per-user cache folder for the compiled shim."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "wdpr-hil"
+    return defaults.cache_dir()
 
 
 def _shim_name() -> str:

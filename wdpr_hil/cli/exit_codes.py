@@ -1,0 +1,8 @@
+"""The exit codes of ``wdpr-hil``, one place for every command (README: Commands)."""
+
+EXIT_BAD_INPUT = 2         # a bad file or argument (argparse's own code for a bad argument)
+EXIT_BUS_OVERLOADED = 3    # a bus configuration above its load limit
+EXIT_RIG_LINK = 4          # the rig link (CAN, or the rig itself) ended the run
+EXIT_REPORT_FAILED = 5     # the report failed; summary.json and run.mcap are complete
+EXIT_CHECK_FAILED = 6      # the pre-flight check failed (a HIL run refused)
+EXIT_INTERRUPTED = 130     # the shell's code for a process ended by SIGINT (campaigns)
