@@ -5,11 +5,10 @@ from pydrake.systems.framework import LeafSystem
 
 from wdpr_hil.model.kinematics import cable_lengths, euler_rate_matrix
 from wdpr_hil.model.period_jitter import PeriodJitter
-from wdpr_hil.model.plant_dynamics import (E_P, E_Q, E_SIZE, E_TH, E_THD, E_V, E_W,
-                                     R_SIZE, R_X, R_XD,
-                                     elastic_pose_and_rates, elastic_step,
-                                     elastic_wire_state, rigid_accelerations,
-                                     rigid_step, rigid_tensions, rpy_to_quat)
+from wdpr_hil.model.plant_dynamics import (E_P, E_Q, E_SIZE, ELASTIC_OUTPUTS, R_SIZE, R_X,
+                                           R_XD, elastic_outputs, elastic_step,
+                                           rigid_accelerations, rigid_step, rigid_tensions,
+                                           rpy_to_quat)
 
 WIRE_MODELS = ("elastic", "bilateral_rigid")
 
@@ -73,18 +72,33 @@ class CablePlant(LeafSystem):
         L_home = cable_lengths(rig, home)
         self._L_home = L_home
         self._L_rest0 = L_home - wire_stretch_for_tension(rig, L_home, T0)
+        # the kernels' model arguments, in their order (elastic_step after n_sub and h)
+        self._elastic_step_args = (rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2,
+                                   rig.gravity_W, self._wrench_ext, rig.M0, rig.C0, rig.mu,
+                                   rig.coulomb_N_m, self._L_rest0, rig.wire_EA_N,
+                                   rig.wire_extra_length_m, rig.wire_damping_N_s_m)
+        self._elastic_output_args = (rig.p_PA, rig.p_WB, self._L_rest0, rig.mu, rig.wire_EA_N,
+                                     rig.wire_extra_length_m, rig.wire_damping_N_s_m)
         self._mech_index = self.DeclareDiscreteState(self._initial_mechanism_state())
         self._jitter = PeriodJitter() if period_jitter is None else period_jitter
         # offset j_k (s) of the sample instant the mechanism state belongs to
         self._jitter_index = self.DeclareDiscreteState(1)
         self._outputs = {}
+        n = rig.p_PA.shape[0]
+        sizes = {"pose": 6, "pose_rate": 6, "twist": 6, "wire_lengths": n, "tensions": n,
+                 "motor_angle": n, "motor_velocity": n}
+        starts = np.cumsum([0] + [sizes[name] for name in ELASTIC_OUTPUTS])
+        # (name, columns) of elastic_outputs' packed array
+        self._output_columns = [(name, slice(starts[i], starts[i + 1]))
+                                for i, name in enumerate(ELASTIC_OUTPUTS)]
         initial = self._derived_outputs(self._initial_mechanism_state(), rig.mu * T0)
         initial["tensions"] = T0.copy()
-        for name, size in [("pose", 6), ("pose_rate", 6), ("twist", 6),
-                           ("wire_lengths", 8), ("tensions", 8),
-                           ("motor_angle", 8), ("motor_velocity", 8)]:
+        for name in ELASTIC_OUTPUTS:
             index = self.DeclareDiscreteState(initial[name])
             self._outputs[name] = index
+        # (state group, columns of elastic_outputs' array) of each output signal
+        self._output_slots = [(self._outputs[name], columns)
+                              for name, columns in self._output_columns]
         self.motor_torque_input = self.DeclareVectorInputPort("motor_torque", 8)
         self.pose_output = self.DeclareStateOutputPort("pose", self._outputs["pose"])
         self.pose_rate_output = self.DeclareStateOutputPort("pose_rate",
@@ -127,20 +141,17 @@ class CablePlant(LeafSystem):
                 self._wrench_ext, r.M0, r.C0, r.mu, r.coulomb_N_m, self._slip_speed)
 
     def _derived_outputs(self, s, tau):
+        """The output signals of mechanism state ``s`` under torque ``tau`` (8,) N m:
+        {name: array} in the order of ``ELASTIC_OUTPUTS``."""
         r = self._rig
         if self._wire_model == "elastic":
-            X, Xd = elastic_pose_and_rates(s)
-            L, T, u, rr = elastic_wire_state(s, r.p_PA, r.p_WB, self._L_rest0, r.mu,
-                                             r.wire_EA_N, r.wire_extra_length_m,
-                                             r.wire_damping_N_s_m)
-            twist = s[E_V:E_W + 3].copy()
-            theta, theta_d = s[E_TH:E_TH + 8], s[E_THD:E_THD + 8]
-        else:
-            X, Xd, Xdd = s[R_X:R_X + 6], s[R_XD:R_XD + 6], s[R_SIZE:R_SIZE + 6]
-            L = cable_lengths(r, X)
-            T, theta_d = rigid_tensions(X, Xd, Xdd, tau, *self._rigid_args())
-            twist = np.concatenate([Xd[:3], euler_rate_matrix(X[3:]) @ Xd[3:]])
-            theta = -(L - self._L_home) / r.mu
+            packed = elastic_outputs(s, *self._elastic_output_args)
+            return {name: packed[columns] for name, columns in self._output_columns}
+        X, Xd, Xdd = s[R_X:R_X + 6], s[R_XD:R_XD + 6], s[R_SIZE:R_SIZE + 6]
+        L = cable_lengths(r, X)
+        T, theta_d = rigid_tensions(X, Xd, Xdd, tau, *self._rigid_args())
+        twist = np.concatenate([Xd[:3], euler_rate_matrix(X[3:]) @ Xd[3:]])
+        theta = -(L - self._L_home) / r.mu
         return {"pose": X, "pose_rate": Xd, "twist": twist, "wire_lengths": L,
                 "tensions": T, "motor_angle": theta, "motor_velocity": theta_d}
 
@@ -162,16 +173,16 @@ class CablePlant(LeafSystem):
         s = context.get_discrete_state().value(self._mech_index)
         h = self._substep_length(context, discrete_state)
         if self._wire_model == "elastic":
-            s_new = elastic_step(s, tau, r.plant_substeps, h, r.p_PA, r.p_WB,
-                                 r.mass_kg, r.inertia_P_kg_m2, r.gravity_W,
-                                 self._wrench_ext, r.M0, r.C0, r.mu, r.coulomb_N_m,
-                                 self._L_rest0, r.wire_EA_N, r.wire_extra_length_m,
-                                 r.wire_damping_N_s_m)
-        else:
-            x = rigid_step(s[:R_SIZE], tau, r.plant_substeps, h, *self._rigid_args())
-            Xdd, _, _, _ = rigid_accelerations(x[R_X:R_X + 6], x[R_XD:R_XD + 6], tau,
-                                               *self._rigid_args())
-            s_new = np.concatenate([x, Xdd])
+            s_new = elastic_step(s, tau, r.plant_substeps, h, *self._elastic_step_args)
+            discrete_state.set_value(self._mech_index, s_new)
+            packed = elastic_outputs(s_new, *self._elastic_output_args)
+            for index, columns in self._output_slots:
+                discrete_state.set_value(index, packed[columns])
+            return
+        x = rigid_step(s[:R_SIZE], tau, r.plant_substeps, h, *self._rigid_args())
+        Xdd, _, _, _ = rigid_accelerations(x[R_X:R_X + 6], x[R_XD:R_XD + 6], tau,
+                                           *self._rigid_args())
+        s_new = np.concatenate([x, Xdd])
         discrete_state.set_value(self._mech_index, s_new)
         for name, value in self._derived_outputs(s_new, tau).items():
             discrete_state.set_value(self._outputs[name], value)

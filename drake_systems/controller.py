@@ -16,6 +16,10 @@ from wdpr_hil.model import control_law as law
 from wdpr_hil.model.jacobian_tables import JacobianTableError
 
 
+# The tension_feasible signal's two values (set_value copies them).
+_FEASIBLE, _INFEASIBLE = np.ones(1), np.zeros(1)
+
+
 def _model_args(rig):
     return (rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2, rig.weight_wrench,
             rig.M0, rig.C0, rig.mu)
@@ -166,8 +170,9 @@ class BacksteppingSmcController(LeafSystem):
         y = self.measured_state_input.Eval(context)
         D_hat = self.disturbance_estimate_input.Eval(context)
         theta_dot = self.motor_velocity_input.Eval(context)
-        friction = context.get_discrete_state().value(self._friction_index)
-        reversal = context.get_discrete_state().value(self._reversal_index)
+        state = context.get_discrete_state()
+        friction = state.value(self._friction_index)
+        reversal = state.value(self._reversal_index)
         if self._table is None:
             tau, tau_model, s1, T, feasible, friction_next, reversal_next = law.controller_step(
                 y[:6], y[6:], d[:6], d[6:12], d[12:], D_hat, theta_dot, friction, reversal,
@@ -185,7 +190,7 @@ class BacksteppingSmcController(LeafSystem):
         discrete_state.set_value(self._model_torque_index, tau_model)
         discrete_state.set_value(self._s1_index, s1)
         discrete_state.set_value(self._tension_index, T)
-        discrete_state.set_value(self._feasible_index, np.array([1.0 if feasible else 0.0]))
+        discrete_state.set_value(self._feasible_index, _FEASIBLE if feasible else _INFEASIBLE)
 
 
 def build_controller_subsystem(rig, gains, initial_tensions, jacobian_table=None):

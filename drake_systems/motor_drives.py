@@ -3,6 +3,9 @@
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from wdpr_hil.model.drive_electronics import (encoder_counts, encoder_velocity,
+                                              saturated_torque, torque_loop_response)
+
 
 class MotorDrives(LeafSystem):
     """Torque-mode servo drives: torque loop, saturation and encoders.
@@ -38,6 +41,7 @@ class MotorDrives(LeafSystem):
         # mean over [0, h] of exp(-t / tau):
         self._mean_decay = rig.torque_tau_s / h * (1.0 - self._decay)
         self._rad_per_count = 2.0 * np.pi / rig.encoder_counts_per_rev
+        self._peak = float(rig.peak_torque_N_m)
         self._torque_index = self.DeclareDiscreteState(np.asarray(initial_torque, float))
         self._counts_index = self.DeclareDiscreteState(np.zeros(8))
         self.torque_command_input = self.DeclareVectorInputPort("torque_command", 8)
@@ -57,27 +61,31 @@ class MotorDrives(LeafSystem):
 
     def saturate(self, torque):
         """Torque clipped at the peak torque, N m."""
-        peak = self._rig.peak_torque_N_m
-        return np.clip(torque, -peak, peak)
+        return saturated_torque(np.asarray(torque, dtype=float), self._peak)
 
-    def _counts(self, context):
-        return np.round(self.rotor_angle_input.Eval(context) / self._rad_per_count)
+    def encoder_angle(self, rotor_angle):
+        """Encoder angles, rad, of true rotor angles ``rotor_angle`` (rad, any shape):
+        the rotor angle rounded to whole counts.  The ``motor_angle`` port computes
+        this; runs that log the true angles apply it afterwards instead, so that no
+        Python calc runs each period for the log alone."""
+        return np.round(rotor_angle / self._rad_per_count) * self._rad_per_count
 
     def _calc_applied_torque(self, context, output):
-        target = self.saturate(self.torque_command_input.Eval(context))
         start = context.get_discrete_state().value(self._torque_index)
-        output.SetFromVector(target + (start - target) * self._mean_decay)
+        output.SetFromVector(torque_loop_response(self.torque_command_input.Eval(context),
+                                                  start, self._peak, self._mean_decay))
 
     def _calc_encoder_angle(self, context, output):
-        output.SetFromVector(self._counts(context) * self._rad_per_count)
+        output.SetFromVector(self.encoder_angle(self.rotor_angle_input.Eval(context)))
 
     def _calc_encoder_velocity(self, context, output):
         previous = context.get_discrete_state().value(self._counts_index)
-        output.SetFromVector((self._counts(context) - previous) * self._rad_per_count
-                             / self._rig.period_s)
+        output.SetFromVector(encoder_velocity(self.rotor_angle_input.Eval(context), previous,
+                                              self._rad_per_count, self._rig.period_s))
 
     def _advance_drives(self, context, discrete_state):
-        target = self.saturate(self.torque_command_input.Eval(context))
         start = context.get_discrete_state().value(self._torque_index)
-        discrete_state.set_value(self._torque_index, target + (start - target) * self._decay)
-        discrete_state.set_value(self._counts_index, self._counts(context))
+        discrete_state.set_value(self._torque_index, torque_loop_response(
+            self.torque_command_input.Eval(context), start, self._peak, self._decay))
+        discrete_state.set_value(self._counts_index, encoder_counts(
+            self.rotor_angle_input.Eval(context), self._rad_per_count))

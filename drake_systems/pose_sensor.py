@@ -1,7 +1,17 @@
 """PoseSensor: the vision measurement of pose and pose rate."""
 
+import dataclasses
+
 import numpy as np
 from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import Multiplexer
+
+
+def sensor_is_ideal(sensor_config):
+    """Whether the rig's ``sensor`` section asks for no noise and no latency."""
+    c = sensor_config
+    return (c.position_noise_m == 0 and c.attitude_noise_rad == 0
+            and int(c.latency_periods) == 0)
 
 
 class PoseSensor(LeafSystem):
@@ -66,3 +76,29 @@ class PoseSensor(LeafSystem):
         buf = context.get_discrete_state().value(self._buffer_index)
         discrete_state.set_value(self._buffer_index,
                                  np.concatenate([buf[12:], self._true_state(context)]))
+
+
+@dataclasses.dataclass
+class PoseSensorPorts:
+    """The ports of the pose sensor in a Diagram, whichever system implements it."""
+
+    pose_input: object            # (6,) m, rad
+    pose_rate_input: object       # (6,) m/s, rad/s
+    measured_state_output: object  # (12,) [X; X_dot] as measured
+
+
+def add_pose_sensor(builder, sensor_config, period_s, name="pose_sensor"):
+    """Add the pose sensor of ``sensor_config`` (a rig's ``sensor`` section).
+
+    An ideal sensor (no noise, no latency) only stacks pose and pose rate: a C++
+    ``Multiplexer`` does that with no Python call in the loop.  Otherwise
+    :class:`PoseSensor`.  Returns :class:`PoseSensorPorts`.
+    """
+    if sensor_is_ideal(sensor_config):
+        mux = builder.AddNamedSystem(name, Multiplexer([6, 6]))
+        # Drake names the mux's ports u0, u1 (inputs) and y0 (output)
+        return PoseSensorPorts(mux.GetInputPort("u0"), mux.GetInputPort("u1"),
+                               mux.GetOutputPort("y0"))
+    sensor = builder.AddNamedSystem(name, PoseSensor(sensor_config, period_s))
+    return PoseSensorPorts(sensor.pose_input, sensor.pose_rate_input,
+                           sensor.measured_state_output)

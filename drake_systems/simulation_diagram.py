@@ -5,12 +5,12 @@ import dataclasses
 import numpy as np
 
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
 
 from drake_systems.cable_plant import CablePlant
 from drake_systems.controller import build_controller_subsystem
 from drake_systems.motor_drives import MotorDrives
-from drake_systems.pose_sensor import PoseSensor
+from drake_systems.pose_sensor import add_pose_sensor
+from drake_systems.signal_logger import add_signal_logger
 from drake_systems.trajectory_source import DesiredTrajectorySource
 from wdpr_hil.model.kinematics import wire_jacobian
 from wdpr_hil.model.tension_distribution import distribute_tensions
@@ -27,24 +27,34 @@ def home_tensions(rig, gains):
 
 @dataclasses.dataclass
 class SimulationDiagram:
-    """The built Diagram, its named subsystems and the loggers of every signal."""
+    """The built Diagram, its named subsystems and the logger of every signal."""
 
     diagram: object
     plant: CablePlant
     drives: MotorDrives
     controller: object
-    loggers: dict  # signal group name -> VectorLogSink
+    logger: object  # drake_systems.signal_logger.SignalLogger
+
+    def signals(self, times, logged):
+        """The signal groups of a run from what the logger held (``SignalLogger.read``
+        or ``take``): ``logged`` plus ``motor_angle``, the encoder angles, which the
+        drives' quantisation gives from the logged true rotor angles (no Python calc
+        runs each period for them).  Returns (times, {name: (n, k) array})."""
+        out = dict(logged)
+        out["motor_angle"] = self.drives.encoder_angle(logged["motor_angle_true"])
+        return times, out
 
 
 def add_trajectory_and_controller(builder, rig, gains, trajectory, initial_tensions,
                                   jacobian_table=None):
     """Add the trajectory source and the controller subsystem, connected; the part of
-    the loop that simulation and HIL share.  Returns (source, controller)."""
-    source = builder.AddNamedSystem("trajectory", DesiredTrajectorySource(trajectory))
+    the loop that simulation and HIL share.  Returns (desired_state port, controller)."""
+    desired_state = builder.AddNamedSystem(
+        "trajectory", DesiredTrajectorySource(trajectory)).desired_state_output
     controller = builder.AddSystem(build_controller_subsystem(
         rig, gains, initial_tensions, jacobian_table=jacobian_table))
-    builder.Connect(source.desired_state_output, controller.GetInputPort("desired_state"))
-    return source, controller
+    builder.Connect(desired_state, controller.GetInputPort("desired_state"))
+    return desired_state, controller
 
 
 def controller_log_ports(controller):
@@ -54,17 +64,6 @@ def controller_log_ports(controller):
         ("disturbance_estimate", "disturbance_estimate"),
         ("sliding_surface", "sliding_surface"), ("commanded_tension", "commanded_tension"),
         ("tension_feasible", "tension_feasible"), ("friction_estimate", "friction_estimate"))}
-
-
-def add_loggers(builder, ports, period_s):
-    """A VectorLogSink sampling each output port of ``ports`` (name -> port) every
-    ``period_s`` s; returns name -> logger."""
-    loggers = {}
-    for name, port in ports.items():
-        logger = LogVectorOutput(port, builder, period_s)
-        logger.set_name(f"log_{name}")
-        loggers[name] = logger
-    return loggers
 
 
 def add_drives_and_plant(builder, rig, initial_tensions, wire_model="elastic",
@@ -99,7 +98,7 @@ def _require_same_mechanism(rig, plant_rig):
 def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
                              external_wrench=None, jacobian_table=None, plant_rig=None,
                              period_jitter=None):
-    """Build the closed loop with loggers at the control period.
+    """Build the closed loop with its signal logger at the control period.
 
     The controller's model is ``rig``; the drives, the mechanism and the pose
     sensor are ``plant_rig`` (default ``rig``): a rig whose masses, stiffness,
@@ -108,23 +107,23 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
     ``external_wrench`` (6,) N, N m is the aerodynamic load on the plant and
     ``period_jitter`` jitters its control periods.
 
-    Logged signal groups (names are the keys of ``loggers``): desired_state,
-    measured_state, pose, pose_rate, twist, wire_lengths, tensions,
-    motor_angle_true, motor_velocity_true, motor_angle, motor_velocity,
-    torque_command, model_torque, applied_torque, disturbance_estimate, sliding_surface,
-    commanded_tension, tension_feasible, friction_estimate.
+    Signal groups (``SimulationDiagram.signals``): desired_state, measured_state,
+    pose, pose_rate, twist, wire_lengths, tensions, motor_angle_true,
+    motor_velocity_true, motor_angle, motor_velocity, torque_command, model_torque,
+    applied_torque, disturbance_estimate, sliding_surface, commanded_tension,
+    tension_feasible, friction_estimate.  All but motor_angle are logged; that one is
+    computed from motor_angle_true.
     """
     plant_rig = rig if plant_rig is None else plant_rig
     _require_same_mechanism(rig, plant_rig)
     # the plant starts at rest at home, held by the tensions of its own weight; the
     # controller starts from the tensions its nominal model expects there
     builder = DiagramBuilder()
-    source, controller = add_trajectory_and_controller(
+    desired_state, controller = add_trajectory_and_controller(
         builder, rig, gains, trajectory, home_tensions(rig, gains), jacobian_table)
     drives, plant = add_drives_and_plant(builder, plant_rig, home_tensions(plant_rig, gains),
                                          wire_model, external_wrench, period_jitter)
-    sensor = builder.AddNamedSystem("pose_sensor",
-                                    PoseSensor(plant_rig.sensor, plant_rig.period_s))
+    sensor = add_pose_sensor(builder, plant_rig.sensor, plant_rig.period_s)
 
     builder.Connect(controller.GetOutputPort("motor_torque_command"),
                     drives.torque_command_input)
@@ -134,7 +133,7 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
     builder.Connect(sensor.measured_state_output, controller.GetInputPort("measured_state"))
 
     ports = {
-        "desired_state": source.desired_state_output,
+        "desired_state": desired_state,
         "measured_state": sensor.measured_state_output,
         "pose": plant.pose_output,
         "pose_rate": plant.pose_rate_output,
@@ -143,13 +142,12 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
         "tensions": plant.tensions_output,
         "motor_angle_true": plant.motor_angle_output,
         "motor_velocity_true": plant.motor_velocity_output,
-        "motor_angle": drives.motor_angle_output,
         "motor_velocity": drives.motor_velocity_output,
         "applied_torque": drives.applied_torque_output,
         **controller_log_ports(controller),
     }
-    loggers = add_loggers(builder, ports, rig.period_s)
+    logger = add_signal_logger(builder, ports, rig.period_s)
     diagram = builder.Build()
     diagram.set_name("wdpr_simulation")
     return SimulationDiagram(diagram=diagram, plant=plant, drives=drives,
-                             controller=controller, loggers=loggers)
+                             controller=controller, logger=logger)

@@ -515,9 +515,8 @@ def test_observer_estimates_constant_external_force(rig0, gains, tmp_path):
     simulator.Initialize()
     simulator.AdvanceTo(2.0)
     context = simulator.get_context()
-    D_log = sd.loggers["disturbance_estimate"].FindLog(context)
-    X_log = sd.loggers["pose"].FindLog(context)
-    times, D_hat, X = D_log.sample_times(), D_log.data().T, X_log.data().T
+    times, logged = sd.logger.read(context)
+    D_hat, X = logged["disturbance_estimate"], logged["pose"]
     assert_allclose(times[-1], 2.0, rtol=0, atol=1e-12)
     target = rig0.mu * w_e   # D = mu w_e at rest (N = 0, model exact)
     last = times >= 1.5 - 1e-9

@@ -20,6 +20,7 @@ import numba
 from wdpr_hil import defaults
 
 _COMPILED_MODULES = ("kinematics.py", "nominal_model.py", "plant_dynamics.py",
+                     "drive_electronics.py",
                      "tension_distribution.py", "control_law.py", "jacobian_tables.py",
                      "pose_estimation.py")
 

@@ -197,6 +197,32 @@ def elastic_wire_state(s, p_PA, p_WB, L_rest0, mu, EA, l_drum, c_wire):
     return L, T, u, r
 
 
+# The plant's output signals, in the order :func:`elastic_outputs` packs them, with
+# their sizes for a mechanism of n wires (n = 8 here).
+ELASTIC_OUTPUTS = ("pose", "pose_rate", "twist", "wire_lengths", "tensions",
+                   "motor_angle", "motor_velocity")
+
+
+@njit(cache=CACHE)
+def elastic_outputs(s, p_PA, p_WB, L_rest0, mu, EA, l_drum, c_wire):
+    """Every output signal of an elastic state in one array (18 + 4 n,): pose X (6,)
+    m and rad, pose rate X_dot (6,), twist [v_WP; w_WP] (6,) m/s and rad/s, wire
+    lengths (n,) m, tensions (n,) N, rotor angles (n,) rad and speeds (n,) rad/s, in
+    the order of :data:`ELASTIC_OUTPUTS`: one call where the plant made four."""
+    n = p_PA.shape[0]
+    out = np.empty(18 + 4 * n)
+    X, Xd = elastic_pose_and_rates(s)
+    L, T, _, _ = elastic_wire_state(s, p_PA, p_WB, L_rest0, mu, EA, l_drum, c_wire)
+    out[0:6] = X
+    out[6:12] = Xd
+    out[12:18] = s[E_V:E_W + 3]
+    out[18:18 + n] = L
+    out[18 + n:18 + 2 * n] = T
+    out[18 + 2 * n:18 + 3 * n] = s[E_TH:E_TH + n]
+    out[18 + 3 * n:18 + 4 * n] = s[E_THD:E_THD + n]
+    return out
+
+
 @njit(cache=CACHE)
 def elastic_step(s, tau, n_sub, h, p_PA, p_WB, mass, I_P, gravity, wrench_ext,
                  M0, C0, mu, coulomb, L_rest0, EA, l_drum, c_wire):

@@ -17,14 +17,14 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_systems.can_bridge import CanBridge
 from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
-from drake_systems.simulation_diagram import (add_loggers, add_trajectory_and_controller,
+from drake_systems.signal_logger import add_signal_logger
+from drake_systems.simulation_diagram import (add_trajectory_and_controller,
                                               controller_log_ports, home_tensions)
 from wdpr_hil.can.bus_load import bus_load_for_rig, require_bus_capacity
 from wdpr_hil.can.protocol import ImacProtocol, heartbeat_identity
 from wdpr_hil.can.host_link import LOCKSTEP, HostLink, RigLinkError, fault_name, open_bus
 from wdpr_hil.model.pose_estimation import EncoderPoseEstimator
-from wdpr_hil.runs.simulation import (RunResult, advance_with_checks, divergence_reason,
-                              logged_signals)
+from wdpr_hil.runs.simulation import RunResult, advance_with_checks, divergence_reason
 
 # Periods the Diagram runs on a scratch context before the drives are enabled.
 WARM_UP_PERIODS = 5
@@ -43,15 +43,16 @@ class HilSettings:
 
 def build_hil_diagram(rig, gains, trajectory, link, first_feedback, jacobian_table=None,
                       compensate_stretch=True):
-    """Trajectory -> controller -> CanBridge -> controller, with loggers.
+    """Trajectory -> controller -> CanBridge -> controller, with a signal logger.
 
-    Returns (diagram, bridge, loggers); the logged groups are those of the
+    Returns (diagram, bridge, logger), logger a
+    :class:`drake_systems.signal_logger.SignalLogger`; the logged groups are those of the
     simulation that the harness can know on a rig (the pose is the encoder
     estimate) plus ``link_status``.
     """
     T0 = home_tensions(rig, gains)
     builder = DiagramBuilder()
-    source, controller = add_trajectory_and_controller(builder, rig, gains, trajectory, T0,
+    desired_state, controller = add_trajectory_and_controller(builder, rig, gains, trajectory, T0,
                                                        jacobian_table)
     estimator = EncoderPoseEstimator.for_rig(rig, T0)
     bridge = builder.AddNamedSystem("can_bridge", CanBridge(
@@ -63,7 +64,7 @@ def build_hil_diagram(rig, gains, trajectory, link, first_feedback, jacobian_tab
     builder.Connect(bridge.measured_state_output, controller.GetInputPort("measured_state"))
     builder.Connect(bridge.motor_velocity_output, controller.GetInputPort("motor_velocity"))
     ports = {
-        "desired_state": source.desired_state_output,
+        "desired_state": desired_state,
         "measured_state": bridge.measured_state_output,
         "motor_angle": bridge.motor_angle_output,
         "motor_velocity": bridge.motor_velocity_output,
@@ -71,10 +72,10 @@ def build_hil_diagram(rig, gains, trajectory, link, first_feedback, jacobian_tab
         **controller_log_ports(controller),
         "link_status": bridge.link_status_output,
     }
-    loggers = add_loggers(builder, ports, rig.period_s)
+    logger = add_signal_logger(builder, ports, rig.period_s)
     diagram = builder.Build()
     diagram.set_name("wdpr_hil")
-    return diagram, bridge, loggers
+    return diagram, bridge, logger
 
 
 def warm_up(diagram, link, period_s, periods=WARM_UP_PERIODS):
@@ -148,7 +149,7 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
     try:
         T0 = home_tensions(rig, gains)
         first = link.connect(timeout_s=settings.connect_timeout_s)
-        diagram, bridge, loggers = build_hil_diagram(rig, gains, trajectory, link, first,
+        diagram, bridge, logger = build_hil_diagram(rig, gains, trajectory, link, first,
                                                      jacobian_table, settings.compensate_stretch)
         simulator = Simulator(diagram)
         if settings.mode != LOCKSTEP:
@@ -173,7 +174,7 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
                                                          progress=progress)
         finally:
             link.disable()
-        times, signals = logged_signals(loggers, context)
+        times, signals = logger.read(context)
         result = RunResult(times=times, signals=hil_signals(signals),
                            simulated_s=float(context.get_time()), wall_time_s=wall,
                            diverged=diverged, stop_reason=reason)

@@ -166,18 +166,6 @@ def advance_with_checks(simulator, duration_s, check, check_every_s=0.05,
     return diverged, reason, wall
 
 
-def logged_signals(loggers, context):
-    """(times (n,), {name: (n, k) array}) of VectorLogSinks, cut to a common length."""
-    signals, times = {}, None
-    for name, logger in loggers.items():
-        log = logger.FindLog(context)
-        if times is None:
-            times = np.array(log.sample_times())
-        signals[name] = np.array(log.data()).T[: len(times)]
-    n = min(len(v) for v in signals.values())
-    return times[:n], {k: v[:n] for k, v in signals.items()}
-
-
 def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="elastic",
                    external_wrench=None, check_every_s=0.05, progress=sys.stderr,
                    progress_every_s=1.0, jacobian_table=None, plant_rig=None,
@@ -207,6 +195,6 @@ def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="e
 
     diverged, reason, wall = advance_with_checks(simulator, duration_s, check, check_every_s,
                                                  progress, progress_every_s, initialize=True)
-    times, signals = logged_signals(sd.loggers, context)
+    times, signals = sd.signals(*sd.logger.read(context))
     return RunResult(times=times, signals=signals, simulated_s=float(context.get_time()),
                      wall_time_s=wall, diverged=diverged, stop_reason=reason)

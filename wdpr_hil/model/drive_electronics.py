@@ -1,0 +1,42 @@
+"""Kernels of the servo drives' electronics: torque limit, torque loop, encoders.
+
+The drives' Drake system (``drake_systems.motor_drives.MotorDrives``) calls these once
+per callback, so that a period costs a few numba calls instead of some twenty numpy
+ones.  Each computes exactly what the numpy expressions it replaced computed, operation
+for operation (``np.rint`` is ``np.round`` at 0 decimals: half to even).
+"""
+
+import numpy as np
+from numba import njit
+
+from wdpr_hil.model.kinematics import CACHE
+
+
+@njit(cache=CACHE)
+def saturated_torque(command, peak):
+    """``command`` (8,) N m clipped to [-peak, peak] (peak N m)."""
+    return np.minimum(np.maximum(command, -peak), peak)
+
+
+@njit(cache=CACHE)
+def torque_loop_response(command, start, peak, factor):
+    """First-order torque loop from ``start`` (8,) N m towards the saturated ``command``:
+    ``target + (start - target) * factor``, N m.  ``factor`` exp(-h / tau) gives the
+    loop's state at the period's end; tau / h (1 - exp(-h / tau)) its mean over the
+    period."""
+    target = saturated_torque(command, peak)
+    return target + (start - target) * factor
+
+
+@njit(cache=CACHE)
+def encoder_counts(rotor_angle, rad_per_count):
+    """Whole encoder counts of rotor angles ``rotor_angle`` (rad), as floats."""
+    return np.rint(rotor_angle / rad_per_count)
+
+
+@njit(cache=CACHE)
+def encoder_velocity(rotor_angle, previous_counts, rad_per_count, period_s):
+    """Encoder speed, rad/s: the count difference since ``previous_counts`` over one
+    period ``period_s`` (s)."""
+    return (encoder_counts(rotor_angle, rad_per_count) - previous_counts) * rad_per_count \
+        / period_s
