@@ -135,11 +135,11 @@ class CanBridge(LeafSystem):
     def _exchange_with_rig(self, context, discrete_state):
         tau = self.motor_torque_command_input.Eval(context)
         sample_time = context.get_time() - 0.5 * self._rig.period_s
-        n_rtt = len(self._link.stats.round_trip_s)
+        n_rtt = self._link.stats.round_trip.count
         fb = self._link.step(sample_time, tau)
         st = self._link.stats
-        period_wall = st.period_wall_s[-1] if st.period_wall_s else np.nan
-        round_trip = st.round_trip_s[-1] if len(st.round_trip_s) > n_rtt else np.nan
+        period_wall = st.last_period_wall_s
+        round_trip = st.round_trip.last_s if st.round_trip.count > n_rtt else np.nan
         old = context.get_discrete_state()
         if fb is None:
             self._predict_missing_period(old, discrete_state)

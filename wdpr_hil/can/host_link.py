@@ -21,6 +21,7 @@ import time
 import can
 import numpy as np
 
+from wdpr_hil.can.duration_histogram import DurationHistogram
 from wdpr_hil.can.protocol import (NUM_AXES, Control, CounterMonitor, EmergencyStop,
                                    FaultReason, FeedbackAssembler, FrameError,
                                    Heartbeat, ImacProtocol, RigFeedback, RigState,
@@ -117,19 +118,25 @@ class LinkStatistics:
     periods_without_feedback: int = 0  # periods that ran on the previous feedback
     periods: int = 0
     enable_to_first_period_s: float = float("nan")  # wall time from enabled to the first command
-    period_wall_s: list = dataclasses.field(default_factory=list)
-    round_trip_s: list = dataclasses.field(default_factory=list)
+    # wall time between period starts: the last one, s, and |that - period| counted
+    last_period_wall_s: float = float("nan")
+    period_jitter: DurationHistogram = dataclasses.field(default_factory=DurationHistogram)
+    # command-to-feedback time (lock-step), counted
+    round_trip: DurationHistogram = dataclasses.field(default_factory=DurationHistogram)
+
+    def add_period_wall(self, wall_s, period_s):
+        """Count one period's wall time ``wall_s`` (s) against the period ``period_s``."""
+        self.last_period_wall_s = wall_s
+        self.period_jitter.add(abs(wall_s - period_s))
 
     def as_dict(self, period_s):
-        """Counts plus median / p99 / max of the period jitter and round trip."""
+        """Counts plus median / p99 / max of the period jitter and round trip (s; to
+        the histograms' 1 us bins)."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-               if not isinstance(getattr(self, f.name), list)}
-        jitter = np.abs(np.asarray(self.period_wall_s) - period_s)
-        rtt = np.asarray(self.round_trip_s)
-        for name, values in (("period_jitter", jitter), ("round_trip", rtt)):
-            for stat, fn in (("median", np.median), ("p99", lambda v: np.percentile(v, 99)),
-                             ("max", np.max)):
-                out[f"{name}_{stat}_s"] = float(fn(values)) if values.size else None
+               if not isinstance(getattr(self, f.name), DurationHistogram)}
+        out.pop("last_period_wall_s")
+        out.update(self.period_jitter.figures("period_jitter"))
+        out.update(self.round_trip.figures("round_trip"))
         return out
 
 
@@ -403,7 +410,7 @@ class HostLink:
                     self.stats.feedback_late += 1
                     continue
                 if self._accept_feedback(record):
-                    self.stats.round_trip_s.append(time.perf_counter() - sent_at)
+                    self.stats.round_trip.add(time.perf_counter() - sent_at)
                     return record
         # paced: take the newest feedback that came; if none yet, wait a little for it
         # (up to PACED_FEEDBACK_WAIT of a period), so the host stays in step with the rig
@@ -469,7 +476,7 @@ class HostLink:
             return self.last_feedback
         now = time.perf_counter()
         if self._last_period_wall is not None:
-            self.stats.period_wall_s.append(now - self._last_period_wall)
+            self.stats.add_period_wall(now - self._last_period_wall, self.period_s)
         else:
             self.stats.enable_to_first_period_s = now - self._wall_start
         self._last_period_wall = now

@@ -6,6 +6,7 @@ import platform
 import shlex
 import sys
 from datetime import datetime, timezone
+from pathlib import Path
 
 from wdpr_hil.can.host_link import MODES, PACED
 from wdpr_hil.cli.arguments import (add_input_arguments, existing_path, input_file,
@@ -25,6 +26,8 @@ def add_run_arguments(parser, trajectory_default=None):
                         help="plant wire model (default: elastic, unilateral)")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
+    parser.add_argument("--progress-every", type=positive_float, default=1.0,
+                        help="wall s between two progress lines (default 1)")
     parser.add_argument("--no-report", action="store_true",
                         help="write summary.json and run.mcap only (`wdpr-hil report` makes "
                              "the report later)")
@@ -155,13 +158,31 @@ def plant_of_run(args, rig, target):
         "index": args.campaign_run, "parameters": parameters}
 
 
+def _run_hil(args, rig, gains, trajectory, duration, acceptance, table, progress, on_block):
+    """The HIL run of ``pitch-test --target hil``: (RunResult, bus statistics)."""
+    from wdpr_hil.can.host_link import FaultPlan
+    from wdpr_hil.runs.hil import HilSettings, run_hil
+    from wdpr_hil.runs.rig_emulator import request_realtime_priority
+    settings = HilSettings(interface=args.can_interface, channel=args.can_channel,
+                           mode=args.mode, connect_timeout_s=args.connect_timeout)
+    plan = FaultPlan.parse(args.inject_fault, seed=args.fault_seed)
+    request_realtime_priority(args.realtime_priority, who="wdpr-hil")
+    print(f"wdpr-hil: {trajectory.name} for {duration:g} s, rig {rig.name}, gains "
+          f"{gains.name}, HIL over {settings.interface}:{settings.channel} "
+          f"({settings.mode}, {rig.can.variant}, {rig.period_s * 1e3:g} ms), "
+          f"faults: {plan.describe()}", file=sys.stderr)
+    return run_hil(rig, gains, trajectory, duration, acceptance, settings, plan, table,
+                   progress=progress, on_block=on_block,
+                   progress_every_s=args.progress_every)
+
+
 def run_simulation_command(args, target="sim"):
     """simulate / pitch-test: run (sim or HIL), summarise, write outputs."""
     from wdpr_hil.config.acceptance import load_acceptance
     from wdpr_hil.config.gains import load_gains
     from wdpr_hil.config.rig import load_rig, with_period
-    from wdpr_hil.runs.outputs import write_run_outputs
-    from wdpr_hil.runs.summary import summarize
+    from wdpr_hil.runs.live_log import LiveRunLog
+    from wdpr_hil.runs.outputs import log_metadata, write_summary
     from wdpr_hil.runs.simulation import run_simulation
     from wdpr_hil.config.trajectory import load_trajectory
 
@@ -171,6 +192,8 @@ def run_simulation_command(args, target="sim"):
     acceptance = load_acceptance(args.acceptance)
     duration = args.duration if args.duration is not None else trajectory.duration_s
     plant, campaign_run = plant_of_run(args, rig, target)
+    if target == "hil" and not (args.can_interface and args.can_channel):
+        raise ValueError("--target hil needs --can-interface and --can-channel")
     preflight = check_before_run(rig, gains, trajectory, duration, hil=target == "hil",
                                  force=getattr(args, "force", False))
     if campaign_run is not None:   # and the drawn plant's, as the campaign recorded it
@@ -179,42 +202,7 @@ def run_simulation_command(args, target="sim"):
                                                           gains.tension_reference_N, duration)
     table, table_path = jacobian_table_of_run(args, rig, trajectory, target)
     progress = None if args.quiet else sys.stderr
-    bus = None
-    if target == "hil":
-        from wdpr_hil.runs.hil import HilSettings, run_hil
-        from wdpr_hil.can.host_link import FaultPlan
-        if not args.can_interface or not args.can_channel:
-            raise ValueError("--target hil needs --can-interface and --can-channel")
-        settings = HilSettings(interface=args.can_interface, channel=args.can_channel,
-                               mode=args.mode, connect_timeout_s=args.connect_timeout)
-        plan = FaultPlan.parse(args.inject_fault, seed=args.fault_seed)
-        from wdpr_hil.runs.rig_emulator import request_realtime_priority
-        request_realtime_priority(args.realtime_priority, who="wdpr-hil")
-        print(f"wdpr-hil: {trajectory.name} for {duration:g} s, rig {rig.name}, gains "
-              f"{gains.name}, HIL over {settings.interface}:{settings.channel} "
-              f"({settings.mode}, {rig.can.variant}, {rig.period_s * 1e3:g} ms), "
-              f"faults: {plan.describe()}", file=sys.stderr)
-        result, bus = run_hil(rig, gains, trajectory, duration, acceptance, settings, plan,
-                              table, progress=progress)
-        wire_model = "rig"
-    else:
-        print(f"wdpr-hil: {trajectory.name} for {duration:g} s, rig {rig.name}, gains "
-              f"{gains.name}, {args.wire_model} wires, {target}", file=sys.stderr)
-        result = run_simulation(rig, gains, trajectory, duration, acceptance, args.wire_model,
-                                progress=progress, jacobian_table=table,
-                                external_wrench=plant.external_wrench,
-                                plant_rig=plant.plant_rig, period_jitter=plant.period_jitter)
-        wire_model = args.wire_model
-    summary = summarize(result, rig, gains, trajectory, acceptance, duration,
-                        wire_model, target=target)
-    summary["jacobian_table"] = table_path
-    summary["preflight"] = preflight
-    if target == "sim":   # the load the simulated plant carried (on the rig: the wind's)
-        summary["aero_wrench_W"] = [float(v) for v in plant.external_wrench]
-    if campaign_run is not None:
-        summary["campaign_run"] = campaign_run
-    if bus is not None:
-        summary["bus"] = bus
+    wire_model = "rig" if target == "hil" else args.wire_model
     metadata = {"command": " ".join(shlex.quote(a) for a in ["wdpr-hil", *args.argv]),
                 "reproduce": reproducing_command(args, duration, target),
                 "run_kind": args.command, "acceptance": str(args.acceptance),
@@ -227,8 +215,42 @@ def run_simulation_command(args, target="sim"):
               "acceptance": args.acceptance}
     if target == "hil":
         inputs["can_database"] = rig.dbc_path
-    summary_path, mcap_path = write_run_outputs(args.out, result, rig, summary, metadata,
-                                                input_files=inputs)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    mcap_path = out / "run.mcap"
+    # the log is written while the run goes on, by a process of its own
+    meta, attachments = log_metadata(metadata, inputs)
+    live = LiveRunLog(mcap_path, meta, attachments, rig, gains, trajectory, acceptance,
+                      duration, wire_model, target)
+    bus = None
+    try:
+        if target == "hil":
+            result, bus = _run_hil(args, rig, gains, trajectory, duration, acceptance, table,
+                                   progress, live.add_block)
+        else:
+            print(f"wdpr-hil: {trajectory.name} for {duration:g} s, rig {rig.name}, gains "
+                  f"{gains.name}, {args.wire_model} wires, {target}", file=sys.stderr)
+            result = run_simulation(rig, gains, trajectory, duration, acceptance,
+                                    args.wire_model, progress=progress, jacobian_table=table,
+                                    external_wrench=plant.external_wrench,
+                                    plant_rig=plant.plant_rig,
+                                    period_jitter=plant.period_jitter,
+                                    on_block=live.add_block,
+                                    progress_every_s=args.progress_every)
+        summary = live.summary(result, progress=progress)
+    except BaseException:
+        live.abandon()   # the writer judges and closes what it has
+        raise
+    summary["jacobian_table"] = table_path
+    summary["preflight"] = preflight
+    if target == "sim":   # the load the simulated plant carried (on the rig: the wind's)
+        summary["aero_wrench_W"] = [float(v) for v in plant.external_wrench]
+    if campaign_run is not None:
+        summary["campaign_run"] = campaign_run
+    if bus is not None:
+        summary["bus"] = bus
+    summary_path = write_summary(out, summary)
+    live.close(log_metadata(metadata, inputs, summary)[0])
     for c in summary["criteria"]:
         print(f"  {'PASS' if c['pass'] else 'FAIL'}  {c['name']}: {c['value']:.6g} "
               f"(limit {c['limit']})" if isinstance(c["value"], float) else

@@ -666,6 +666,66 @@ class IncrementalRunLog:
                 self._writer.flush()
                 self._pending_since_ns = None
 
+    def write_block(self, topic: str, times_s: np.ndarray, values: np.ndarray) -> None:
+        """Write many samples of a registered group at once (vectorised encoding).
+
+        Parameters
+        ----------
+        topic : str
+            Topic given to :meth:`add_group`.
+        times_s : numpy.ndarray
+            (n,) sample times, s of run time, non-decreasing.
+        values : numpy.ndarray
+            (n, len(field_names)) values; non-finite values are logged as null.
+
+        The open chunk is written to the file once the messages buffered span
+        ``flush_interval_s`` of run time, as with :meth:`write`.
+
+        Raises
+        ------
+        KeyError, ValueError, RuntimeError
+            As :meth:`write`; the messages name the topic.
+        """
+        channel = self._channels.get(topic)
+        if channel is None:
+            raise KeyError(f"{topic!r}: unknown topic; call add_group first")
+        group = _prepare_group(SignalGroup(topic, channel.field_names, "", times_s, values),
+                               self._start_ns)
+        payloads = _encode_messages(channel.field_names, group.log_ns, group.values)
+        with self._lock:
+            self._check_open()
+            add_message, sequence = self._writer.add_message, channel.sequence
+            for log_ns, data in zip(group.log_ns.tolist(), payloads):
+                add_message(channel.channel_id, log_ns, data, log_ns, sequence)
+                sequence = (sequence + 1) & 0xFFFFFFFF
+            channel.sequence = sequence
+            if payloads:
+                last = int(group.log_ns[-1])
+                if self._pending_since_ns is None:
+                    self._pending_since_ns = int(group.log_ns[0])
+                if last - self._pending_since_ns >= self._flush_interval_ns:
+                    self._writer.flush()
+                    self._pending_since_ns = None
+
+    def add_metadata(self, metadata: dict[str, str]) -> None:
+        """Write the run metadata again, e.g. with the final summary: a later
+        ``"run"`` record replaces an earlier one for :func:`read_run_log`."""
+        meta = _check_metadata(metadata)
+        with self._lock:
+            self._check_open()
+            self._writer.add_metadata(RUN_METADATA_NAME, meta)
+            self._writer.flush()
+
+    def add_attachment(self, name: str, data: bytes) -> None:
+        """Attach a file (an input of the run) now, at log time ``start_time_ns``."""
+        attached = _check_attachments({name: data})
+        with self._lock:
+            self._check_open()
+            for key, value in attached.items():
+                self._writer.add_attachment(self._start_ns, self._start_ns, key,
+                                            _media_type(key), value)
+            self._writer.flush()
+
     def flush(self) -> None:
         """Write the chunk in progress to the file now."""
         with self._lock:

@@ -107,8 +107,9 @@ def identity_rows(record):
             ("plant", plant_text(s.get("campaign_run"))),
             ("Jacobian table", s.get("jacobian_table") or "none (computed online)"),
             ("date (UTC)", m.get("date_utc", "")),
-            ("wall time", f"{s['wall_time_s']:.1f} s (realtime factor "
-                          f"{H.format_value(s['realtime_factor'])})"),
+            ("wall time", "unknown: the run did not end" if s["wall_time_s"] is None
+             else f"{s['wall_time_s']:.1f} s (realtime factor "
+                  f"{H.format_value(s['realtime_factor'])})"),
             ("software", ", ".join(f"{k} {v}" for k, v in record.software().items()))]
 
 

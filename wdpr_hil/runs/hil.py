@@ -24,7 +24,8 @@ from wdpr_hil.can.bus_load import bus_load_for_rig, require_bus_capacity
 from wdpr_hil.can.protocol import ImacProtocol, heartbeat_identity
 from wdpr_hil.can.host_link import LOCKSTEP, HostLink, RigLinkError, fault_name, open_bus
 from wdpr_hil.model.pose_estimation import EncoderPoseEstimator
-from wdpr_hil.runs.simulation import RunResult, advance_with_checks, divergence_reason
+from wdpr_hil.runs.simulation import (BlockCollector, RunResult, advance_with_checks,
+                                      divergence_reason)
 
 # Periods the Diagram runs on a scratch context before the drives are enabled.
 WARM_UP_PERIODS = 5
@@ -126,7 +127,8 @@ def bus_statistics(link, settings, rig, load_report):
 
 
 def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan=None,
-            jacobian_table=None, progress=sys.stderr, bus=None, on_check=None):
+            jacobian_table=None, progress=sys.stderr, bus=None, on_check=None,
+            on_block=None, block_s=0.1, progress_every_s=1.0):
     """Run the loop against the rig for ``duration_s`` s.
 
     Returns (RunResult, bus statistics dict).  Raises
@@ -137,6 +139,9 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
     with the reason in ``stop_reason`` and the drives disabled.
     ``bus`` (optional) is an already open bus (it is not closed here).
     ``on_check(t)`` (optional) is called every check interval with the run time.
+    ``on_block(times, signals)`` (optional) receives the logged signals every ``block_s``
+    s of run time, which the logger then forgets (a live log; the result's ``times``
+    and ``signals`` are None), as in :func:`wdpr_hil.runs.simulation.run_simulation`.
     """
     load_report = bus_load_for_rig(rig)
     require_bus_capacity(load_report)
@@ -170,12 +175,22 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
                 X = bridge.measured_state_output.Eval(bridge_context)[:6]
                 return divergence_reason(X, trajectory.evaluate(t)[0], acceptance)
 
+            def drain(_t):
+                times, logged = logger.take(context)
+                if len(times):
+                    deliver(times, hil_signals(logged))
+
+            blocks = BlockCollector() if on_block is None else None
+            deliver = blocks.add if on_block is None else on_block
             diverged, reason, wall = advance_with_checks(simulator, duration_s, check,
-                                                         progress=progress)
+                                                         progress=progress,
+                                                         progress_every_s=progress_every_s,
+                                                         drain=drain,
+                                                         drain_every_s=block_s)
         finally:
             link.disable()
-        times, signals = logger.read(context)
-        result = RunResult(times=times, signals=hil_signals(signals),
+        times, signals = (None, None) if blocks is None else blocks.joined()
+        result = RunResult(times=times, signals=signals,
                            simulated_s=float(context.get_time()), wall_time_s=wall,
                            diverged=diverged, stop_reason=reason)
         return result, bus_statistics(link, settings, rig, load_report)

@@ -97,24 +97,42 @@ def attachment_name(path):
         return path.as_posix()
 
 
-def write_run_outputs(out_dir, result, rig, summary, metadata, input_files=None):
-    """Write ``summary.json`` and ``run.mcap`` into ``out_dir``.
+def log_metadata(metadata, input_files, summary=None):
+    """The run log's metadata (str -> str) and attachments (name -> bytes).
 
-    The summary is written first, so a failure while writing the log never
-    loses the figures; the log itself is written atomically.  The
-    ``input_files`` (role -> path: ``{"rig": ..., "gains": ...}``) are
-    attached to the log, and the metadata ``input_files`` maps each role to
-    its attachment's name, so the log alone says what ran.
+    ``metadata`` is the run's own; ``input_files`` maps a role (``"rig"``, ``"gains"``,
+    ...) to a path: each file is attached under :func:`attachment_name`, and the
+    metadata ``input_files`` maps each role to its attachment's name, so the log alone
+    says what ran.  ``summary`` (optional) goes in as JSON under ``"summary"``.
     """
-    input_files = input_files or {}
+    meta = {k: str(v) for k, v in metadata.items()}
+    names = {role: attachment_name(f) for role, f in (input_files or {}).items()}
+    meta["input_files"] = json.dumps(names)
+    if summary is not None:
+        meta["summary"] = json.dumps(json_safe(summary))
+    attachments = {names[role]: Path(f).read_bytes() for role, f in (input_files or {}).items()}
+    return meta, attachments
+
+
+def write_summary(out_dir, summary):
+    """Write ``summary.json`` into ``out_dir`` (created if need be); returns its path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
-    meta = {k: str(v) for k, v in metadata.items()}
-    meta["summary"] = json.dumps(json_safe(summary))
-    names = {role: attachment_name(f) for role, f in input_files.items()}
-    meta["input_files"] = json.dumps(names)
-    attachments = {names[role]: Path(f).read_bytes() for role, f in input_files.items()}
-    write_run_mcap(out / "run.mcap", signal_groups(result, rig), meta,
+    return out / "summary.json"
+
+
+def write_run_outputs(out_dir, result, rig, summary, metadata, input_files=None):
+    """Write ``summary.json`` and ``run.mcap`` into ``out_dir`` from a run held in
+    memory (``result.signals``).
+
+    The summary is written first, so a failure while writing the log never loses the
+    figures; the log itself is written atomically.  The ``input_files`` are attached
+    (see :func:`log_metadata`).  Runs of the CLI write their log while they run
+    instead (:mod:`wdpr_hil.runs.live_log`).
+    """
+    summary_path = write_summary(out_dir, summary)
+    meta, attachments = log_metadata(metadata, input_files, summary)
+    write_run_mcap(Path(out_dir) / "run.mcap", signal_groups(result, rig), meta,
                    attachments=attachments)
-    return out / "summary.json", out / "run.mcap"
+    return summary_path, Path(out_dir) / "run.mcap"

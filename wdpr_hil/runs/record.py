@@ -206,5 +206,26 @@ def load_run_record(path):
         raise RunRecordError(f"{path}: the run summary or metadata in the log lacks "
                              f"{', '.join(missing)} "
                              "(a log of an older wdpr-hil?)")
-    return RunRecord(path=str(path), groups=log.groups, metadata=log.metadata,
-                     summary=summary, attachments=log.attachments)
+    record = RunRecord(path=str(path), groups=log.groups, metadata=log.metadata,
+                       summary=summary, attachments=log.attachments)
+    if summary.get("provisional"):
+        _judge_cut_log(record)
+    return record
+
+
+def _judge_cut_log(record):
+    """Fill in the summary of a log cut before its run ended (the harness was killed
+    with its log writer): the run time it reached is its last logged sample, and the
+    criteria are judged from what it logged, as an incomplete run."""
+    s = record.summary
+    if not record.has("/pose_error"):
+        raise RunRecordError(f"{record.path}: the log was cut before its first samples "
+                             "were written (the run's process and its log writer were "
+                             "killed early)")
+    reached = max((float(g.times_s[-1]) for g in record.groups.values() if len(g.times_s)),
+                  default=0.0)
+    s["simulated_s"] = reached
+    s["stop_reason"] = (f"cut: the log ends at t = {reached:.3f} s; the harness stopped "
+                        "before it could write the run's end")
+    s["criteria"] = record.criteria()
+    s["pass"] = False

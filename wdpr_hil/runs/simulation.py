@@ -51,7 +51,8 @@ def divergence_reason(pose, desired_pose, acceptance):
 
 
 def advance_with_checks(simulator, duration_s, check, check_every_s=0.05,
-                        progress=sys.stderr, progress_every_s=1.0, initialize=False):
+                        progress=sys.stderr, progress_every_s=1.0, initialize=False,
+                        drain=None, drain_every_s=0.1):
     """Advance ``simulator`` to ``duration_s`` with one ``AdvanceTo``, checking from a
     Drake monitor (``Simulator.set_monitor``).
 
@@ -89,6 +90,14 @@ def advance_with_checks(simulator, duration_s, check, check_every_s=0.05,
         Least wall time between two progress lines, s (default 1.0).
     initialize : bool, optional
         Call ``simulator.Initialize()`` first, inside the same protection.
+    drain : callable, optional
+        ``drain(t)``, called from the monitor at the first step that ends at or after
+        each multiple of `drain_every_s` (s of run time) past the start, and once more
+        when the run ends, however it ends (exceptions included): where a run hands
+        what its logger holds to its log.  An exception it raises ends the run as an
+        error (or propagates, from the last call).
+    drain_every_s : float, optional
+        Run time between two drains, s (default 0.1).
 
     Returns
     -------
@@ -110,6 +119,7 @@ def advance_with_checks(simulator, duration_s, check, check_every_s=0.05,
     wall_start = time.perf_counter()
     start_t = context.get_time()
     checks_done = 0          # checks are due at start_t + k * check_every_s, k = 1, 2, ...
+    drains_done = 0          # drains are due at start_t + k * drain_every_s
     found = None             # (reason, t) of the check that ended the run
     last_line = wall_start
 
@@ -119,10 +129,14 @@ def advance_with_checks(simulator, duration_s, check, check_every_s=0.05,
         progress.flush()
 
     def monitor(root_context):
-        nonlocal checks_done, found, last_line
+        nonlocal checks_done, drains_done, found, last_line
         t = root_context.get_time()
         if t <= start_t:
             return EventStatus.Succeeded()   # Initialize(): no check at the start
+        if drain is not None and t >= start_t + (drains_done + 1) * drain_every_s - 1e-12:
+            drains_done = max(drains_done + 1,
+                              math.floor((t - start_t) / drain_every_s + 1e-9))
+            drain(t)
         due = (check_every_s <= 0 or t >= duration_s - 1e-12
                or t >= start_t + (checks_done + 1) * check_every_s - 1e-12)
         if due:
@@ -159,6 +173,8 @@ def advance_with_checks(simulator, duration_s, check, check_every_s=0.05,
     finally:
         simulator.clear_monitor()
         wall = time.perf_counter() - wall_start
+        if drain is not None:
+            drain(context.get_time())
         if progress is not None:
             write_progress(context.get_time())
             if getattr(progress, "isatty", lambda: False)():
@@ -169,7 +185,7 @@ def advance_with_checks(simulator, duration_s, check, check_every_s=0.05,
 def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="elastic",
                    external_wrench=None, check_every_s=0.05, progress=sys.stderr,
                    progress_every_s=1.0, jacobian_table=None, plant_rig=None,
-                   period_jitter=None):
+                   period_jitter=None, on_block=None, block_s=0.1):
     """Simulate ``duration_s`` seconds; stop early (cleanly) on divergence.
 
     ``plant_rig``, ``external_wrench`` (6,) N, N m and ``period_jitter`` make the
@@ -181,6 +197,12 @@ def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="e
     every ``progress_every_s`` s of wall time; the divergence check runs every
     ``check_every_s`` s of simulated time (see :func:`advance_with_checks`).
     ``jacobian_table`` (optional) makes the controller use the offline table.
+
+    ``on_block`` (optional): ``on_block(times, signals)`` receives what the logger
+    held every ``block_s`` s of run time and at the end, and the logger forgets it,
+    so the run's memory stays flat (a live log, :mod:`wdpr_hil.runs.live_log`); the
+    result's ``times`` and ``signals`` are then None.  Without it the blocks are
+    kept and the result holds every signal.
     """
     sd = build_simulation_diagram(rig, gains, trajectory, wire_model, external_wrench,
                                   jacobian_table=jacobian_table, plant_rig=plant_rig,
@@ -188,13 +210,41 @@ def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="e
     simulator = Simulator(sd.diagram)
     context = simulator.get_mutable_context()
     plant_context = sd.plant.GetMyContextFromRoot(context)
+    blocks = BlockCollector() if on_block is None else None
+    deliver = blocks.add if on_block is None else on_block
 
     def check(t):
         X = sd.plant.pose_output.Eval(plant_context)
         return divergence_reason(X, trajectory.evaluate(t)[0], acceptance)
 
+    def drain(_t):
+        times, logged = sd.logger.take(context)
+        if len(times):
+            deliver(*sd.signals(times, logged))
+
     diverged, reason, wall = advance_with_checks(simulator, duration_s, check, check_every_s,
-                                                 progress, progress_every_s, initialize=True)
-    times, signals = sd.signals(*sd.logger.read(context))
+                                                 progress, progress_every_s, initialize=True,
+                                                 drain=drain, drain_every_s=block_s)
+    times, signals = (None, None) if blocks is None else blocks.joined()
     return RunResult(times=times, signals=signals, simulated_s=float(context.get_time()),
                      wall_time_s=wall, diverged=diverged, stop_reason=reason)
+
+
+class BlockCollector:
+    """Keeps the blocks of a run whose signals stay in memory."""
+
+    def __init__(self):
+        self._times, self._signals = [], []
+
+    def add(self, times, signals):
+        """Take one block: ``times`` (n,) s and ``signals`` {name: (n, k) array}."""
+        self._times.append(times)
+        self._signals.append(signals)
+
+    def joined(self):
+        """(times, signals) of every block, in order (empty arrays if none)."""
+        if not self._times:
+            return np.zeros(0), {}
+        return (np.concatenate(self._times),
+                {name: np.concatenate([block[name] for block in self._signals])
+                 for name in self._signals[0]})

@@ -1,6 +1,7 @@
 """Figures of merit of a run and its pass/fail criteria (``summary.json``)."""
 
 import dataclasses
+import warnings
 
 import numpy as np
 
@@ -13,7 +14,7 @@ AXES = ("x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg")
 def theoretical_motor_velocity(rig, desired_state):
     """Motor speeds (n, 8) rad/s of the desired motion on rigid wires:
     theta_dot_d = -(1/mu) J(X_d) G(X_d) X_d_dot."""
-    out = np.empty((len(desired_state), 8))
+    out = np.empty((len(desired_state), rig.p_PA.shape[0]))
     for k, d in enumerate(desired_state):
         X = np.ascontiguousarray(d[:6])
         out[k] = -(wire_jacobian_kernel(rig.p_PA, rig.p_WB, X) @ pose_rate_matrix(X)
@@ -61,23 +62,6 @@ def _stated(bound):
     return bound if bound == bound else None
 
 
-def _finite_stat(fn, arr):
-    """``fn`` of the finite values of ``arr`` (NaN when there are none)."""
-    finite = arr[np.isfinite(arr)] if arr.size else arr
-    return float(fn(finite)) if finite.size else float("nan")
-
-
-def _strict_stat(fn, arr, worst):
-    """``fn`` of ``arr``, but ``worst`` (+-inf) when any value is not finite: a run
-    whose judged signals blew up must not pass on its finite samples.  NaN when
-    ``arr`` is empty (nothing judged)."""
-    if arr.size == 0:
-        return float("nan")
-    if not np.all(np.isfinite(arr)):
-        return worst
-    return float(fn(arr))
-
-
 @dataclasses.dataclass
 class JudgedSignals:
     """The signals a run is judged on, as a simulation gives them or as its log holds them.
@@ -106,6 +90,84 @@ class JudgedSignals:
     tensions_measured: bool
 
 
+class JudgeAccumulator:
+    """The figures of merit of a run, gathered block by block.
+
+    A run that writes its log as it goes never holds all its signals: it adds each
+    block of samples (:meth:`add`) and judges at the end (:meth:`judge`).  Maxima,
+    minima and counts are exact whatever the blocks; the RMS is the root of a sum of
+    per-block sums of squares, equal to the whole-run ``np.mean`` to rounding (1e-15
+    relative), and it is no criterion.
+    """
+
+    def __init__(self, settle_s):
+        self._settle_s = settle_s
+        inf = float("inf")
+        self._err_max = np.zeros(len(AXES))          # max |e| after settle, per axis
+        self._err_sq = np.zeros(len(AXES))           # sum of e^2 after settle
+        self._judged = 0                             # samples after settle
+        self._vel_err_max = 0.0
+        self._torque_max = 0.0
+        self._tension_min, self._tension_max = inf, -inf
+        self._nonfinite = {"pose": np.zeros(len(AXES), bool), "velocity": False,
+                           "torque": False, "tension": False}
+        self._samples = 0
+        self.tensions_measured = True
+
+    def add(self, signals):
+        """Take one block of :class:`JudgedSignals` (any length, in time order)."""
+        with warnings.catch_warnings():
+            self._add(signals)
+
+    def _add(self, signals):
+        n = len(signals.times_s)
+        if n == 0:
+            return
+        self._samples += n
+        self.tensions_measured = signals.tensions_measured
+        judged = signals.times_s >= self._settle_s - 1e-9
+        e_j = signals.pose_error[judged]
+        warnings.simplefilter("ignore", RuntimeWarning)   # all-NaN columns: flagged below
+        if len(e_j):
+            self._judged += len(e_j)
+            finite = np.isfinite(e_j).all(axis=0)
+            self._nonfinite["pose"] |= ~finite
+            with np.errstate(invalid="ignore"):
+                self._err_max = np.fmax(self._err_max, np.nanmax(np.abs(e_j), axis=0))
+                # per column, as np.mean of the whole column sums (pairwise)
+                self._err_sq += [np.nansum(e_j[:, i]**2) for i in range(len(AXES))]
+            v = signals.motor1_velocity_error[judged]
+            self._nonfinite["velocity"] |= not np.all(np.isfinite(v))
+            self._vel_err_max = max(self._vel_err_max, float(np.nanmax(np.abs(v), initial=0.0)))
+        torque, tensions = signals.applied_torque, signals.tensions
+        self._nonfinite["torque"] |= not np.all(np.isfinite(torque))
+        self._nonfinite["tension"] |= not np.all(np.isfinite(tensions))
+        self._torque_max = max(self._torque_max, float(np.nanmax(np.abs(torque), initial=0.0)))
+        self._tension_min = min(self._tension_min, float(np.nanmin(tensions, initial=np.inf)))
+        self._tension_max = max(self._tension_max, float(np.nanmax(tensions, initial=-np.inf)))
+
+    def judge(self, acceptance, rated_torque_N_m, complete):
+        """(figures, criteria) as :func:`judge` returns them, of every block added."""
+        inf, nan = float("inf"), float("nan")
+
+        def strict(value, nonfinite, worst, empty):
+            return nan if empty else (worst if nonfinite else float(value))
+
+        none_judged = self._judged == 0
+        err_max = {a: strict(self._err_max[i], self._nonfinite["pose"][i], inf, none_judged)
+                   for i, a in enumerate(AXES)}
+        err_rms = {a: strict(np.sqrt(self._err_sq[i] / max(self._judged, 1)),
+                             self._nonfinite["pose"][i], inf, none_judged)
+                   for i, a in enumerate(AXES)}
+        vel_err_max = strict(self._vel_err_max, self._nonfinite["velocity"], inf, none_judged)
+        no_samples = self._samples == 0
+        torque_max = strict(self._torque_max, self._nonfinite["torque"], inf, no_samples)
+        tension_min = strict(self._tension_min, self._nonfinite["tension"], -inf, no_samples)
+        tension_max = strict(self._tension_max, self._nonfinite["tension"], inf, no_samples)
+        return _criteria(err_max, err_rms, vel_err_max, torque_max, tension_min, tension_max,
+                         self.tensions_measured, acceptance, rated_torque_N_m, complete)
+
+
 def judge(signals, acceptance, rated_torque_N_m, complete):
     """Figures of merit and the pass/fail criteria of a run.
 
@@ -131,18 +193,14 @@ def judge(signals, acceptance, rated_torque_N_m, complete):
         criterion (see :func:`_criterion`).  Any non-finite judged sample makes
         the value +-inf, so the criterion fails.
     """
-    judged = signals.times_s >= acceptance.settle_s - 1e-9
-    e_j = signals.pose_error[judged]
-    inf = float("inf")
-    err_max = {a: _strict_stat(lambda x: np.max(np.abs(x)), e_j[:, i], inf)
-               for i, a in enumerate(AXES)}
-    err_rms = {a: _strict_stat(lambda x: np.sqrt(np.mean(x**2)), e_j[:, i], inf)
-               for i, a in enumerate(AXES)}
-    vel_err_max = _strict_stat(lambda x: np.max(np.abs(x)),
-                               signals.motor1_velocity_error[judged], inf)
-    torque_max = _strict_stat(np.max, np.abs(signals.applied_torque), inf)
-    tension_min = _strict_stat(np.min, signals.tensions, -inf)
-    tension_max = _strict_stat(np.max, signals.tensions, inf)
+    accumulator = JudgeAccumulator(acceptance.settle_s)
+    accumulator.add(signals)
+    return accumulator.judge(acceptance, rated_torque_N_m, complete)
+
+
+def _criteria(err_max, err_rms, vel_err_max, torque_max, tension_min, tension_max,
+              tensions_measured, acceptance, rated_torque_N_m, complete):
+    """(figures, criteria) of a run from its figures of merit."""
     pos_max = max(err_max["x_m"], err_max["y_m"], err_max["z_m"])
     other_att = max(err_max["roll_deg"], err_max["yaw_deg"])
     criteria = [
@@ -162,7 +220,7 @@ def judge(signals, acceptance, rated_torque_N_m, complete):
         _criterion("torque", "|torque| max (N m), rated", rated_torque_N_m, torque_max,
                    torque_max <= rated_torque_N_m, rated_torque_N_m),
         _criterion("tension_min",
-                   "tension min (N) above floor (no slack wire)" if signals.tensions_measured
+                   "tension min (N) above floor (no slack wire)" if tensions_measured
                    else "commanded tension min (N) above floor (rig: no tension sensors)",
                    acceptance.tension_floor_N, tension_min,
                    tension_min > acceptance.tension_floor_N),
@@ -179,41 +237,81 @@ def run_completed(diverged, simulated_s, duration_s):
     return not diverged and simulated_s >= duration_s - 1e-9
 
 
+class SummaryAccumulator:
+    """Everything ``summary.json`` says of a run's signals, gathered block by block.
+
+    ``add_block`` takes the signal groups of a stretch of the run (as
+    ``SimulationDiagram.signals`` or the HIL logger give them); :meth:`summary` builds
+    the summary of every block added.  A whole run added as one block gives exactly
+    what the former whole-run code gave.
+    """
+
+    def __init__(self, rig, acceptance):
+        self._rig = rig
+        self._judge = JudgeAccumulator(acceptance.settle_s)
+        self._command_max = float("nan")
+        self._slack, self._infeasible, self._samples = 0, 0, 0
+        self.tensions_measured = None
+
+    def add_block(self, times, signals):
+        """Take one block: ``times`` (n,) s and ``signals`` {name: (n, k) array}."""
+        if len(times) == 0:
+            return
+        s = signals
+        theory = theoretical_motor_velocity(self._rig, s["desired_state"])
+        # On the rig nothing measures the tensions: judge the commanded ones there.
+        self.tensions_measured = "tensions" in s
+        tensions = s["tensions"] if self.tensions_measured else s["commanded_tension"]
+        self._judge.add(JudgedSignals(
+            times_s=times,
+            pose_error=pose_error_in_report_units(s["pose"], s["desired_state"][:, :6]),
+            motor1_velocity_error=s["motor_velocity"][:, 0] - theory[:, 0],
+            applied_torque=s["applied_torque"], tensions=tensions,
+            tensions_measured=self.tensions_measured))
+        command = np.abs(s["torque_command"])
+        finite = command[np.isfinite(command)]
+        if finite.size:
+            self._command_max = float(np.fmax(self._command_max, finite.max()))
+        self._slack += int(np.count_nonzero((tensions <= 0.0).any(axis=1)))
+        self._infeasible += int(np.count_nonzero(s["tension_feasible"][:, 0] < 0.5))
+        self._samples += len(times)
+
+    def summary(self, result, gains, trajectory, acceptance, duration_s, wire_model,
+                target="sim"):
+        """The summary dict (see the README for its keys) of the blocks added and of
+        ``result`` (its stop, its times; its ``signals`` are not read)."""
+        rig = self._rig
+        complete = run_completed(result.diverged, result.simulated_s, duration_s)
+        figures, criteria = self._judge.judge(acceptance, rig.rated_torque_N_m, complete)
+        wall = result.wall_time_s
+        n = self._samples
+        return {
+            "rig": rig.path, "rig_sha256": rig.sha256, "gains": gains.path,
+            "trajectory": trajectory.path, "target": target, "wire_model": wire_model,
+            "torque_map": gains.torque_map, "duration_s": float(duration_s),
+            "simulated_s": result.simulated_s, "control_period_s": rig.period_s,
+            "settle_s": acceptance.settle_s,
+            **figures,
+            "torque_command_abs_max_Nm": self._command_max,
+            "tension_min_limit_N": rig.tension_min_N, "tension_max_limit_N": rig.tension_max_N,
+            "rated_torque_N_m": rig.rated_torque_N_m,
+            "tensions_measured": bool(self.tensions_measured),
+            "slack_wire_fraction": self._slack / n if n else float("nan"),
+            "tension_distribution_infeasible_fraction":
+                self._infeasible / n if n else float("nan"),
+            "diverged": bool(result.diverged), "stop_reason": result.stop_reason,
+            "wall_time_s": wall,
+            "realtime_factor": result.simulated_s / wall if wall > 0 else float("nan"),
+            "acceptance": dataclasses.asdict(acceptance),
+            "criteria": criteria,
+            "pass": all(c["pass"] for c in criteria),
+        }
+
+
 def summarize(result, rig, gains, trajectory, acceptance, duration_s, wire_model,
               target="sim"):
-    """The summary dict of a run (see the README for its keys)."""
-    s = result.signals
-    t = result.times
-    theta_d_theory = theoretical_motor_velocity(rig, s["desired_state"])
-    # On the rig nothing measures the tensions: judge the commanded ones there.
-    measured_tensions = "tensions" in s
-    tensions = s["tensions"] if measured_tensions else s["commanded_tension"]
-    signals = JudgedSignals(
-        times_s=t, pose_error=pose_error_in_report_units(s["pose"], s["desired_state"][:, :6]),
-        motor1_velocity_error=s["motor_velocity"][:, 0] - theta_d_theory[:, 0],
-        applied_torque=s["applied_torque"], tensions=tensions,
-        tensions_measured=measured_tensions)
-    complete = run_completed(result.diverged, result.simulated_s, duration_s)
-    figures, criteria = judge(signals, acceptance, rig.rated_torque_N_m, complete)
-    wall = result.wall_time_s
-    feasible = s["tension_feasible"][:, 0]
-    return {
-        "rig": rig.path, "rig_sha256": rig.sha256, "gains": gains.path,
-        "trajectory": trajectory.path, "target": target, "wire_model": wire_model,
-        "torque_map": gains.torque_map, "duration_s": float(duration_s),
-        "simulated_s": result.simulated_s, "control_period_s": rig.period_s,
-        "settle_s": acceptance.settle_s,
-        **figures,
-        "torque_command_abs_max_Nm": _finite_stat(np.max, np.abs(s["torque_command"])),
-        "tension_min_limit_N": rig.tension_min_N, "tension_max_limit_N": rig.tension_max_N,
-        "rated_torque_N_m": rig.rated_torque_N_m,
-        "tensions_measured": measured_tensions,
-        "slack_wire_fraction": _finite_stat(np.mean, (tensions <= 0.0).any(axis=1)),
-        "tension_distribution_infeasible_fraction": _finite_stat(np.mean, feasible < 0.5),
-        "diverged": bool(result.diverged), "stop_reason": result.stop_reason,
-        "wall_time_s": wall,
-        "realtime_factor": result.simulated_s / wall if wall > 0 else float("nan"),
-        "acceptance": dataclasses.asdict(acceptance),
-        "criteria": criteria,
-        "pass": all(c["pass"] for c in criteria),
-    }
+    """The summary dict of a run whose signals ``result`` holds (see the README)."""
+    accumulator = SummaryAccumulator(rig, acceptance)
+    accumulator.add_block(result.times, result.signals)
+    return accumulator.summary(result, gains, trajectory, acceptance, duration_s,
+                               wire_model, target)
