@@ -539,9 +539,16 @@ class HostLink:
 
 def open_bus(interface, channel, protocol):
     """A python-can Bus on ``interface``/``channel``, CAN FD when the protocol is, that
-    does not hand back its own frames (both ends of the link open theirs so)."""
-    return can.Bus(interface=interface, channel=channel, fd=protocol.is_fd,
-                   receive_own_messages=False)
+    does not hand back its own frames (both ends of the link open theirs so).
+
+    Raises RigLinkError when the bus cannot be reached (e.g. no python-can-remote
+    server listening at a ``remote`` channel's address).
+    """
+    try:
+        return can.Bus(interface=interface, channel=channel, fd=protocol.is_fd,
+                       receive_own_messages=False)
+    except OSError as err:
+        raise RigLinkError(f"cannot open the CAN bus {interface}:{channel} ({err})") from err
 
 
 def fault_name(code):

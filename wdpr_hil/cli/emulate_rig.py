@@ -1,12 +1,28 @@
 """``wdpr-hil emulate-rig``: the IMAC-style controller, drives and mechanism, emulated on
 a CAN bus (:mod:`wdpr_hil.runs.rig_emulator`)."""
 
+import argparse
+
 from wdpr_hil import defaults
 from wdpr_hil.can.host_link import MODES, PACED
 from wdpr_hil.cli.arguments import input_file, nonnegative_int, positive_float
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.config.rig import load_rig, with_period
 
+# python-can-remote's own default port (can_remote.DEFAULT_PORT), for --serve-remote HOST
+REMOTE_DEFAULT_PORT = 54701
+
+
+def remote_address(text):
+    """``type=`` callable of ``--serve-remote``: ``HOST[:PORT]`` on a loopback address
+    (PORT defaults to python-can-remote's 54701; 0 picks a free one); (host, port)."""
+    from wdpr_hil.can.remote_server import loopback_address
+    if text.count(":") == 0 or (text.startswith("[") and text.endswith("]")):
+        text = f"{text}:{REMOTE_DEFAULT_PORT}"
+    try:
+        return loopback_address(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def add_emulate_rig_arguments(parser):
@@ -34,6 +50,13 @@ def add_emulate_rig_arguments(parser):
     parser.add_argument("--realtime-priority", type=nonnegative_int, default=0, metavar="N",
                         help="run the loop under SCHED_FIFO at priority N (1-99; needs root or "
                              "CAP_SYS_NICE; default 0: normal scheduling)")
+    parser.add_argument("--serve-remote", type=remote_address, default=None,
+                        metavar="HOST[:PORT]",
+                        help="also host a python-can-remote server for this bus, on a "
+                             "loopback address only (e.g. 127.0.0.1:54701, with "
+                             "--can-interface virtual --can-channel NAME); the harness "
+                             "connects with --can-interface remote --can-channel "
+                             "ws://HOST:PORT/")
     parser.set_defaults(handler=emulate_rig_main)
 
 
@@ -43,5 +66,6 @@ def emulate_rig_main(args):
     rig = with_period(load_rig(args.rig), args.period)
     run_emulator(rig, load_gains(args.gains), args.can_interface, args.can_channel,
                  args.mode, args.log, args.wire_model, once=args.once,
-                 idle_exit_s=args.idle_exit, realtime_priority=args.realtime_priority)
+                 idle_exit_s=args.idle_exit, realtime_priority=args.realtime_priority,
+                 serve_remote=args.serve_remote)
     return 0

@@ -48,8 +48,10 @@ def add_hil_arguments(parser):
     parser.add_argument("--target", choices=["sim", "hil"], default="sim",
                         help="sim (the plant model) or hil (the rig, or its emulator, over CAN)")
     parser.add_argument("--can-interface", default=None,
-                        help="python-can interface for --target hil (socketcan, virtual, ...)")
-    parser.add_argument("--can-channel", default=None, help="CAN channel, e.g. vcan0")
+                        help="python-can interface for --target hil (socketcan, virtual, "
+                             "remote, ...)")
+    parser.add_argument("--can-channel", default=None,
+                        help="CAN channel, e.g. vcan0 (remote: ws://127.0.0.1:PORT/)")
     parser.add_argument("--mode", choices=MODES, default=PACED,
                         help="HIL: paced to the wall clock (default) or lockstep with an "
                              "emulator in lock-step mode")

@@ -26,6 +26,7 @@ tests; a counter gap of n + 1 advances n + 1 periods, the lost ones with the
 torque held).
 """
 
+import contextlib
 import dataclasses
 import os
 import queue
@@ -47,6 +48,7 @@ from wdpr_hil.can.protocol import (DRIVE_ENABLED, DRIVE_FAULT, DRIVE_SPEED_LIMIT
                                    RigState, TorqueCommand, heartbeat_identity)
 from wdpr_hil.runs.hil import freeze_heap
 from wdpr_hil.can.host_link import LOCKSTEP, MODES, PACED, open_bus
+from wdpr_hil.can.remote_server import remote_server
 from wdpr_hil.log.mcap_log import IncrementalRunLog
 
 COUNTER_LIMIT = 0xFFFF  # the protocol's error counters saturate at 16 bits
@@ -357,7 +359,15 @@ class RigEmulator:
             return True, None
 
     # ---- periods ------------------------------------------------------------------
-    def _advance_period(self, torque):
+    def _advance_period(self, torque, publish=False):
+        """Advance the mechanism one period with ``torque`` (8,) N m (torque off unless
+        ENABLED) and log it; with ``publish``, send that period's feedback first.
+
+        Publishing before the period's log rows are queued matters when a
+        python-can-remote server runs in this process: its sending thread then waits
+        for the interpreter ahead of the log thread, instead of behind a period's worth
+        of log encoding.
+        """
         self._period_start_wall = time.perf_counter()
         s = self.safety
         on = s.state == RigState.ENABLED
@@ -371,6 +381,8 @@ class RigEmulator:
                           f"motor speed {speed[over[0]]:.1f} rad/s > "
                           f"{self.rig.max_speed_rad_s} rad/s", axis=int(over[0]) + 1)
         self.period_index += 1
+        if publish:
+            self._publish_feedback()
         self._log_period(applied_cmd, on)
 
     def _drive_status(self, torque):
@@ -519,8 +531,7 @@ class RigEmulator:
             self._timeouts(now)
             if self._done(now, once, idle_exit_s):
                 return
-            self._advance_period(self._torque)
-            self._publish_feedback()
+            self._advance_period(self._torque, publish=True)
             next_tick += h
             if time.perf_counter() > next_tick + h:  # overran: resynchronise
                 self.overruns += 1
@@ -544,7 +555,7 @@ def request_realtime_priority(priority, who="emulate-rig"):
 
 
 def run_emulator(rig, gains, interface, channel, mode, log_path, wire_model="elastic",
-                 once=False, idle_exit_s=None, realtime_priority=0):
+                 once=False, idle_exit_s=None, realtime_priority=0, serve_remote=None):
     """Run the emulated rig on a CAN bus until stopped (SIGTERM, SIGINT, or ``once``).
 
     Parameters
@@ -567,6 +578,11 @@ def run_emulator(rig, gains, interface, channel, mode, log_path, wire_model="ela
         Exit after this many s without any frame.
     realtime_priority : int
         SCHED_FIFO priority of the loop's thread (0: normal scheduling).
+    serve_remote : (str, int) or None
+        (loopback host, TCP port) of a python-can-remote server to host in this process
+        on the emulator's own bus (:func:`wdpr_hil.can.remote_server.remote_server`):
+        the harness then opens ``--can-interface remote --can-channel ws://HOST:PORT/``.
+        None: no server.
     """
     T0 = home_tensions(rig, gains)
     protocol = ImacProtocol(rig.dbc_path, rig.can.variant)
@@ -579,12 +595,19 @@ def run_emulator(rig, gains, interface, channel, mode, log_path, wire_model="ela
     sys.setswitchinterval(min(sys.getswitchinterval(), 5e-4))
     log = BackgroundLog(IncrementalRunLog(log_path, metadata))
     try:
-        emulator = RigEmulator(rig, T0, bus, mode, log, wire_model)
-        signal.signal(signal.SIGTERM, emulator.stop)
-        signal.signal(signal.SIGINT, emulator.stop)
-        request_realtime_priority(realtime_priority)  # this thread only, not the log's
-        freeze_heap()
-        emulator.run(once=once, idle_exit_s=idle_exit_s)
+        with contextlib.ExitStack() as stack:
+            emulator = RigEmulator(rig, T0, bus, mode, log, wire_model)
+            signal.signal(signal.SIGTERM, emulator.stop)
+            signal.signal(signal.SIGINT, emulator.stop)
+            if serve_remote is not None:
+                url = stack.enter_context(remote_server(*serve_remote, interface, channel,
+                                                        protocol.is_fd))
+                print(f"emulate-rig: python-can-remote server on {url} (bus {interface}:"
+                      f"{channel}); harness: --can-interface remote --can-channel {url}",
+                      file=sys.stderr, flush=True)
+            request_realtime_priority(realtime_priority)  # this thread only, not the log's
+            freeze_heap()
+            emulator.run(once=once, idle_exit_s=idle_exit_s)
     finally:
         log.close()
         bus.shutdown()

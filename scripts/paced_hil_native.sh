@@ -1,0 +1,173 @@
+#!/usr/bin/env bash
+# Paced HIL pitch test natively, across two processes, without kernel CAN.
+#
+#   bash scripts/paced_hil_native.sh DURATION_S OUT_DIR [--period S] [--rig R] [--gains G]
+#
+# Starts `wdpr-hil emulate-rig --mode paced` on a python-can `virtual` channel with a
+# python-can-remote server in the same process (bound to 127.0.0.1, on a free port), waits
+# for the server to listen, then runs `wdpr-hil pitch-test --target hil --mode paced` as a
+# second process over `--can-interface remote --can-channel ws://127.0.0.1:PORT/`, at the
+# rig's period unless --period says otherwise (--period, --rig and --gains go to both).
+# With 2 or more CPUs (and taskset) the two processes run on CPUs of their own.
+# Writes OUT_DIR/summary.json (with its `bus` section), OUT_DIR/run.mcap,
+# OUT_DIR/rig_emulator.mcap, OUT_DIR/emulator.log and OUT_DIR/harness.log; prints the key
+# figures.  Ends every process it started, by PID.  Exit 0 only when the run completed.
+set -euo pipefail
+
+usage() {
+    echo "usage: $0 DURATION_S OUT_DIR [--period S] [--rig R] [--gains G]" >&2
+    exit 2
+}
+[ $# -ge 2 ] || usage
+DURATION_S=$1
+OUT_DIR=$2
+shift 2
+SHARED=()
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --period|--rig|--gains)
+            [ $# -ge 2 ] || usage
+            SHARED+=("$1" "$2")
+            shift 2 ;;
+        *) usage ;;
+    esac
+done
+
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+PY=${PYTHON:-python3}
+mkdir -p "$OUT_DIR"
+OUT_DIR=$(cd "$OUT_DIR" && pwd)
+rm -f "$OUT_DIR/summary.json"
+WDPR=("$PY" -m wdpr_hil.cli.app)
+
+PIDS=()
+cleanup() {
+    local pid
+    for pid in "${PIDS[@]}"; do
+        if kill -0 "$pid" 2>/dev/null; then
+            kill -TERM "$pid" 2>/dev/null || true
+        fi
+    done
+    for pid in "${PIDS[@]}"; do
+        for _ in $(seq 50); do
+            kill -0 "$pid" 2>/dev/null || break
+            sleep 0.1
+        done
+        if kill -0 "$pid" 2>/dev/null; then
+            kill -KILL "$pid" 2>/dev/null || true
+        fi
+        wait "$pid" 2>/dev/null || true
+    done
+}
+trap cleanup EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM
+
+# a free TCP port on the loopback address, and a fresh virtual channel name
+PORT=$("$PY" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+CHANNEL="wdpr-native-$$"
+URL="ws://127.0.0.1:$PORT/"
+
+# CPUs of their own: the harness on the first CPU this script may use, the emulator on the
+# second (only with 2 or more and taskset installed)
+HARNESS_PIN=()
+EMULATOR_PIN=()
+read -r -a CPUS <<<"$("$PY" -c 'import os; print(*sorted(os.sched_getaffinity(0)))')"
+if [ "${#CPUS[@]}" -ge 2 ] && command -v taskset >/dev/null 2>&1; then
+    HARNESS_PIN=(taskset -c "${CPUS[0]}")
+    EMULATOR_PIN=(taskset -c "${CPUS[1]}")
+    echo "paced_hil_native: harness on CPU ${CPUS[0]}, emulator on CPU ${CPUS[1]}"
+else
+    echo "paced_hil_native: ${#CPUS[@]} CPU(s) or no taskset: processes not pinned"
+fi
+
+cd "$ROOT"
+"${EMULATOR_PIN[@]}" "${WDPR[@]}" emulate-rig --mode paced --can-interface virtual \
+    --can-channel "$CHANNEL" --serve-remote "127.0.0.1:$PORT" \
+    --log "$OUT_DIR/rig_emulator.mcap" --once --idle-exit 30 "${SHARED[@]}" \
+    >"$OUT_DIR/emulator.log" 2>&1 &
+EMULATOR_PID=$!
+PIDS+=("$EMULATOR_PID")
+echo "paced_hil_native: emulator pid $EMULATOR_PID, python-can-remote server $URL"
+
+# wait for the server to listen (the emulator starts it once its mechanism is built)
+for _ in $(seq 1200); do
+    if ! kill -0 "$EMULATOR_PID" 2>/dev/null; then
+        echo "paced_hil_native: the emulator ended before its server listened:" >&2
+        tail -n 20 "$OUT_DIR/emulator.log" >&2
+        exit 1
+    fi
+    if (exec 3<>"/dev/tcp/127.0.0.1/$PORT") 2>/dev/null; then
+        break
+    fi
+    sleep 0.1
+done
+if ! (exec 3<>"/dev/tcp/127.0.0.1/$PORT") 2>/dev/null; then
+    echo "paced_hil_native: nothing listens on 127.0.0.1:$PORT after 120 s" >&2
+    exit 1
+fi
+
+"${HARNESS_PIN[@]}" "${WDPR[@]}" pitch-test --target hil --mode paced \
+    --can-interface remote --can-channel "$URL" --duration "$DURATION_S" \
+    --out "$OUT_DIR" --quiet --no-report "${SHARED[@]}" \
+    >"$OUT_DIR/harness.log" 2>&1 &
+HARNESS_PID=$!
+PIDS+=("$HARNESS_PID")
+echo "paced_hil_native: harness pid $HARNESS_PID"
+HARNESS_RC=0
+wait "$HARNESS_PID" || HARNESS_RC=$?
+
+# the emulator ends by itself when the host's session ends (--once); else the trap ends it
+for _ in $(seq 100); do
+    kill -0 "$EMULATOR_PID" 2>/dev/null || break
+    sleep 0.1
+done
+cleanup
+echo "paced_hil_native: pids $EMULATOR_PID $HARNESS_PID ended"
+
+if [ "$HARNESS_RC" -ne 0 ] || [ ! -f "$OUT_DIR/summary.json" ]; then
+    echo "paced_hil_native: the harness failed (exit $HARNESS_RC):" >&2
+    tail -n 20 "$OUT_DIR/harness.log" >&2
+    exit 1
+fi
+
+"$PY" - "$OUT_DIR" <<'EOF'
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from wdpr_hil.log.mcap_log import read_run_log
+
+out = Path(sys.argv[1])
+s = json.loads((out / "summary.json").read_text())
+bus = s["bus"]
+errors = read_run_log(out / "run.mcap").groups["/pose_error"]
+pitch = np.abs(errors.values[:, errors.field_names.index("pitch_deg")])
+median = float(np.median(pitch[errors.times_s >= s["settle_s"]]))
+emulator = (out / "emulator.log").read_text()
+periods = bus["periods"]
+
+
+def us(key):
+    return "n/a" if bus.get(key) is None else f"{bus[key] * 1e6:.0f} us"
+
+
+print(f"paced HIL over {bus['interface']} {bus['channel']}, period "
+      f"{bus['period_s'] * 1e3:g} ms: {s['stop_reason']}")
+print(f"  periods {periods}, deadline misses {bus['deadline_misses']} "
+      f"({100.0 * bus['deadline_misses'] / max(1, periods):.3f} %), periods without fresh "
+      f"feedback {bus['periods_without_feedback']}, feedback lost {bus['feedback_lost']}, "
+      f"late {bus['feedback_late']}")
+print(f"  period jitter median {us('period_jitter_median_s')}, p99 "
+      f"{us('period_jitter_p99_s')}, max {us('period_jitter_max_s')}; round trip median "
+      f"{us('round_trip_median_s')}")
+print(f"  pitch error after {s['settle_s']:g} s (deg): max {s['pose_error_max']['pitch_deg']}, "
+      f"median {median:.5f}, RMS {s['pose_error_rms']['pitch_deg']}")
+print(f"  watchdog stops: {0 if s['stop_reason'] == 'completed' else 1} (harness), "
+      f"{emulator.count('FAULT COMMAND_TIMEOUT') + emulator.count('FAULT HOST_HEARTBEAT')}"
+      f" (rig); rig: {bus.get('rig_commands_lost')} commands lost; realtime factor "
+      f"{s['realtime_factor']:.3f}; pass {s['pass']}")
+sys.exit(0 if s["stop_reason"] == "completed" else 1)
+EOF
