@@ -15,8 +15,9 @@ spikes where a process was left unscheduled.  The median pitch error after the
 settling second must stay below that of the simulation whose pose is one period
 late (a loop whose median is worse has lost a period systematically), and the
 largest below that of the simulation three periods late (the longest feedback age
-the 3-period watchdog lets a completed run reach).  Natively at 5 ms: paced runs
-median 0.002-0.004 deg; the simulations 0.11 (one period late).
+the 3-period watchdog lets a completed run reach).  Measured here over 3 s at 5 ms:
+paced median / max 0.0038 / 0.092 deg; one period late 0.075 / 0.150; three periods
+late max 0.95.
 """
 
 import json

@@ -30,6 +30,9 @@ from wdpr_hil.errors import RigLinkError
 # Paced mode: the longest the host waits for the period's feedback, fraction of a period.
 PACED_FEEDBACK_WAIT = 0.25
 
+# Longest the host spends discarding a backlog of frames before enabling the drives, s.
+BACKLOG_DRAIN_LIMIT_S = 2.0
+
 # Layout of the link-status vector the CAN bridge outputs each period (and the log's
 # /bus/link_status): freshness, counters and error counts of both ends, timing in s,
 # the forward-kinematics residual in m.
@@ -272,9 +275,20 @@ class HostLink:
 
     def _discard_pending_frames(self):
         """Drop the frames queued while the harness was busy (building, compiling), and
-        forget the feedback counter: decoding a backlog would starve the rig of commands."""
-        while self._bus.recv(0.0) is not None:
-            pass
+        forget the feedback counter: decoding a backlog would starve the rig of commands.
+
+        A kernel socket drops what overflows its queue, but a python-can-remote server
+        queues every frame and delivers the backlog at its own pace: so frames are read
+        until one that was sent after this call (their timestamps are wall-clock time,
+        ``time.time()``, on socketcan, virtual and remote), none comes within a period,
+        or ``BACKLOG_DRAIN_LIMIT_S`` has passed (an interface without timestamps).
+        """
+        started = time.time()
+        deadline = time.perf_counter() + BACKLOG_DRAIN_LIMIT_S
+        while time.perf_counter() < deadline:
+            msg = self._bus.recv(self.period_s)
+            if msg is None or (msg.timestamp and msg.timestamp >= started):
+                break
         self._assembler = FeedbackAssembler(self.protocol)
         self._feedback_counter.reset()
 
