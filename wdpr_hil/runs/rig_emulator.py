@@ -29,10 +29,8 @@ torque held).
 import contextlib
 import dataclasses
 import os
-import queue
 import signal
 import sys
-import threading
 import time
 
 import can
@@ -49,7 +47,7 @@ from wdpr_hil.can.protocol import (DRIVE_ENABLED, DRIVE_FAULT, DRIVE_SPEED_LIMIT
 from wdpr_hil.runs.hil import freeze_heap
 from wdpr_hil.can.host_link import LOCKSTEP, MODES, PACED, open_bus
 from wdpr_hil.can.remote_server import remote_server
-from wdpr_hil.log.mcap_log import IncrementalRunLog
+from wdpr_hil.log.process_log import ProcessRunLog
 
 COUNTER_LIMIT = 0xFFFF  # the protocol's error counters saturate at 16 bits
 
@@ -166,40 +164,6 @@ LOG_GROUPS = [
 ]
 
 
-class BackgroundLog:
-    """Writes an IncrementalRunLog from a thread, so that encoding and flushing the
-    log never delays a period of the paced loop (on a slow host a chunk flush took
-    10 ms, three periods' worth of feedback at 5 ms).
-
-    Same ``add_group`` / ``write`` calls; values are copied when queued.  ``close``
-    writes what is queued, then closes the log.
-    """
-
-    def __init__(self, log):
-        self._log = log
-        self._queue = queue.SimpleQueue()
-        self._thread = threading.Thread(target=self._drain, name="emulator-log", daemon=True)
-        self._thread.start()
-
-    def add_group(self, topic, field_names, description):
-        self._log.add_group(topic, field_names, description)
-
-    def write(self, topic, t_s, values):
-        self._queue.put((topic, t_s, np.array(values, dtype=float)))
-
-    def _drain(self):
-        while True:
-            item = self._queue.get()
-            if item is None:
-                return
-            self._log.write(*item)
-
-    def close(self):
-        self._queue.put(None)
-        self._thread.join()
-        self._log.close()
-
-
 class RigEmulator:
     """The emulated rig on a CAN bus.
 
@@ -209,7 +173,7 @@ class RigEmulator:
     initial_tensions : (8,) N, preload of the wires at home.
     bus : can.BusABC (not closed here)
     mode : "lockstep" or "paced"
-    log : IncrementalRunLog, BackgroundLog or None
+    log : IncrementalRunLog, ProcessRunLog or None
     wire_model : plant wire model
     stream : text stream for event lines (None: silent)
     """
@@ -363,10 +327,10 @@ class RigEmulator:
         """Advance the mechanism one period with ``torque`` (8,) N m (torque off unless
         ENABLED) and log it; with ``publish``, send that period's feedback first.
 
-        Publishing before the period's log rows are queued matters when a
-        python-can-remote server runs in this process: its sending thread then waits
-        for the interpreter ahead of the log thread, instead of behind a period's worth
-        of log encoding.
+        The feedback leaves before the period's log rows are buffered, so that a
+        python-can-remote server's sending thread in this process gets the interpreter
+        as soon as possible (the rows are only copied into the log's buffers here; a
+        writer process encodes them).
         """
         self._period_start_wall = time.perf_counter()
         s = self.safety
@@ -591,9 +555,10 @@ def run_emulator(rig, gains, interface, channel, mode, log_path, wire_model="ela
                 "variant": rig.can.variant, "period_s": repr(rig.period_s),
                 "wire_model": wire_model}
     bus = open_bus(interface, channel, protocol)
-    # let the loop take the interpreter back from the log thread within 0.5 ms
+    # the log is encoded and written by a process of its own (its rows leave in batches
+    # every 50 ms), so that this interpreter holds only the loop and the server's threads
     sys.setswitchinterval(min(sys.getswitchinterval(), 5e-4))
-    log = BackgroundLog(IncrementalRunLog(log_path, metadata))
+    log = ProcessRunLog(log_path, metadata)
     try:
         with contextlib.ExitStack() as stack:
             emulator = RigEmulator(rig, T0, bus, mode, log, wire_model)
