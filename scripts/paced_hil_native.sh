@@ -2,20 +2,26 @@
 # Paced HIL pitch test natively, across two processes, without kernel CAN.
 #
 #   bash scripts/paced_hil_native.sh DURATION_S OUT_DIR [--period S] [--rig R] [--gains G]
+#                                    [--realtime-priority N]
 #
 # Starts `wdpr-hil emulate-rig --mode paced` on a python-can `virtual` channel with a
 # python-can-remote server in the same process (bound to 127.0.0.1, on a free port), waits
 # for the server to listen, then runs `wdpr-hil pitch-test --target hil --mode paced` as a
 # second process over `--can-interface remote --can-channel ws://127.0.0.1:PORT/`, at the
 # rig's period unless --period says otherwise (--period, --rig and --gains go to both).
-# With 2 or more CPUs (and taskset) the two processes run on CPUs of their own.
+# With 2 or more CPUs (and taskset) the two processes run on CPUs of their own, and both
+# run under SCHED_FIFO at priority N (default 10; 0: normal scheduling) when `chrt -f`
+# is permitted: every thread of each process (the emulator's python-can-remote server
+# threads too), so that other jobs on those CPUs cannot delay a period; the emulator's
+# log writer process puts itself back to SCHED_IDLE.
 # Writes OUT_DIR/summary.json (with its `bus` section), OUT_DIR/run.mcap,
 # OUT_DIR/rig_emulator.mcap, OUT_DIR/emulator.log and OUT_DIR/harness.log; prints the key
 # figures.  Ends every process it started, by PID.  Exit 0 only when the run completed.
 set -euo pipefail
 
 usage() {
-    echo "usage: $0 DURATION_S OUT_DIR [--period S] [--rig R] [--gains G]" >&2
+    echo "usage: $0 DURATION_S OUT_DIR [--period S] [--rig R] [--gains G]" \
+        "[--realtime-priority N]" >&2
     exit 2
 }
 [ $# -ge 2 ] || usage
@@ -23,11 +29,16 @@ DURATION_S=$1
 OUT_DIR=$2
 shift 2
 SHARED=()
+RT_PRIORITY=10
 while [ $# -gt 0 ]; do
     case "$1" in
         --period|--rig|--gains)
             [ $# -ge 2 ] || usage
             SHARED+=("$1" "$2")
+            shift 2 ;;
+        --realtime-priority)
+            [ $# -ge 2 ] && [[ "$2" =~ ^[0-9]+$ ]] || usage
+            RT_PRIORITY=$2
             shift 2 ;;
         *) usage ;;
     esac
@@ -81,8 +92,20 @@ else
     echo "paced_hil_native: ${#CPUS[@]} CPU(s) or no taskset: processes not pinned"
 fi
 
+# SCHED_FIFO for both processes, all their threads (chrt before exec), when permitted
+RT=()
+if [ "$RT_PRIORITY" -gt 0 ]; then
+    if command -v chrt >/dev/null 2>&1 && chrt -f "$RT_PRIORITY" true 2>/dev/null; then
+        RT=(chrt -f "$RT_PRIORITY")
+        echo "paced_hil_native: both processes under SCHED_FIFO priority $RT_PRIORITY"
+    else
+        echo "paced_hil_native: SCHED_FIFO $RT_PRIORITY not permitted (no chrt, root or" \
+            "CAP_SYS_NICE): normal scheduling"
+    fi
+fi
+
 cd "$ROOT"
-"${EMULATOR_PIN[@]}" "${WDPR[@]}" emulate-rig --mode paced --can-interface virtual \
+"${RT[@]}" "${EMULATOR_PIN[@]}" "${WDPR[@]}" emulate-rig --mode paced --can-interface virtual \
     --can-channel "$CHANNEL" --serve-remote "127.0.0.1:$PORT" \
     --log "$OUT_DIR/rig_emulator.mcap" --once --idle-exit 30 "${SHARED[@]}" \
     >"$OUT_DIR/emulator.log" 2>&1 &
@@ -107,7 +130,7 @@ if ! (exec 3<>"/dev/tcp/127.0.0.1/$PORT") 2>/dev/null; then
     exit 1
 fi
 
-"${HARNESS_PIN[@]}" "${WDPR[@]}" pitch-test --target hil --mode paced \
+"${RT[@]}" "${HARNESS_PIN[@]}" "${WDPR[@]}" pitch-test --target hil --mode paced \
     --can-interface remote --can-channel "$URL" --duration "$DURATION_S" \
     --out "$OUT_DIR" --quiet --no-report "${SHARED[@]}" \
     >"$OUT_DIR/harness.log" 2>&1 &

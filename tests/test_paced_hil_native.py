@@ -5,9 +5,10 @@ python-can-remote server in its process (on its ``virtual`` channel, bound to
 127.0.0.1 on a free port), waits for the server to listen, runs ``wdpr-hil pitch-test
 --target hil --mode paced --can-interface remote`` as a second process, and ends
 both.  Here it runs for 3 s at 5 ms with ``designed_sampled_5ms``: a period that
-holds on a loaded 2-core machine (at 1 ms a process left unscheduled for 3 ms, a
-GIL hand-over inside the emulator, or another job on the harness's core trips the
-3-period watchdog; the figures are in docs/hil.md).
+holds on a loaded 2-core machine (at 1-2 ms a single 3-8 ms stall, which SCHED_FIFO does
+not prevent on this kernel and VM, trips the 3-period watchdog; the figures are in
+docs/hil.md). The emulator's log, written by its writer process, must be closed and
+cover the session.
 
 The tracking bounds are those of ``tests/test_hil_paced.py``, for the same reason:
 paced, the feedback is about as fresh as lock-step's most of the time, with short
@@ -99,6 +100,15 @@ def test_script_runs_paced_hil_over_python_can_remote(tmp_path):
         assert bus[key] is not None and math.isfinite(bus[key])
     assert summary["realtime_factor"] <= 1.05   # paced: never ahead of the wall clock
     assert "drives disabled by the host" in (out / "emulator.log").read_text()
+    # the emulator's log, written by its writer process, closed (summary and footer) and
+    # holding one /rig/timing row a period, enabled or not, up to the end of the session
+    rig_log_bytes = (out / "rig_emulator.mcap").read_bytes()
+    assert rig_log_bytes.endswith(b"\x89MCAP0\r\n")
+    rig_log = read_run_log(out / "rig_emulator.mcap").groups
+    status = rig_log["/rig/status"]
+    enabled = status.times_s[status.values[:, status.field_names.index("state")] == 1]
+    assert enabled[-1] - enabled[0] == pytest.approx(DURATION_S, abs=3 * PERIOD_S)
+    assert rig_log["/rig/timing"].times_s.size >= enabled.size
     # the figures the script prints at the end
     assert "deadline misses" in proc.stdout and "period jitter" in proc.stdout
     # tracking, against the simulations with the pose one and three periods late
