@@ -5,14 +5,17 @@ memory, and what is left after a SIGKILL is a run log the report reads.
   differences of the disturbance to rounding: the blocks' spacing check of np.gradient);
 - the summary judged block by block is the whole-run summary (criteria exactly; the RMS
   figures to rounding);
-- a simulation killed with SIGKILL at 5 s of a 10-s run leaves a log holding at least
-  4.8 s, judged as interrupted, that ``wdpr-hil report`` turns into a page; so does a
-  harness killed together with its log writer (a cut, footer-less file).
+- a simulation and a HIL harness (against the rig emulator over python-can-remote)
+  killed with SIGKILL at 5 s of a 10-s run each leave a log holding at least 4.8 s,
+  judged as interrupted, that ``wdpr-hil report`` turns into a page; so does a
+  harness killed together with its log writer (a cut, footer-less file);
+- the harness's memory stays flat over a 30-s run.
 """
 
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -100,8 +103,8 @@ def test_summary_judged_by_blocks_is_the_whole_run_summary(rig, pitch_run):
         assert_allclose(by_blocks["pose_error_rms"][axis], value, rtol=1e-12)
 
 
-def _start_pitch_test(out, duration_s, extra=()):
-    command = [sys.executable, "-m", "wdpr_hil.cli.app", "pitch-test", "--target", "sim",
+def _start_pitch_test(out, duration_s, extra=(), target="sim"):
+    command = [sys.executable, "-m", "wdpr_hil.cli.app", "pitch-test", "--target", target,
                "--duration", str(duration_s), "--out", str(out), "--no-report",
                "--progress-every", "0.002", *extra]
     return subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL,
@@ -159,6 +162,57 @@ def test_a_simulation_killed_at_5_s_leaves_a_log_of_at_least_4_8_s(tmp_path):
     assert record.criteria_disagreements() == []
     assert not (out / "summary.json").exists()   # the harness never got that far
     _report_reads(out, tmp_path)
+
+
+def _free_loopback_port():
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def _wait_for_listener(port, emulator, timeout_s=120.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert emulator.poll() is None, "the emulator ended before its server listened"
+        with socket.socket() as probe:
+            if probe.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.1)
+    pytest.fail(f"nothing listens on 127.0.0.1:{port}")
+
+
+def test_a_hil_harness_killed_at_5_s_leaves_a_log_of_at_least_4_8_s(tmp_path):
+    """The rig emulator and the harness as processes of their own over python-can-remote
+    on the loopback address (lock-step: no watchdog of this shared machine's scheduling
+    in the way); the harness is killed, the emulator sees its heartbeat stop."""
+    port = _free_loopback_port()
+    emulator = subprocess.Popen(
+        [sys.executable, "-m", "wdpr_hil.cli.app", "emulate-rig", "--mode", "lockstep",
+         "--can-interface", "virtual", "--can-channel", f"kill-test-{os.getpid()}",
+         "--serve-remote", f"127.0.0.1:{port}", "--log", str(tmp_path / "rig.mcap"),
+         "--once", "--idle-exit", "20"],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_for_listener(port, emulator)
+        out = tmp_path / "run"
+        harness = _start_pitch_test(out, 10, target="hil", extra=[
+            "--mode", "lockstep", "--can-interface", "remote",
+            "--can-channel", f"ws://127.0.0.1:{port}/"])
+        _, writers = _kill_at(harness, 5.0)
+        _, alive = psutil.wait_procs(writers, timeout=120)
+        assert not alive, f"log writer(s) still running: {alive}"
+        record = load_run_record(out / "run.mcap")
+        assert record.target == "hil" and record.has("/bus/link_status")
+        assert _logged_until(record) >= 4.8
+        assert record.summary["stop_reason"].startswith(
+            "interrupted: the harness process ended")
+        assert record.criteria_disagreements() == []
+        _report_reads(out, tmp_path)
+        assert emulator.wait(60) is not None   # it ends by itself: the host went silent
+    finally:
+        if emulator.poll() is None:
+            emulator.terminate()
+            emulator.wait(30)
 
 
 def test_a_log_cut_with_its_writer_is_still_a_run_log(tmp_path):

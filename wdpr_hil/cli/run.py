@@ -223,7 +223,8 @@ def run_simulation_command(args, target="sim"):
     # the log is written while the run goes on, by a process of its own
     meta, attachments = log_metadata(metadata, inputs)
     live = LiveRunLog(mcap_path, meta, attachments, rig, gains, trajectory, acceptance,
-                      duration, wire_model, target)
+                      duration, wire_model, target,
+                      paced=target == "hil" and args.mode == PACED)
     bus = None
     try:
         if target == "hil":

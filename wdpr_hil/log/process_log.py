@@ -66,7 +66,7 @@ _ORPHAN_GRACE_S = 2.0      # after the caller's death, the longest wait for its 
 
 
 @contextlib.contextmanager
-def _bare_main_module():
+def spawn_without_main():
     """Hide the caller's ``__main__`` while a spawn child starts.
 
     A spawn child runs the parent's main module again (as ``__mp_main__``) before its
@@ -145,7 +145,7 @@ class ProcessRunLog:
             target=_writer_main, name="run-log-writer", daemon=False,
             args=(self._queue, self._results, self._path, dict(metadata), log_options,
                   os.getpid()))
-        with _bare_main_module():
+        with spawn_without_main():
             self._process.start()
         try:
             self._expect(_READY, _START_TIMEOUT_S)
@@ -345,18 +345,22 @@ def _report_error(results, exc):
     results.put((_ERROR, _picklable(exc)))
 
 
-def _lower_priority():
-    """``os.nice(10)``, and the SCHED_IDLE policy where there is one.
+def lower_priority(idle=True):
+    """Put the calling process below the control loops: ``os.nice(10)``, and with
+    ``idle`` the SCHED_IDLE policy where there is one.
 
     Under Linux's EEVDF scheduler a nice-10 process that is running keeps its CPU until
     its time slice ends (up to about 3 ms) when a nice-0 one wakes on that CPU; a
     SCHED_IDLE process is preempted at once.  Measured on the rig emulator's CPU at 1 kHz
     with a writer at nice 10 only: every batch (about 4 ms of encoding) delayed the
-    emulator's next period by 1-5 ms.
+    emulator's next period by 1-5 ms.  But on a machine busy with other work a
+    SCHED_IDLE process starves: a writer that must keep up with a run going as fast as
+    it can (a simulation) stays at nice 10 only (``idle`` False).
     """
     os.nice(10)
-    with contextlib.suppress(AttributeError, OSError):
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    if idle:
+        with contextlib.suppress(AttributeError, OSError):
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
 
 
 def _writer_main(requests, results, path, metadata, log_options, parent_pid):
@@ -366,7 +370,7 @@ def _writer_main(requests, results, path, metadata, log_options, parent_pid):
     is no longer ``parent_pid``); either way every row received is written and the file
     closed.  Exit code 0 on success, 1 after a failure (reported on ``results`` first).
     """
-    _lower_priority()
+    lower_priority()
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # a Ctrl-C ends the caller, which ends us
     try:
         log = IncrementalRunLog(path, metadata, **log_options)

@@ -18,7 +18,8 @@ Parent side: :class:`LiveRunLog`.  The writer:
   writer even when the writing lags;
 - when the run's process ends without finishing the log (SIGKILL, a crash), writes
   everything it received, judges it, records how the run ended and closes the file;
-- runs only when the loop leaves the CPU idle (``SCHED_IDLE``).
+- runs below the loop: at ``SCHED_IDLE`` for paced runs, at a high niceness for runs
+  that go as fast as they can.
 
 The derived topics of a block need the samples on both sides of it (the disturbance of
 eq. 17 takes X_ddot by central differences), so the writer holds the last sample of each
@@ -37,6 +38,7 @@ import time
 
 import numpy as np
 
+from wdpr_hil.log.process_log import lower_priority, spawn_without_main
 from wdpr_hil.runs.outputs import signal_groups
 from wdpr_hil.runs.summary import SummaryAccumulator
 
@@ -44,8 +46,6 @@ from wdpr_hil.runs.summary import SummaryAccumulator
 BLOCK_S = 0.1
 # Thread switch interval of the writer process, s.
 DRAIN_SWITCH_INTERVAL_S = 0.0005
-# Niceness of the writer where SCHED_IDLE is not available.
-WRITER_NICENESS = 10
 # Buffer of the pipe that carries the blocks, bytes (Linux's default unprivileged
 # maximum, /proc/sys/fs/pipe-max-size; ten blocks of a 1-kHz run).
 PIPE_BYTES = 1 << 20
@@ -129,10 +129,13 @@ class LiveRunLog:
         The run's planned duration, s.
     wire_model, target : str
         As ``summarize`` takes them.
+    paced : bool
+        The run keeps to the wall clock: the writer then runs at SCHED_IDLE, else at
+        a high niceness only (see :func:`wdpr_hil.log.process_log.lower_priority`).
     """
 
     def __init__(self, path, metadata, attachments, rig, gains, trajectory, acceptance,
-                 duration_s, wire_model, target):
+                 duration_s, wire_model, target, paced=False):
         context = multiprocessing.get_context("spawn")
         inbox_reader, self._inbox = context.Pipe(duplex=False)
         self._replies, outbox_writer = context.Pipe(duplex=False)
@@ -140,8 +143,9 @@ class LiveRunLog:
         self._process = context.Process(
             target=_writer_main, name="wdpr-hil-log", daemon=False,
             args=(inbox_reader, outbox_writer, self._path, metadata, attachments, rig,
-                  gains, trajectory, acceptance, duration_s, wire_model, target))
-        self._process.start()
+                  gains, trajectory, acceptance, duration_s, wire_model, target, paced))
+        with spawn_without_main():    # the child needs none of the caller's imports
+            self._process.start()
         inbox_reader.close()       # only the writer reads: our death is its end of file
         outbox_writer.close()
         _enlarge_pipe(self._inbox.fileno())
@@ -213,18 +217,6 @@ class LiveRunLog:
                 return reply[1]
 
 
-def _yield_to_the_loop():
-    """Run the writer only where the control loop leaves the CPU idle: Linux's
-    SCHED_IDLE class (a waking loop preempts it at once, with no wake-up granularity),
-    else a high niceness.  The writer keeps the CPUs it inherited (``taskset`` of the
-    command applies to it too)."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except (AttributeError, OSError):
-        with contextlib.suppress(OSError):
-            os.nice(WRITER_NICENESS)
-
-
 def _enlarge_pipe(fd):
     """Give the pipe ``fd`` a buffer of :data:`PIPE_BYTES` where Linux allows it (a
     smaller pipe only makes a send wait for the writer's drain thread more often)."""
@@ -252,14 +244,14 @@ def _drain(inbox, items):
 
 
 def _writer_main(inbox, outbox, path, metadata, attachments, rig, gains, trajectory,
-                 acceptance, duration_s, wire_model, target):
+                 acceptance, duration_s, wire_model, target, idle_priority):
     """The writer process (see the module docstring)."""
     import json
 
     from wdpr_hil.json_values import json_safe
     from wdpr_hil.log.mcap_log import IncrementalRunLog
 
-    _yield_to_the_loop()
+    lower_priority(idle=idle_priority)
     # the drain thread takes the GIL from the encoding sooner (default 5 ms), so a
     # full pipe holds the run's process up for less
     sys.setswitchinterval(DRAIN_SWITCH_INTERVAL_S)
