@@ -40,6 +40,7 @@ class PoseSensor(LeafSystem):
         self._sigma = np.array([c.position_noise_m] * 3 + [c.attitude_noise_rad] * 3)
         self._seed = int(c.seed)
         self._latency = int(c.latency_periods)
+        self._recent_noise = {}   # k -> noise of sample k (see _noise)
         self.pose_input = self.DeclareVectorInputPort("pose", 6)
         self.pose_rate_input = self.DeclareVectorInputPort("pose_rate", 6)
         tickets = {self.pose_input.ticket(), self.pose_rate_input.ticket(), self.time_ticket()}
@@ -51,9 +52,17 @@ class PoseSensor(LeafSystem):
             "measured_state", 12, self._calc_measured_state, prerequisites_of_calc=tickets)
 
     def _noise(self, k):
+        """Pose noise (6,) m, rad of sample k, a pure function of (seed, k).  The last
+        two samples' noises are memoised (a cache, not state: each period needs the
+        noise of k and of k - 1, and the next period the noise of k again)."""
         if not np.any(self._sigma > 0) or k < 0:
             return np.zeros(6)
-        return np.random.default_rng([self._seed, k]).normal(0.0, 1.0, 6) * self._sigma
+        cached = self._recent_noise.get(k)
+        if cached is None:
+            cached = np.random.default_rng([self._seed, k]).normal(0.0, 1.0, 6) * self._sigma
+            self._recent_noise = {j: v for j, v in self._recent_noise.items() if j == k - 1}
+            self._recent_noise[k] = cached
+        return cached.copy()
 
     def _true_state(self, context):
         return np.concatenate([self.pose_input.Eval(context), self.pose_rate_input.Eval(context)])

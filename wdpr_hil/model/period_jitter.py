@@ -43,5 +43,6 @@ class PeriodJitter:
         that the instants stay in order.  j_k = 0 for k <= 0 (the run starts on time)."""
         if not self.active or k <= 0:
             return 0.0
-        j = self.std_s * np.random.default_rng([self.seed, k]).standard_normal()
-        return float(np.clip(j, -0.5 * period_s, 0.5 * period_s))
+        j = float(self.std_s * np.random.default_rng([self.seed, k]).standard_normal())
+        # np.clip's value for a finite float, at a tenth of its cost on a scalar
+        return min(max(j, -0.5 * period_s), 0.5 * period_s)
