@@ -3,8 +3,9 @@
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from wdpr_hil.model.drive_electronics import (encoder_counts, encoder_velocity,
-                                              saturated_torque, torque_loop_response)
+from wdpr_hil.model.drive_electronics import (encoder_angle, encoder_counts,
+                                              encoder_velocity, saturated_torque,
+                                              torque_loop_response)
 
 
 class MotorDrives(LeafSystem):
@@ -63,12 +64,18 @@ class MotorDrives(LeafSystem):
         """Torque clipped at the peak torque, N m."""
         return saturated_torque(np.asarray(torque, dtype=float), self._peak)
 
+    @property
+    def rad_per_count(self):
+        """The encoders' resolution, rad."""
+        return self._rad_per_count
+
     def encoder_angle(self, rotor_angle):
         """Encoder angles, rad, of true rotor angles ``rotor_angle`` (rad, any shape):
         the rotor angle rounded to whole counts.  The ``motor_angle`` port computes
-        this; runs that log the true angles apply it afterwards instead, so that no
-        Python calc runs each period for the log alone."""
-        return np.round(rotor_angle / self._rad_per_count) * self._rad_per_count
+        this; runs that log the true angles apply it afterwards instead
+        (:class:`wdpr_hil.log.block_layout.BlockLayout`), so that no Python calc runs
+        each period for the log alone."""
+        return encoder_angle(rotor_angle, self._rad_per_count)
 
     def _calc_applied_torque(self, context, output):
         start = context.get_discrete_state().value(self._torque_index)

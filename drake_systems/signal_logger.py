@@ -40,15 +40,22 @@ class SignalLogger:
 
     def take(self, context):
         """Like :meth:`read`, then clear the sink's log (it keeps its capacity)."""
+        times, data = self.take_raw(context)
+        return times, self.split(data)
+
+    def take_raw(self, context):
+        """(times (n,) s, data (n, width)) the sink holds, muxed; then clear its log."""
         log = self.sink.FindMutableLog(context)
-        times, signals = self._split(log)
+        times, data = np.array(log.sample_times()), np.array(log.data()).T
         log.Clear()
-        return times, signals
+        return times, data
+
+    def split(self, data):
+        """{name: (n, k) array} of muxed samples ``data`` (n, width)."""
+        return {name: data[:, columns].copy() for name, columns in self.layout.items()}
 
     def _split(self, log):
-        times = np.array(log.sample_times())
-        data = np.array(log.data()).T          # (n, total width), one copy
-        return times, {name: data[:, columns].copy() for name, columns in self.layout.items()}
+        return np.array(log.sample_times()), self.split(np.array(log.data()).T)
 
 
 def add_signal_logger(builder, ports, period_s, name="signal_log"):

@@ -12,6 +12,7 @@ from drake_systems.motor_drives import MotorDrives
 from drake_systems.pose_sensor import add_pose_sensor
 from drake_systems.signal_logger import add_signal_logger
 from drake_systems.trajectory_source import DesiredTrajectorySource
+from wdpr_hil.log.block_layout import BlockLayout
 from wdpr_hil.model.kinematics import wire_jacobian
 from wdpr_hil.model.tension_distribution import distribute_tensions
 
@@ -35,11 +36,19 @@ class SimulationDiagram:
     controller: object
     logger: object  # drake_systems.signal_logger.SignalLogger
 
+    @property
+    def block_layout(self):
+        """The :class:`wdpr_hil.log.block_layout.BlockLayout` of the logger's blocks:
+        its columns, and ``motor_angle`` (the encoder angles) derived from the logged
+        true rotor angles with the drives' resolution (no Python calc runs each period
+        for them)."""
+        return BlockLayout(columns=dict(self.logger.layout),
+                           encoder_rad_per_count=self.drives.rad_per_count)
+
     def signals(self, times, logged):
         """The signal groups of a run from what the logger held (``SignalLogger.read``
-        or ``take``): ``logged`` plus ``motor_angle``, the encoder angles, which the
-        drives' quantisation gives from the logged true rotor angles (no Python calc
-        runs each period for them).  Returns (times, {name: (n, k) array})."""
+        or ``take``): ``logged`` plus the derived ``motor_angle``.  Returns
+        (times, {name: (n, k) array})."""
         out = dict(logged)
         out["motor_angle"] = self.drives.encoder_angle(logged["motor_angle_true"])
         return times, out

@@ -239,9 +239,10 @@ def test_a_log_cut_with_its_writer_is_still_a_run_log(tmp_path):
 
 
 def test_the_harness_memory_stays_flat_while_its_log_grows(tmp_path):
-    """A 30-s simulation: from 5 s of run time on, the harness's RSS stays within 15 MB
-    (it keeps one block, not the run; before the live log it grew by about 13.5 MB a
-    simulated second, 340 MB over those 25 s)."""
+    """A 30-s simulation: from 5 s of run time on, the harness's own memory (its unique
+    set size: not the ring it shares with its writer, whose size is fixed) stays within
+    15 MB (it keeps one block, not the run; before the live log its RSS grew by about
+    13.5 MB a simulated second, 340 MB over those 25 s)."""
     out = tmp_path / "run"
     process = _start_pitch_test(out, 30)
     harness = psutil.Process(process.pid)
@@ -261,7 +262,7 @@ def test_the_harness_memory_stays_flat_while_its_log_grows(tmp_path):
     samples = []
     while process.poll() is None:
         try:
-            samples.append((run_time[0], harness.memory_info().rss / 1e6))
+            samples.append((run_time[0], harness.memory_full_info().uss / 1e6))
         except psutil.NoSuchProcess:
             break
         time.sleep(0.01)

@@ -40,3 +40,10 @@ def encoder_velocity(rotor_angle, previous_counts, rad_per_count, period_s):
     period ``period_s`` (s)."""
     return (encoder_counts(rotor_angle, rad_per_count) - previous_counts) * rad_per_count \
         / period_s
+
+
+def encoder_angle(rotor_angle, rad_per_count):
+    """Encoder angles, rad, of true rotor angles ``rotor_angle`` (rad, any shape): the
+    angle rounded to whole counts of ``rad_per_count`` rad (numpy: it runs on whole
+    blocks of samples)."""
+    return np.round(rotor_angle / rad_per_count) * rad_per_count

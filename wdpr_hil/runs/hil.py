@@ -24,6 +24,7 @@ from wdpr_hil.can.bus_load import bus_load_for_rig, require_bus_capacity
 from wdpr_hil.can.protocol import ImacProtocol, heartbeat_identity
 from wdpr_hil.can.host_link import LOCKSTEP, HostLink, RigLinkError, fault_name, open_bus
 from wdpr_hil.model.pose_estimation import EncoderPoseEstimator
+from wdpr_hil.log.block_layout import BlockLayout
 from wdpr_hil.runs.simulation import (BlockCollector, RunResult, advance_with_checks,
                                       divergence_reason)
 
@@ -102,14 +103,6 @@ def freeze_heap():
     gc.freeze()
 
 
-def hil_signals(signals):
-    """Add the names the summary and the log use (pose, pose_rate) to HIL signals."""
-    out = dict(signals)
-    out["pose"] = signals["measured_state"][:, :6]
-    out["pose_rate"] = signals["measured_state"][:, 6:]
-    return out
-
-
 def bus_statistics(link, settings, rig, load_report):
     """The bus figures of a run for ``summary.json``."""
     stats = link.stats.as_dict(rig.period_s)
@@ -175,10 +168,12 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
                 X = bridge.measured_state_output.Eval(bridge_context)[:6]
                 return divergence_reason(X, trajectory.evaluate(t)[0], acceptance)
 
+            layout = BlockLayout(columns=dict(logger.layout), pose_from_measured_state=True)
+
             def drain(_t):
-                times, logged = logger.take(context)
+                times, data = logger.take_raw(context)
                 if len(times):
-                    deliver(times, hil_signals(logged))
+                    deliver(times, data, layout)
 
             blocks = BlockCollector() if on_block is None else None
             deliver = blocks.add if on_block is None else on_block

@@ -27,11 +27,13 @@ block back until the next block (or the end) arrives; the written values are tho
 :func:`wdpr_hil.runs.outputs.signal_groups` over the whole run.
 """
 
+import atexit
 import contextlib
-import fcntl
 import multiprocessing
 import os
+import pickle
 import queue
+import select
 import sys
 import threading
 import time
@@ -39,16 +41,19 @@ import time
 import numpy as np
 
 from wdpr_hil.log.process_log import lower_priority, spawn_without_main
+from wdpr_hil.log.shared_ring import SharedRing
 from wdpr_hil.runs.outputs import signal_groups
 from wdpr_hil.runs.summary import SummaryAccumulator
 
 # Run time between two blocks handed to the writer, s.
 BLOCK_S = 0.1
 # Thread switch interval of the writer process, s.
-DRAIN_SWITCH_INTERVAL_S = 0.0005
-# Buffer of the pipe that carries the blocks, bytes (Linux's default unprivileged
-# maximum, /proc/sys/fs/pipe-max-size; ten blocks of a 1-kHz run).
-PIPE_BYTES = 1 << 20
+DRAIN_SWITCH_INTERVAL_S = 0.0001
+# Size of the shared ring that carries the blocks, bytes: some 60 s of a 1-kHz run, so a
+# fast simulation waits for its writer only past that.
+RING_BYTES = 64 << 20
+# Longest wait of the writer for the ring between two wake-ups, s.
+_RING_POLL_S = 0.05
 # Rows of context kept for the central differences (two written, one held back).
 _CONTEXT_ROWS = 3
 
@@ -108,12 +113,14 @@ class BlockDeriver:
 class LiveRunLog:
     """The parent's end of the writer process of one run's log.
 
-    Blocks go to the writer through a one-way pipe: the parent holds only its sending
-    end, so when the parent dies the writer reads end-of-file and finishes the log.  A
-    block is in the pipe when :meth:`add_block` returns (about 0.1 ms for 0.1 s of a
-    1-kHz run), so a SIGKILL loses at most the block in progress.  The pipe is
-    enlarged to :data:`PIPE_BYTES` and the writer drains it from a thread of its own,
-    so the loop does not wait for the writer's encoding.
+    Blocks go to the writer through a ring in shared memory
+    (:class:`wdpr_hil.log.shared_ring.SharedRing`, :data:`RING_BYTES`: about a minute of
+    a 1-kHz run), each followed by a byte on a one-way pipe that wakes the writer.  The
+    parent holds only the pipe's sending end, so when it dies the writer reads
+    end-of-file, takes what the ring holds and finishes the log.  A block is in the
+    ring when :meth:`add_block` returns (a memory copy, about 0.1 ms for 0.1 s of a
+    1-kHz run), so a SIGKILL loses at most the block in progress; the loop waits for
+    the writer only when the ring is full.
 
     Parameters
     ----------
@@ -137,29 +144,37 @@ class LiveRunLog:
     def __init__(self, path, metadata, attachments, rig, gains, trajectory, acceptance,
                  duration_s, wire_model, target, paced=False):
         context = multiprocessing.get_context("spawn")
-        inbox_reader, self._inbox = context.Pipe(duplex=False)
+        doorbell_reader, self._doorbell = context.Pipe(duplex=False)
         self._replies, outbox_writer = context.Pipe(duplex=False)
         self._path = os.fspath(path)
+        self._ring = SharedRing.create(RING_BYTES)
         self._process = context.Process(
             target=_writer_main, name="wdpr-hil-log", daemon=False,
-            args=(inbox_reader, outbox_writer, self._path, metadata, attachments, rig,
-                  gains, trajectory, acceptance, duration_s, wire_model, target, paced))
+            args=(self._ring.path, doorbell_reader, outbox_writer, self._path, metadata,
+                  attachments, rig, gains, trajectory, acceptance, duration_s, wire_model,
+                  target, paced))
         with spawn_without_main():    # the child needs none of the caller's imports
             self._process.start()
-        inbox_reader.close()       # only the writer reads: our death is its end of file
+        doorbell_reader.close()    # only the writer reads: our death is its end of file
         outbox_writer.close()
-        _enlarge_pipe(self._inbox.fileno())
+        os.set_blocking(self._doorbell.fileno(), False)
         self.last_time_s = None
+        self._ended = False
+        # an interpreter that exits without close() or abandon() (an uncaught error)
+        # must not wait forever for a writer that waits for its end of file
+        atexit.register(self._end, 60.0)
 
     @property
     def pid(self):
         """Process id of the writer."""
         return self._process.pid
 
-    def add_block(self, times, signals):
-        """Hand one block of samples to the writer (it is in the pipe on return)."""
+    def add_block(self, times, data, layout):
+        """Hand one block of samples to the writer (it is in the pipe on return):
+        ``times`` (n,) s, ``data`` (n, width) the muxed samples, ``layout`` their
+        :class:`wdpr_hil.log.block_layout.BlockLayout` (the writer splits them)."""
         if len(times):
-            self._send(("block", times, signals))
+            self._send(("block", times, data, layout))
             self.last_time_s = float(times[-1])
 
     def summary(self, result, timeout_s=None, progress=sys.stderr):
@@ -187,14 +202,22 @@ class LiveRunLog:
                 os.remove(self._path)
 
     def _send(self, message):
-        try:
-            self._inbox.send(message)
-        except (BrokenPipeError, OSError):
-            pass                 # the writer is gone; _wait reports how it ended
+        if not self._process.is_alive():
+            return               # the writer is gone; _wait reports how it ended
+        self._ring.put(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
+        # a full doorbell pipe only means the writer has wake-ups pending already
+        with contextlib.suppress(BlockingIOError, BrokenPipeError, OSError):
+            os.write(self._doorbell.fileno(), b"\x01")
 
     def _end(self, timeout_s):
-        self._inbox.close()
+        if self._ended:
+            return
+        self._ended = True
+        atexit.unregister(self._end)
+        self._doorbell.close()
         self._process.join(timeout_s)
+        self._ring.unlink()       # the writer did, unless it never started
+        self._ring.close()
 
     def _wait(self, kind, timeout_s, progress):
         start = time.monotonic()
@@ -217,13 +240,6 @@ class LiveRunLog:
                 return reply[1]
 
 
-def _enlarge_pipe(fd):
-    """Give the pipe ``fd`` a buffer of :data:`PIPE_BYTES` where Linux allows it (a
-    smaller pipe only makes a send wait for the writer's drain thread more often)."""
-    with contextlib.suppress(AttributeError, OSError):
-        fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, PIPE_BYTES)
-
-
 class _Run:
     """What the writer knows of the run's end."""
 
@@ -232,19 +248,23 @@ class _Run:
         self.wall_time_s, self.stop_reason = wall_time_s, stop_reason
 
 
-def _drain(inbox, items):
-    """Move everything the run hands over into ``items`` as soon as it arrives; put
-    None there at the end of the pipe (the run's process closed it or died)."""
+def _drain(ring, doorbell, items):
+    """Move every message of the ring into ``items`` as it arrives (woken by the
+    doorbell, or every :data:`_RING_POLL_S` s); at the doorbell's end of file (the
+    run's process closed it or died) move what is left and put None."""
+    fd = doorbell.fileno()
     while True:
-        try:
-            items.put(inbox.recv())
-        except (EOFError, OSError):
+        readable, _, _ = select.select([fd], [], [], _RING_POLL_S)
+        gone = bool(readable) and os.read(fd, 65536) == b""
+        for message in ring.get_all():
+            items.put(pickle.loads(message))
+        if gone:
             items.put(None)
             return
 
 
-def _writer_main(inbox, outbox, path, metadata, attachments, rig, gains, trajectory,
-                 acceptance, duration_s, wire_model, target, idle_priority):
+def _writer_main(ring_path, doorbell, outbox, path, metadata, attachments, rig, gains,
+                 trajectory, acceptance, duration_s, wire_model, target, idle_priority):
     """The writer process (see the module docstring)."""
     import json
 
@@ -253,10 +273,13 @@ def _writer_main(inbox, outbox, path, metadata, attachments, rig, gains, traject
 
     lower_priority(idle=idle_priority)
     # the drain thread takes the GIL from the encoding sooner (default 5 ms), so a
-    # full pipe holds the run's process up for less
+    # full ring holds the run's process up for less
     sys.setswitchinterval(DRAIN_SWITCH_INTERVAL_S)
+    ring = SharedRing.open(ring_path)
+    ring.unlink()                 # the pages live as long as the two processes map them
     items = queue.Queue()
-    threading.Thread(target=_drain, args=(inbox, items), daemon=True, name="drain").start()
+    threading.Thread(target=_drain, args=(ring, doorbell, items), daemon=True,
+                     name="drain").start()
     accumulator = SummaryAccumulator(rig, acceptance)
     deriver = BlockDeriver(rig)
     registered = set()
@@ -297,7 +320,8 @@ def _writer_main(inbox, outbox, path, metadata, attachments, rig, gains, traject
                     break
                 kind = item[0]
                 if kind == "block":
-                    _, times, signals = item
+                    _, times, data, layout = item
+                    signals = layout.signals(data)
                     accumulator.add_block(times, signals)
                     write(log, deriver.add(times, signals))
                     last_t = float(times[-1])

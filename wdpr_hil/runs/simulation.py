@@ -198,11 +198,12 @@ def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="e
     ``check_every_s`` s of simulated time (see :func:`advance_with_checks`).
     ``jacobian_table`` (optional) makes the controller use the offline table.
 
-    ``on_block`` (optional): ``on_block(times, signals)`` receives what the logger
-    held every ``block_s`` s of run time and at the end, and the logger forgets it,
-    so the run's memory stays flat (a live log, :mod:`wdpr_hil.runs.live_log`); the
-    result's ``times`` and ``signals`` are then None.  Without it the blocks are
-    kept and the result holds every signal.
+    ``on_block`` (optional): ``on_block(times, data, layout)`` receives what the logger
+    held every ``block_s`` s of run time and at the end, raw (``data`` (n, width), the
+    muxed samples; ``layout`` a :class:`wdpr_hil.log.block_layout.BlockLayout`), and
+    the logger forgets it, so the run's memory stays flat (a live log,
+    :mod:`wdpr_hil.runs.live_log`); the result's ``times`` and ``signals`` are then
+    None.  Without it the blocks are kept and the result holds every signal.
     """
     sd = build_simulation_diagram(rig, gains, trajectory, wire_model, external_wrench,
                                   jacobian_table=jacobian_table, plant_rig=plant_rig,
@@ -217,10 +218,12 @@ def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="e
         X = sd.plant.pose_output.Eval(plant_context)
         return divergence_reason(X, trajectory.evaluate(t)[0], acceptance)
 
+    layout = sd.block_layout
+
     def drain(_t):
-        times, logged = sd.logger.take(context)
+        times, data = sd.logger.take_raw(context)
         if len(times):
-            deliver(*sd.signals(times, logged))
+            deliver(times, data, layout)
 
     diverged, reason, wall = advance_with_checks(simulator, duration_s, check, check_every_s,
                                                  progress, progress_every_s, initialize=True,
@@ -236,10 +239,11 @@ class BlockCollector:
     def __init__(self):
         self._times, self._signals = [], []
 
-    def add(self, times, signals):
-        """Take one block: ``times`` (n,) s and ``signals`` {name: (n, k) array}."""
+    def add(self, times, data, layout):
+        """Take one block: ``times`` (n,) s, ``data`` (n, width) the muxed samples and
+        ``layout`` their :class:`wdpr_hil.log.block_layout.BlockLayout`."""
         self._times.append(times)
-        self._signals.append(signals)
+        self._signals.append(layout.signals(data))
 
     def joined(self):
         """(times, signals) of every block, in order (empty arrays if none)."""
