@@ -26,10 +26,8 @@ from wdpr_hil.can.host_link import LOCKSTEP, HostLink, RigLinkError, fault_name,
 from wdpr_hil.model.pose_estimation import EncoderPoseEstimator
 from wdpr_hil.log.block_layout import BlockLayout
 from wdpr_hil.runs.simulation import (BlockCollector, RunResult, advance_with_checks,
-                                      divergence_reason)
-
-# Periods the Diagram runs on a scratch context before the drives are enabled.
-WARM_UP_PERIODS = 5
+                                      WARM_UP_PERIODS, divergence_reason,
+                                      warm_up_diagram)
 
 
 @dataclasses.dataclass
@@ -89,10 +87,8 @@ def warm_up(diagram, link, period_s, periods=WARM_UP_PERIODS):
     numba cache, and up to a second in a slow guest such as user-mode-linux,
     where otherwise the first control periods would miss the rig's watchdog.
     """
-    scratch = Simulator(diagram)
     with link.offline():
-        scratch.Initialize()
-        scratch.AdvanceTo(periods * period_s)
+        warm_up_diagram(diagram, period_s, periods)
 
 
 def freeze_heap():

@@ -182,6 +182,24 @@ def advance_with_checks(simulator, duration_s, check, check_every_s=0.05,
     return diverged, reason, wall
 
 
+# Periods a Diagram runs on a scratch context before a run (see warm_up_diagram).
+WARM_UP_PERIODS = 5
+
+
+def warm_up_diagram(diagram, period_s, periods=WARM_UP_PERIODS):
+    """Run ``diagram`` for ``periods`` periods of ``period_s`` s on a scratch context.
+
+    Every first call of a run (numba kernels loaded from their cache, or compiled, for
+    exactly the run's argument types; Drake's and Python's first-time paths) happens
+    here rather than in the run's first periods: some 60 ms with a warm cache, a minute
+    with an empty one.  The run's own Context is untouched (all state of the systems
+    lives in Contexts; the pose sensor's noise memo is a cache of a pure function).
+    """
+    scratch = Simulator(diagram)
+    scratch.Initialize()
+    scratch.AdvanceTo(periods * period_s)
+
+
 def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="elastic",
                    external_wrench=None, check_every_s=0.05, progress=sys.stderr,
                    progress_every_s=1.0, jacobian_table=None, plant_rig=None,
@@ -208,6 +226,7 @@ def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="e
     sd = build_simulation_diagram(rig, gains, trajectory, wire_model, external_wrench,
                                   jacobian_table=jacobian_table, plant_rig=plant_rig,
                                   period_jitter=period_jitter)
+    warm_up_diagram(sd.diagram, rig.period_s)   # the loop's wall time is the loop's
     simulator = Simulator(sd.diagram)
     context = simulator.get_mutable_context()
     plant_context = sd.plant.GetMyContextFromRoot(context)
