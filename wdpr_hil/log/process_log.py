@@ -363,6 +363,21 @@ def lower_priority(idle=True):
             os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
 
 
+def run_lowered(idle, target, payload, *args):
+    """Entry of a writer process: lower the priority first, then import and call.
+
+    Calls ``function(*args, *pickle.loads(payload))`` where ``target`` is
+    ``"package.module:function"``.  Importing that module and unpickling the payload
+    can take a second or more (numba kernels); a spawn child would otherwise do it at
+    its caller's priority, on the control loop's CPU, before its target runs.  ``args``
+    are what must travel as process arguments (pipes) and import little.
+    """
+    lower_priority(idle=idle)
+    import importlib
+    module, name = target.split(":")
+    return getattr(importlib.import_module(module), name)(*args, *pickle.loads(payload))
+
+
 def _writer_main(requests, results, path, metadata, log_options, parent_pid):
     """The writer process: open the log, write what arrives, close at the end.
 

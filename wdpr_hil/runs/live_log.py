@@ -40,10 +40,11 @@ import time
 
 import numpy as np
 
-from wdpr_hil.log.process_log import lower_priority, spawn_without_main
+from wdpr_hil.log.process_log import run_lowered, spawn_without_main
 from wdpr_hil.log.shared_ring import SharedRing
 from wdpr_hil.runs.outputs import signal_groups
-from wdpr_hil.runs.summary import SummaryAccumulator
+from wdpr_hil.runs.summary import (SummaryAccumulator, lumped_disturbance,
+                                   theoretical_motor_velocity)
 
 # Run time between two blocks handed to the writer, s.
 BLOCK_S = 0.1
@@ -139,20 +140,26 @@ class LiveRunLog:
     paced : bool
         The run keeps to the wall clock: the writer then runs at SCHED_IDLE, else at
         a high niceness only (see :func:`wdpr_hil.log.process_log.lower_priority`).
+    ready_timeout_s : float
+        Longest wait for the writer to be ready, s (it lowers its priority, imports
+        and calls its kernels once before the run starts).
     """
 
     def __init__(self, path, metadata, attachments, rig, gains, trajectory, acceptance,
-                 duration_s, wire_model, target, paced=False):
+                 duration_s, wire_model, target, paced=False, ready_timeout_s=600.0):
         context = multiprocessing.get_context("spawn")
         doorbell_reader, self._doorbell = context.Pipe(duplex=False)
         self._replies, outbox_writer = context.Pipe(duplex=False)
         self._path = os.fspath(path)
         self._ring = SharedRing.create(RING_BYTES)
+        # the pipes go as arguments (multiprocessing passes their descriptors), the rest
+        # pickled, so that the child lowers its priority before it imports anything
+        payload = pickle.dumps((metadata, attachments, rig, gains, trajectory, acceptance,
+                                duration_s, wire_model, target))
         self._process = context.Process(
-            target=_writer_main, name="wdpr-hil-log", daemon=False,
-            args=(self._ring.path, doorbell_reader, outbox_writer, self._path, metadata,
-                  attachments, rig, gains, trajectory, acceptance, duration_s, wire_model,
-                  target, paced))
+            target=run_lowered, name="wdpr-hil-log", daemon=False,
+            args=(paced, f"{__name__}:_writer_main", payload, self._ring.path,
+                  doorbell_reader, outbox_writer, self._path))
         with spawn_without_main():    # the child needs none of the caller's imports
             self._process.start()
         doorbell_reader.close()    # only the writer reads: our death is its end of file
@@ -163,6 +170,9 @@ class LiveRunLog:
         # an interpreter that exits without close() or abandon() (an uncaught error)
         # must not wait forever for a writer that waits for its end of file
         atexit.register(self._end, 60.0)
+        # the writer's imports and first kernel calls (a second or two; a minute with
+        # an empty numba cache) happen before the run, not during its first periods
+        self._wait("ready", ready_timeout_s, None)
 
     @property
     def pid(self):
@@ -263,15 +273,26 @@ def _drain(ring, doorbell, items):
             return
 
 
+def _warm_up(rig):
+    """Call the kernels the writer uses once (on the rig's home pose), so that loading
+    them happens before the run starts."""
+    home = np.concatenate([rig.home_pose, np.zeros(12)])
+    desired = np.tile(home, (_CONTEXT_ROWS, 1))
+    pose = np.tile(rig.home_pose, (_CONTEXT_ROWS, 1))
+    theoretical_motor_velocity(rig, desired)
+    lumped_disturbance(rig, np.arange(_CONTEXT_ROWS) * rig.period_s, pose,
+                       np.zeros_like(pose), np.zeros((_CONTEXT_ROWS, rig.p_PA.shape[0])))
+
+
 def _writer_main(ring_path, doorbell, outbox, path, metadata, attachments, rig, gains,
-                 trajectory, acceptance, duration_s, wire_model, target, idle_priority):
+                 trajectory, acceptance, duration_s, wire_model, target):
     """The writer process (see the module docstring)."""
     import json
 
     from wdpr_hil.json_values import json_safe
     from wdpr_hil.log.mcap_log import IncrementalRunLog
 
-    lower_priority(idle=idle_priority)
+    _warm_up(rig)
     # the drain thread takes the GIL from the encoding sooner (default 5 ms), so a
     # full ring holds the run's process up for less
     sys.setswitchinterval(DRAIN_SWITCH_INTERVAL_S)
@@ -305,6 +326,7 @@ def _writer_main(ring_path, doorbell, outbox, path, metadata, attachments, rig, 
         with IncrementalRunLog(path, metadata) as log:
             for name, data in attachments.items():
                 log.add_attachment(name, data)
+            _reply(outbox, ("ready", None))
             while True:
                 item = items.get()
                 if item is None or item[0] == "abandon":
