@@ -1,0 +1,62 @@
+"""``rigs/gains/designed_sampled_2ms.yaml`` at its period, in simulation: it tracks within
+the acceptance file's pitch bound without sensor latency, and stays stable with three
+periods of it (the longest feedback age the paced loop's 3-period watchdog lets a run
+reach), where the 1-ms designed set's drive-mode damping (0.025 N m s/rad) diverges.
+
+The period is the one the gain file is named for; it is read from the file's name, so
+this test and the file cannot drift apart."""
+
+import json
+import re
+
+import pytest
+
+from hil_support import ROOT, rig_file_variant
+from wdpr_hil.cli import app as cli
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.config.rig import load_rig
+
+GAINS_2MS = ROOT / "rigs" / "gains" / "designed_sampled_2ms.yaml"
+GAINS_1MS = ROOT / "rigs" / "gains" / "designed_sampled.yaml"
+# The simulated time of each run, s (as tests/test_hil_paced.py runs).
+DURATION_S = 4.0
+
+
+def _period_of(gains_path):
+    """The control period a gain file is named for (``..._2ms.yaml``), s."""
+    return int(re.search(r"_(\d+)ms\.yaml$", gains_path.name).group(1)) * 1e-3
+
+
+def _pitch_test(tmp_path, name, gains, periods_late):
+    out = tmp_path / name
+    out.mkdir()
+    rig = rig_file_variant(out, sensor={"latency_periods": periods_late})
+    assert cli.main(["pitch-test", "--target", "sim", "--rig", str(rig), "--gains", str(gains),
+                     "--period", repr(_period_of(GAINS_2MS)), "--duration", repr(DURATION_S),
+                     "--out", str(out / "run"), "--quiet", "--no-report"]) == 0
+    return json.loads((out / "run" / "summary.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def watchdog_periods():
+    """The sensor latency the paced loop's watchdog lets a completed run reach, periods
+    (the rig file's ``can.feedback_timeout_periods``)."""
+    return load_rig(ROOT / "rigs" / "wind_tunnel_8w.yaml").can.feedback_timeout_periods
+
+
+def test_the_2ms_set_is_the_designed_set_with_less_drive_damping():
+    two, one = load_gains(GAINS_2MS), load_gains(GAINS_1MS)
+    assert two.drive_damping_N_m_s_per_rad < one.drive_damping_N_m_s_per_rad
+
+
+def test_2ms_gains_track_at_2ms_and_hold_the_watchdogs_latency(tmp_path, watchdog_periods):
+    ideal = _pitch_test(tmp_path, "ideal", GAINS_2MS, 0)
+    assert ideal["stop_reason"] == "completed"
+    pitch = next(c for c in ideal["criteria"] if c["id"] == "pitch_error")
+    assert pitch["pass"], pitch
+    late = _pitch_test(tmp_path, "late", GAINS_2MS, watchdog_periods)
+    assert late["stop_reason"] == "completed", late["stop_reason"]
+    assert not late["diverged"]
+    # the same latency with the 1-ms set's damping: why the 2-ms file exists
+    base = _pitch_test(tmp_path, "base_late", GAINS_1MS, watchdog_periods)
+    assert base["stop_reason"].startswith("diverged"), base["stop_reason"]
