@@ -118,6 +118,9 @@ class LinkStatistics:
     periods_without_feedback: int = 0  # periods that ran on the previous feedback
     periods: int = 0
     enable_to_first_period_s: float = float("nan")  # wall time from enabled to the first command
+    loop_cpu_s: float = float("nan")  # CPU time of the harness's process while the loop ran
+    gc_collections: int = 0           # garbage-collector passes while the loop ran
+    gc_pause_max_s: float = float("nan")  # the longest of them
     # wall time between period starts: the last one, s, and |that - period| counted
     last_period_wall_s: float = float("nan")
     period_jitter: DurationHistogram = dataclasses.field(default_factory=DurationHistogram)

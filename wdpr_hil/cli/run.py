@@ -64,8 +64,9 @@ def add_hil_arguments(parser):
     parser.add_argument("--fault-seed", type=nonnegative_int, default=0,
                         help="seed of the random frame drops")
     parser.add_argument("--realtime-priority", type=nonnegative_int, default=0, metavar="N",
-                        help="HIL: run the loop under SCHED_FIFO at priority N (needs root or "
-                             "CAP_SYS_NICE; default 0: normal scheduling)")
+                        help="HIL: run the loop under SCHED_FIFO at priority N while the "
+                             "drives are enabled (needs root or CAP_SYS_NICE; default 0: "
+                             "normal scheduling)")
     parser.add_argument("--connect-timeout", type=positive_float, default=10.0,
                         help="HIL: seconds to wait for the rig to answer (default 10)")
     parser.add_argument("--force", action="store_true",
@@ -162,11 +163,10 @@ def _run_hil(args, rig, gains, trajectory, duration, acceptance, table, progress
     """The HIL run of ``pitch-test --target hil``: (RunResult, bus statistics)."""
     from wdpr_hil.can.host_link import FaultPlan
     from wdpr_hil.runs.hil import HilSettings, run_hil
-    from wdpr_hil.runs.rig_emulator import request_realtime_priority
     settings = HilSettings(interface=args.can_interface, channel=args.can_channel,
-                           mode=args.mode, connect_timeout_s=args.connect_timeout)
+                           mode=args.mode, connect_timeout_s=args.connect_timeout,
+                           realtime_priority=args.realtime_priority)
     plan = FaultPlan.parse(args.inject_fault, seed=args.fault_seed)
-    request_realtime_priority(args.realtime_priority, who="wdpr-hil")
     print(f"wdpr-hil: {trajectory.name} for {duration:g} s, rig {rig.name}, gains "
           f"{gains.name}, HIL over {settings.interface}:{settings.channel} "
           f"({settings.mode}, {rig.can.variant}, {rig.period_s * 1e3:g} ms), "

@@ -8,9 +8,12 @@ clock (``paced``) or as fast as the rig answers (``lockstep``), and always
 ends with the drives disabled, whatever stopped it.
 """
 
+import contextlib
 import dataclasses
 import gc
+import os
 import sys
+import time
 
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -40,6 +43,7 @@ class HilSettings:
     mode: str = LOCKSTEP          # "lockstep" or "paced"
     connect_timeout_s: float = 10.0
     compensate_stretch: bool = True  # wire stretch from the commanded tensions (else home's)
+    realtime_priority: int = 0    # SCHED_FIFO priority of the loop while the drives are on (0: none)
 
 
 def build_hil_diagram(rig, gains, trajectory, link, first_feedback, jacobian_table=None,
@@ -100,6 +104,82 @@ def freeze_heap():
     they stop costing milliseconds in the middle of a control period."""
     gc.collect()
     gc.freeze()
+
+
+class GcPauses:
+    """The garbage collector's passes while the block runs: how many, and the longest
+    and total pause (``gc.callbacks``).
+
+    Attributes
+    ----------
+    collections : int
+    max_s, total_s : float
+        Longest and summed pause, s.
+    """
+
+    def __init__(self):
+        self.collections = 0
+        self.max_s = 0.0
+        self.total_s = 0.0
+        self._started = None
+
+    def _callback(self, phase, _info):
+        if phase == "start":
+            self._started = time.perf_counter()
+        elif self._started is not None:
+            pause = time.perf_counter() - self._started
+            self._started = None
+            self.collections += 1
+            self.total_s += pause
+            self.max_s = max(self.max_s, pause)
+
+    def __enter__(self):
+        gc.callbacks.append(self._callback)
+        return self
+
+    def __exit__(self, *_):
+        gc.callbacks.remove(self._callback)
+
+
+@contextlib.contextmanager
+def realtime_scheduling(priority, who="wdpr-hil", stream=sys.stderr):
+    """Run the block with the calling thread under SCHED_FIFO at ``priority``, then give
+    it back its former policy.
+
+    Only the control loop wants it: building and warming up the Diagram under SCHED_FIFO
+    starves every normal thread on a one-CPU host for as long, among them an emulator's
+    log thread, which may hold the emulator's interpreter lock (seen in
+    user-mode-linux: the emulator's loop stopped for 445 ms while the harness warmed up).
+
+    Parameters
+    ----------
+    priority : int
+        SCHED_FIFO priority, 1-99; 0 leaves the scheduling alone.
+    who : str
+        Name in the line written to ``stream`` when the system refuses (no root, no
+        CAP_SYS_NICE); the block then runs with normal scheduling.
+    stream : text stream
+
+    Yields
+    ------
+    bool
+        True when the block runs under SCHED_FIFO.
+    """
+    if priority <= 0:
+        yield False
+        return
+    try:
+        former = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as err:
+        print(f"{who}: real-time priority {priority} refused ({err}); normal scheduling",
+              file=stream)
+        yield False
+        return
+    try:
+        yield True
+    finally:
+        os.sched_setscheduler(0, *former)
 
 
 def hil_signals(signals):
@@ -164,31 +244,35 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
         warm_up(diagram, link, rig.period_s)
         freeze_heap()
         simulator.Initialize()
-        link.enable(rig.mu * T0, timeout_s=settings.connect_timeout_s)
-        simulator.ResetStatistics()  # the real-time pacing counts from here, not Initialize
-        link.start_clock()
-        try:
+        with realtime_scheduling(settings.realtime_priority):
+            link.enable(rig.mu * T0, timeout_s=settings.connect_timeout_s)
+            simulator.ResetStatistics()  # the real-time pacing counts from here
+            link.start_clock()
+            try:
 
-            def check(t):
-                if on_check is not None:
-                    on_check(t)
-                X = bridge.measured_state_output.Eval(bridge_context)[:6]
-                return divergence_reason(X, trajectory.evaluate(t)[0], acceptance)
+                def check(t):
+                    if on_check is not None:
+                        on_check(t)
+                    X = bridge.measured_state_output.Eval(bridge_context)[:6]
+                    return divergence_reason(X, trajectory.evaluate(t)[0], acceptance)
 
-            def drain(_t):
-                times, logged = logger.take(context)
-                if len(times):
-                    deliver(times, hil_signals(logged))
+                def drain(_t):
+                    times, logged = logger.take(context)
+                    if len(times):
+                        deliver(times, hil_signals(logged))
 
-            blocks = BlockCollector() if on_block is None else None
-            deliver = blocks.add if on_block is None else on_block
-            diverged, reason, wall = advance_with_checks(simulator, duration_s, check,
-                                                         progress=progress,
-                                                         progress_every_s=progress_every_s,
-                                                         drain=drain,
-                                                         drain_every_s=block_s)
-        finally:
-            link.disable()
+                blocks = BlockCollector() if on_block is None else None
+                deliver = blocks.add if on_block is None else on_block
+                cpu_start = time.process_time()
+                with GcPauses() as pauses:
+                    diverged, reason, wall = advance_with_checks(
+                        simulator, duration_s, check, progress=progress,
+                        progress_every_s=progress_every_s, drain=drain, drain_every_s=block_s)
+                link.stats.loop_cpu_s = time.process_time() - cpu_start
+                link.stats.gc_collections = pauses.collections
+                link.stats.gc_pause_max_s = pauses.max_s
+            finally:
+                link.disable()
         times, signals = (None, None) if blocks is None else blocks.joined()
         result = RunResult(times=times, signals=signals,
                            simulated_s=float(context.get_time()), wall_time_s=wall,
