@@ -45,6 +45,10 @@ depending on the hour).  So the test asserts what holds either way (paced,
 never ahead of the wall clock; the bookkeeping; a clean end with the drives off)
 and compares with the simulation when the run completes; it prints the figures.
 How well the guest keeps time is a measurement: ``benchmarks/hil_paced_period.py``.
+Measured again after the control period got cheaper (``--repeats 10``): 2 ms with
+``designed_sampled_2ms`` completed 0 of 10 runs, with SCHED_FIFO for both loops too
+(the harness's loop alone takes 1-1.5 ms of the guest's CPU a period), and 5 ms 2 of
+10; so the test stays at 5 ms.
 """
 
 import json
