@@ -11,6 +11,7 @@ import json
 import math
 import os
 import re
+import time
 from pathlib import Path
 
 import can
@@ -44,6 +45,21 @@ LOCKSTEP_WAIT_S = 2.0     # lock-step wait for a peer's frame in the run that mu
 def _groups(path):
     """Signal groups of an MCAP run log (topic -> SignalGroup)."""
     return read_run_mcap(path)[0]
+
+
+def _wait_for_closed_mcap(path, timeout_s=60.0):
+    """Wait until the MCAP file at ``path`` ends with its closing magic bytes."""
+    magic = b"\x89MCAP0\r\n"
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with open(path, "rb") as file:
+            file.seek(0, 2)
+            if file.tell() >= 2 * len(magic):
+                file.seek(-len(magic), 2)
+                if file.read() == magic:
+                    return
+        time.sleep(0.1)
+    pytest.fail(f"{path}: not closed within {timeout_s} s")
 
 
 def _criteria(summary):
@@ -366,7 +382,10 @@ def test_fault_emulator_killed_mid_run(hil_transport, tmp_path):
     assert FAULT_AT_S <= result.simulated_s <= FAULT_AT_S + 0.1
     assert not summary["pass"]
     _assert_log_complete_until(log, result, rig)
-    # the killed emulator's log is readable up to the kill
+    # the killed emulator's log is readable up to the kill, once its writer process
+    # (which outlives the emulator) has written what it was handed and closed the file;
+    # on a one-CPU host (user-mode-linux) it runs behind the loops, so wait for it
+    _wait_for_closed_mcap(rig_handle.log_path)
     assert _groups(rig_handle.log_path)["/rig/pose"].times_s[-1] >= FAULT_AT_S - 0.3
 
 

@@ -51,6 +51,7 @@ from typing import Sequence
 import numpy as np
 
 from wdpr_hil.log.mcap_log import IncrementalRunLog
+from wdpr_hil.log.shared_ring import RingChannel, receive
 
 _READY = "ready"
 _GROUP = "group"
@@ -60,6 +61,7 @@ _OK = "ok"
 _ERROR = "error"
 
 _PARENT_POLL_S = 0.1       # how often the writer looks whether its caller still lives
+_RING_BYTES = 16 << 20     # the ring of requests: some 30 s of the emulator's rows
 _START_TIMEOUT_S = 120.0   # the writer's start (spawn: a fresh interpreter and imports)
 _CLOSE_TIMEOUT_S = 120.0   # the writer's last rows and the file's summary
 _ORPHAN_GRACE_S = 2.0      # after the caller's death, the longest wait for its last rows
@@ -139,14 +141,17 @@ class ProcessRunLog:
         self._closed = False
         self._failed = False   # the writer is gone: rows are dropped until close() says so
         ctx = multiprocessing.get_context("spawn")
-        self._queue = ctx.Queue()
+        # requests go through a shared ring (what was handed over survives our death;
+        # a queue's feeder thread would lose what it had not yet pushed into its pipe)
+        self._channel = RingChannel(ctx, _RING_BYTES)
         self._results = ctx.Queue()
         self._process = ctx.Process(
             target=_writer_main, name="run-log-writer", daemon=False,
-            args=(self._queue, self._results, self._path, dict(metadata), log_options,
-                  os.getpid()))
+            args=(self._channel.ring_path, self._channel.doorbell_reader, self._results,
+                  self._path, dict(metadata), log_options, os.getpid()))
         with spawn_without_main():
             self._process.start()
+        self._channel.started()
         try:
             self._expect(_READY, _START_TIMEOUT_S)
         except BaseException:
@@ -222,7 +227,7 @@ class ProcessRunLog:
             raise RuntimeError(f"{self._path}: the log writer failed; close() says why")
         names = field_names if isinstance(field_names, str) else list(field_names)
         self._hand_over()   # rows of the groups before this one go first
-        self._queue.put((_GROUP, (topic, names, description)))
+        self._channel.send((_GROUP, (topic, names, description)))
         refused = self._expect(_GROUP, _START_TIMEOUT_S)
         if refused is not None:   # the writer's ValueError: the caller's mistake, not fatal
             exc, text = refused
@@ -287,7 +292,7 @@ class ProcessRunLog:
         if not self._process.is_alive():   # the writer died: drop, close() will raise
             self._failed = True
             return
-        self._queue.put((_ROWS, batch))
+        self._channel.send((_ROWS, batch))
 
     def close(self) -> None:
         """Hand over the last rows, wait for the writer to finish the file, end it.
@@ -306,12 +311,12 @@ class ProcessRunLog:
         try:
             if self._process.is_alive():
                 self._hand_over()
-                self._queue.put((_CLOSE, None))
+                self._channel.send((_CLOSE, None))
             self._buffers = {}   # write() now finds no topic and says the log is closed
             self._expect(_OK, _CLOSE_TIMEOUT_S)
         finally:
+            self._channel.close()
             self._end_process()
-            self._queue.close()
             self._results.close()
         if self._process.exitcode != 0:
             raise RuntimeError(f"{self._path}: the log writer exited with code "
@@ -378,7 +383,7 @@ def run_lowered(idle, target, payload, *args):
     return getattr(importlib.import_module(module), name)(*args, *pickle.loads(payload))
 
 
-def _writer_main(requests, results, path, metadata, log_options, parent_pid):
+def _writer_main(ring_path, doorbell, results, path, metadata, log_options, parent_pid):
     """The writer process: open the log, write what arrives, close at the end.
 
     The end is the caller's ``close`` request or the caller's death (``os.getppid()``
@@ -395,27 +400,9 @@ def _writer_main(requests, results, path, metadata, log_options, parent_pid):
     received = queue.SimpleQueue()
 
     def drain():
-        """Move requests out of the pipe as soon as they arrive; end after the caller's
-        close request, or after the pipe is empty once the caller has died."""
-        while True:
-            try:
-                item = requests.get(timeout=_PARENT_POLL_S)
-            except queue.Empty:
-                if os.getppid() != parent_pid:
-                    while True:   # the caller is gone: whatever it handed over is here
-                        try:
-                            received.put(requests.get(timeout=_PARENT_POLL_S))
-                        except queue.Empty:
-                            break
-                    received.put(None)
-                    return
-                continue
-            except (EOFError, OSError):
-                received.put(None)
-                return
-            received.put(item)
-            if item[0] == _CLOSE:
-                return
+        """Move requests out of the ring as soon as they arrive; at the doorbell's end of
+        file (the caller closed it, or died) whatever it handed over is here."""
+        receive(ring_path, doorbell, received.put, _PARENT_POLL_S)
 
     threading.Thread(target=drain, name="run-log-drain", daemon=True).start()
     results.put((_READY, None))

@@ -19,8 +19,11 @@ read counter.  The producer wakes the consumer with a byte on a pipe (see
 processes' memory accesses on any CPU.
 """
 
+import contextlib
 import mmap
 import os
+import pickle
+import select
 import struct
 import tempfile
 import time
@@ -139,3 +142,57 @@ class SharedRing:
         if first < length:
             data += self._map[_HEADER_BYTES:_HEADER_BYTES + length - first]
         return data
+
+
+class RingChannel:
+    """The sending end of a one-way channel to a child process: messages (pickled
+    objects) in a :class:`SharedRing`, a byte on a pipe after each to wake the child.
+
+    The child gets :attr:`ring_path` and :attr:`doorbell_reader` as process arguments
+    and reads with :func:`receive`.  The parent holds the pipe's only sending end, so
+    when the parent dies the child reads end-of-file; what the ring holds then is still
+    there for it.  Call :meth:`started` once the child runs, :meth:`close` at the end.
+    """
+
+    def __init__(self, context, capacity):
+        self.doorbell_reader, self._doorbell = context.Pipe(duplex=False)
+        self._ring = SharedRing.create(capacity)
+        self.ring_path = self._ring.path
+
+    def started(self):
+        """The child has its ends: drop ours of the pipe's reading side."""
+        self.doorbell_reader.close()
+        os.set_blocking(self._doorbell.fileno(), False)
+
+    def send(self, message, timeout_s=None):
+        """Put ``message`` (any picklable object) in the ring and ring the doorbell;
+        waits only while the ring is full (``RingFull`` after ``timeout_s``)."""
+        self._ring.put(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL), timeout_s)
+        # a full doorbell pipe only means the child has wake-ups pending already
+        with contextlib.suppress(BlockingIOError, BrokenPipeError, OSError):
+            os.write(self._doorbell.fileno(), b"\x01")
+
+    def close(self):
+        """Close the pipe (the child reads end-of-file) and free the ring here."""
+        with contextlib.suppress(OSError):
+            self._doorbell.close()
+        self._ring.unlink()       # the child did, unless it never started
+        self._ring.close()
+
+
+def receive(ring_path, doorbell, deliver, poll_s=0.05):
+    """The receiving end, in the child: open and unlink the ring, then pass every
+    message, in order, to ``deliver(message)`` as it arrives (woken by the doorbell, or
+    every ``poll_s`` s); at the doorbell's end of file pass what is left, then None,
+    and return."""
+    ring = SharedRing.open(ring_path)
+    ring.unlink()                 # the pages live as long as a process maps them
+    fd = doorbell.fileno()
+    while True:
+        readable, _, _ = select.select([fd], [], [], poll_s)
+        gone = bool(readable) and os.read(fd, 65536) == b""
+        for message in ring.get_all():
+            deliver(pickle.loads(message))
+        if gone:
+            deliver(None)
+            return

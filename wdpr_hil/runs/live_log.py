@@ -33,7 +33,6 @@ import multiprocessing
 import os
 import pickle
 import queue
-import select
 import sys
 import threading
 import time
@@ -41,7 +40,7 @@ import time
 import numpy as np
 
 from wdpr_hil.log.process_log import run_lowered, spawn_without_main
-from wdpr_hil.log.shared_ring import SharedRing
+from wdpr_hil.log.shared_ring import RingChannel, receive
 from wdpr_hil.runs.outputs import signal_groups
 from wdpr_hil.runs.summary import (SummaryAccumulator, lumped_disturbance,
                                    theoretical_motor_velocity)
@@ -148,23 +147,21 @@ class LiveRunLog:
     def __init__(self, path, metadata, attachments, rig, gains, trajectory, acceptance,
                  duration_s, wire_model, target, paced=False, ready_timeout_s=600.0):
         context = multiprocessing.get_context("spawn")
-        doorbell_reader, self._doorbell = context.Pipe(duplex=False)
+        self._channel = RingChannel(context, RING_BYTES)
         self._replies, outbox_writer = context.Pipe(duplex=False)
         self._path = os.fspath(path)
-        self._ring = SharedRing.create(RING_BYTES)
         # the pipes go as arguments (multiprocessing passes their descriptors), the rest
         # pickled, so that the child lowers its priority before it imports anything
         payload = pickle.dumps((metadata, attachments, rig, gains, trajectory, acceptance,
                                 duration_s, wire_model, target))
         self._process = context.Process(
             target=run_lowered, name="wdpr-hil-log", daemon=False,
-            args=(paced, f"{__name__}:_writer_main", payload, self._ring.path,
-                  doorbell_reader, outbox_writer, self._path))
+            args=(paced, f"{__name__}:_writer_main", payload, self._channel.ring_path,
+                  self._channel.doorbell_reader, outbox_writer, self._path))
         with spawn_without_main():    # the child needs none of the caller's imports
             self._process.start()
-        doorbell_reader.close()    # only the writer reads: our death is its end of file
+        self._channel.started()     # only the writer reads: our death is its end of file
         outbox_writer.close()
-        os.set_blocking(self._doorbell.fileno(), False)
         self.last_time_s = None
         self._ended = False
         # an interpreter that exits without close() or abandon() (an uncaught error)
@@ -214,20 +211,15 @@ class LiveRunLog:
     def _send(self, message):
         if not self._process.is_alive():
             return               # the writer is gone; _wait reports how it ended
-        self._ring.put(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
-        # a full doorbell pipe only means the writer has wake-ups pending already
-        with contextlib.suppress(BlockingIOError, BrokenPipeError, OSError):
-            os.write(self._doorbell.fileno(), b"\x01")
+        self._channel.send(message)
 
     def _end(self, timeout_s):
         if self._ended:
             return
         self._ended = True
         atexit.unregister(self._end)
-        self._doorbell.close()
+        self._channel.close()
         self._process.join(timeout_s)
-        self._ring.unlink()       # the writer did, unless it never started
-        self._ring.close()
 
     def _wait(self, kind, timeout_s, progress):
         start = time.monotonic()
@@ -258,21 +250,6 @@ class _Run:
         self.wall_time_s, self.stop_reason = wall_time_s, stop_reason
 
 
-def _drain(ring, doorbell, items):
-    """Move every message of the ring into ``items`` as it arrives (woken by the
-    doorbell, or every :data:`_RING_POLL_S` s); at the doorbell's end of file (the
-    run's process closed it or died) move what is left and put None."""
-    fd = doorbell.fileno()
-    while True:
-        readable, _, _ = select.select([fd], [], [], _RING_POLL_S)
-        gone = bool(readable) and os.read(fd, 65536) == b""
-        for message in ring.get_all():
-            items.put(pickle.loads(message))
-        if gone:
-            items.put(None)
-            return
-
-
 def _warm_up(rig):
     """Call the kernels the writer uses once (on the rig's home pose), so that loading
     them happens before the run starts."""
@@ -296,11 +273,9 @@ def _writer_main(ring_path, doorbell, outbox, path, metadata, attachments, rig, 
     # the drain thread takes the GIL from the encoding sooner (default 5 ms), so a
     # full ring holds the run's process up for less
     sys.setswitchinterval(DRAIN_SWITCH_INTERVAL_S)
-    ring = SharedRing.open(ring_path)
-    ring.unlink()                 # the pages live as long as the two processes map them
     items = queue.Queue()
-    threading.Thread(target=_drain, args=(ring, doorbell, items), daemon=True,
-                     name="drain").start()
+    threading.Thread(target=receive, args=(ring_path, doorbell, items.put, _RING_POLL_S),
+                     daemon=True, name="drain").start()
     accumulator = SummaryAccumulator(rig, acceptance)
     deriver = BlockDeriver(rig)
     registered = set()
