@@ -43,10 +43,14 @@ from wdpr_hil.runs.simulation import run_simulation
 CALLBACK_PREFIXES = ("_calc", "_advance", "_compute", "_estimate", "_shift", "_exchange")
 
 
-def per_period_cost(diagram, period_s, stretch_s=0.5, stretches=10, warm_up_s=0.2):
+def per_period_cost(sd, period_s, stretch_s=0.1, stretches=50, warm_up_s=0.2):
     """(median, min) wall time of one simulated period, s, over ``stretches`` stretches
     of ``stretch_s`` simulated s each, after ``warm_up_s`` s; with a monitor like the
-    runs' (one Python call a step)."""
+    runs' (one Python call a step).  Where the Diagram has one signal logger (this
+    version), it is emptied after each stretch, as runs do (a sink that keeps a whole
+    run grows by copying); an older version's sinks keep everything, as its runs did."""
+    diagram = sd.diagram
+    logger = getattr(sd, "logger", None)
     simulator = Simulator(diagram)
     simulator.set_monitor(lambda context: EventStatus.Succeeded())
     simulator.Initialize()
@@ -57,6 +61,8 @@ def per_period_cost(diagram, period_s, stretch_s=0.5, stretches=10, warm_up_s=0.
         start = time.perf_counter()
         simulator.AdvanceTo(t + stretch_s)
         costs.append((time.perf_counter() - start) * period_s / stretch_s)
+        if logger is not None:
+            logger.take_raw(simulator.get_context())
     return statistics.median(costs), min(costs)
 
 
@@ -189,7 +195,7 @@ def main():
     print(f"control period {rig.period_s * 1e6:.0f} us; code: {drake_systems.__file__}")
 
     sd = simulation_diagram.build_simulation_diagram(rig, gains, pitch)
-    median, best = per_period_cost(sd.diagram, rig.period_s)
+    median, best = per_period_cost(sd, rig.period_s)
     print(f"closed loop, pitch_sine: {median * 1e6:.1f} us a period (median; min "
           f"{best * 1e6:.1f}), {rig.period_s / median:.1f} x real time")
 

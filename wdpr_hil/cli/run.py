@@ -223,8 +223,7 @@ def run_simulation_command(args, target="sim"):
     # the log is written while the run goes on, by a process of its own
     meta, attachments = log_metadata(metadata, inputs)
     live = LiveRunLog(mcap_path, meta, attachments, rig, gains, trajectory, acceptance,
-                      duration, wire_model, target,
-                      paced=target == "hil" and args.mode == PACED)
+                      duration, wire_model, target)
     bus = None
     try:
         if target == "hil":

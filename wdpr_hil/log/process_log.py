@@ -358,9 +358,10 @@ def lower_priority(idle=True):
     its time slice ends (up to about 3 ms) when a nice-0 one wakes on that CPU; a
     SCHED_IDLE process is preempted at once.  Measured on the rig emulator's CPU at 1 kHz
     with a writer at nice 10 only: every batch (about 4 ms of encoding) delayed the
-    emulator's next period by 1-5 ms.  But on a machine busy with other work a
-    SCHED_IDLE process starves: a writer that must keep up with a run going as fast as
-    it can (a simulation) stays at nice 10 only (``idle`` False).
+    emulator's next period by 1-5 ms (and under ``taskset -c 0`` a nice-10 run-log
+    writer took 25-30 % of a simulation's CPU, a SCHED_IDLE one 5-10 %).  On a machine
+    busy with other work a SCHED_IDLE process starves; the writers' shared rings hold
+    tens of seconds of a run for that.
     """
     os.nice(10)
     if idle:

@@ -29,7 +29,7 @@ from wdpr_hil.can.host_link import LOCKSTEP, HostLink, RigLinkError, fault_name,
 from wdpr_hil.model.pose_estimation import EncoderPoseEstimator
 from wdpr_hil.log.block_layout import BlockLayout
 from wdpr_hil.runs.simulation import (BlockCollector, RunResult, advance_with_checks,
-                                      WARM_UP_PERIODS, divergence_reason,
+                                      WARM_UP_PERIODS, divergence_reason, freeze_heap,
                                       warm_up_diagram)
 
 
@@ -93,14 +93,6 @@ def warm_up(diagram, link, period_s, periods=WARM_UP_PERIODS):
     """
     with link.offline():
         warm_up_diagram(diagram, period_s, periods)
-
-
-def freeze_heap():
-    """Collect, then move every object alive now out of the garbage collector's reach
-    (``gc.freeze``): later collections no longer walk the large Drake / numba heap, so
-    they stop costing milliseconds in the middle of a control period."""
-    gc.collect()
-    gc.freeze()
 
 
 class GcPauses:

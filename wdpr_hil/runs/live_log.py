@@ -18,8 +18,9 @@ Parent side: :class:`LiveRunLog`.  The writer:
   writer even when the writing lags;
 - when the run's process ends without finishing the log (SIGKILL, a crash), writes
   everything it received, judges it, records how the run ended and closes the file;
-- runs below the loop: at ``SCHED_IDLE`` for paced runs, at a high niceness for runs
-  that go as fast as they can.
+- runs below the loop, at ``SCHED_IDLE`` (only where the CPUs are otherwise idle; a
+  waking loop preempts it at once): a run that goes faster than the writer fills the
+  ring and waits for it only after about a minute of run time.
 
 The derived topics of a block need the samples on both sides of it (the disturbance of
 eq. 17 takes X_ddot by central differences), so the writer holds the last sample of each
@@ -136,16 +137,13 @@ class LiveRunLog:
         The run's planned duration, s.
     wire_model, target : str
         As ``summarize`` takes them.
-    paced : bool
-        The run keeps to the wall clock: the writer then runs at SCHED_IDLE, else at
-        a high niceness only (see :func:`wdpr_hil.log.process_log.lower_priority`).
     ready_timeout_s : float
         Longest wait for the writer to be ready, s (it lowers its priority, imports
         and calls its kernels once before the run starts).
     """
 
     def __init__(self, path, metadata, attachments, rig, gains, trajectory, acceptance,
-                 duration_s, wire_model, target, paced=False, ready_timeout_s=600.0):
+                 duration_s, wire_model, target, ready_timeout_s=600.0):
         context = multiprocessing.get_context("spawn")
         self._channel = RingChannel(context, RING_BYTES)
         self._replies, outbox_writer = context.Pipe(duplex=False)
@@ -156,7 +154,7 @@ class LiveRunLog:
                                 duration_s, wire_model, target))
         self._process = context.Process(
             target=run_lowered, name="wdpr-hil-log", daemon=False,
-            args=(paced, f"{__name__}:_writer_main", payload, self._channel.ring_path,
+            args=(True, f"{__name__}:_writer_main", payload, self._channel.ring_path,
                   self._channel.doorbell_reader, outbox_writer, self._path))
         with spawn_without_main():    # the child needs none of the caller's imports
             self._process.start()

@@ -1,6 +1,7 @@
 """Run the closed-loop simulation with progress, divergence stop and no lost data."""
 
 import dataclasses
+import gc
 import math
 import sys
 import time
@@ -182,6 +183,15 @@ def advance_with_checks(simulator, duration_s, check, check_every_s=0.05,
     return diverged, reason, wall
 
 
+def freeze_heap():
+    """Collect, then move every object alive now out of the garbage collector's reach
+    (``gc.freeze``): later collections no longer walk the large Drake / numba heap, so
+    they stop costing milliseconds in the middle of a run (a HIL run's control period;
+    a simulation's realtime factor: 10-20 % with the command line's imports)."""
+    gc.collect()
+    gc.freeze()
+
+
 # Periods a Diagram runs on a scratch context before a run (see warm_up_diagram).
 WARM_UP_PERIODS = 5
 
@@ -227,6 +237,7 @@ def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="e
                                   jacobian_table=jacobian_table, plant_rig=plant_rig,
                                   period_jitter=period_jitter)
     warm_up_diagram(sd.diagram, rig.period_s)   # the loop's wall time is the loop's
+    freeze_heap()
     simulator = Simulator(sd.diagram)
     context = simulator.get_mutable_context()
     plant_context = sd.plant.GetMyContextFromRoot(context)
