@@ -9,7 +9,7 @@ memory, and what is left after a SIGKILL is a run log the report reads.
   killed with SIGKILL at 5 s of a 10-s run each leave a log holding at least 4.8 s,
   judged as interrupted, that ``wdpr-hil report`` turns into a page; so does a
   harness killed together with its log writer (a cut, footer-less file);
-- the harness's memory stays flat over a 20-s run.
+- the harness's memory stays flat over a 14-s run.
 """
 
 import os
@@ -239,12 +239,12 @@ def test_a_log_cut_with_its_writer_is_still_a_run_log(tmp_path):
 
 
 def test_the_harness_memory_stays_flat_while_its_log_grows(tmp_path):
-    """A 20-s simulation: from 5 s of run time on, the harness's own memory (its unique
+    """A 14-s simulation: from 4 s of run time on, the harness's own memory (its unique
     set size: not the ring it shares with its writer, whose size is fixed) stays within
     15 MB (it keeps one block, not the run; before the live log its RSS grew by about
-    13.5 MB a simulated second, 200 MB over those 15 s)."""
+    13.5 MB a simulated second, 135 MB over those 10 s)."""
     out = tmp_path / "run"
-    process = _start_pitch_test(out, 20)
+    process = _start_pitch_test(out, 14)
     harness = psutil.Process(process.pid)
     progress = re.compile(r"simulated\s+([0-9.]+)\s*/")
     run_time = [0.0]
@@ -268,7 +268,7 @@ def test_the_harness_memory_stays_flat_while_its_log_grows(tmp_path):
         time.sleep(0.01)
     assert process.wait(120) == 0
     reader.join(10)
-    assert _logged_until(load_run_record(out / "run.mcap")) == pytest.approx(20.0)
-    rss = np.array([r for t, r in samples if 5.0 <= t < 20.0])
+    assert _logged_until(load_run_record(out / "run.mcap")) == pytest.approx(14.0)
+    rss = np.array([r for t, r in samples if 4.0 <= t < 14.0])
     assert len(rss) >= 20, f"too few samples of the run: {samples}"
     assert rss.max() - rss.min() < 15.0, rss

@@ -400,15 +400,23 @@ def _writer_main(ring_path, doorbell, results, path, metadata, log_options, pare
         raise SystemExit(1) from None
     received = queue.SimpleQueue()
 
+    ending = threading.Event()   # the caller's close request, or its death, arrived
+
+    def take(item):
+        if item is None or item[0] == _CLOSE:
+            ending.set()
+        received.put(item)
+
     def drain():
         """Move requests out of the ring as soon as they arrive; at the doorbell's end of
         file (the caller closed it, or died) whatever it handed over is here."""
-        receive(ring_path, doorbell, received.put, _PARENT_POLL_S)
+        receive(ring_path, doorbell, take, _PARENT_POLL_S)
 
     threading.Thread(target=drain, name="run-log-drain", daemon=True).start()
     results.put((_READY, None))
     error = None
     orphaned_since = None
+    normal = False
     while True:
         try:
             item = received.get(timeout=_PARENT_POLL_S)
@@ -421,6 +429,12 @@ def _writer_main(ring_path, doorbell, results, path, metadata, log_options, pare
             if time.monotonic() - orphaned_since > _ORPHAN_GRACE_S:
                 break
             continue
+        if ending.is_set() and not normal:
+            # the caller's loop is over: leave the idle class for the rows left (a busy
+            # neighbour would starve us while the caller waits for the file)
+            normal = True
+            with contextlib.suppress(AttributeError, OSError):
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         if item is None or item[0] == _CLOSE:
             break
         kind, payload = item
@@ -434,8 +448,7 @@ def _writer_main(ring_path, doorbell, results, path, metadata, log_options, pare
         elif kind == _ROWS and error is None:
             try:
                 for topic, times, values in payload:
-                    for t, row in zip(times.tolist(), values):
-                        log.write(topic, t, row)
+                    log.write_block(topic, times, values)   # encoded at once, same bytes
             except BaseException as exc:
                 error = exc   # keep draining (the caller must never block), write no more
     try:

@@ -272,7 +272,14 @@ def _writer_main(ring_path, doorbell, outbox, path, metadata, attachments, rig, 
     # full ring holds the run's process up for less
     sys.setswitchinterval(DRAIN_SWITCH_INTERVAL_S)
     items = queue.Queue()
-    threading.Thread(target=receive, args=(ring_path, doorbell, items.put, _RING_POLL_S),
+    ending = threading.Event()    # the run is over: its summary asked for, or abandoned
+
+    def take(item):
+        if item is None or item[0] in ("summary", "abandon"):
+            ending.set()
+        items.put(item)
+
+    threading.Thread(target=receive, args=(ring_path, doorbell, take, _RING_POLL_S),
                      daemon=True, name="drain").start()
     accumulator = SummaryAccumulator(rig, acceptance)
     deriver = BlockDeriver(rig)
@@ -300,8 +307,14 @@ def _writer_main(ring_path, doorbell, outbox, path, metadata, attachments, rig, 
             for name, data in attachments.items():
                 log.add_attachment(name, data)
             _reply(outbox, ("ready", None))
+            normal = False
             while True:
                 item = items.get()
+                if ending.is_set() and not normal:
+                    # the loop is over: what is left is ours, so leave the idle class
+                    # (another busy process, an emulator, would starve us meanwhile)
+                    normal = True
+                    _back_to_normal_scheduling()
                 if item is None or item[0] == "abandon":
                     write(log, deriver.finish())
                     why = ("the harness process ended" if item is None
@@ -330,6 +343,12 @@ def _writer_main(ring_path, doorbell, outbox, path, metadata, attachments, rig, 
     except Exception as err:  # reported to the parent, which names the log
         _reply(outbox, ("error", f"{path}: {type(err).__name__}: {err}"))
         raise
+
+
+def _back_to_normal_scheduling():
+    """SCHED_OTHER again (keeping the niceness): the run no longer needs the CPU."""
+    with contextlib.suppress(AttributeError, OSError):
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
 def _reply(outbox, message):
