@@ -45,14 +45,6 @@ class SimulationDiagram:
         return BlockLayout(columns=dict(self.logger.layout),
                            encoder_rad_per_count=self.drives.rad_per_count)
 
-    def signals(self, times, logged):
-        """The signal groups of a run from what the logger held (``SignalLogger.read``
-        or ``take``): ``logged`` plus the derived ``motor_angle``.  Returns
-        (times, {name: (n, k) array})."""
-        out = dict(logged)
-        out["motor_angle"] = self.drives.encoder_angle(logged["motor_angle_true"])
-        return times, out
-
 
 def add_trajectory_and_controller(builder, rig, gains, trajectory, initial_tensions,
                                   jacobian_table=None):

@@ -8,8 +8,8 @@
 - the trajectory source's calc is ``Trajectory.evaluate``, bit for bit, with and
   without fade-in;
 - the plant's packed output kernel gives the signals of the per-signal kernels;
-- the encoder angles a run derives from the logged true rotor angles are what the
-  drives' ``motor_angle`` port gives.
+- the encoder angles a run derives from the logged true rotor angles (the block
+  layout's) are what the drives' ``motor_angle`` port gives.
 
 Bit-for-bit (``assert_array_equal``) where the claim is "the same operations": the
 10-s pitch test is sensitive to one ulp (the tension distribution's ties on the
@@ -166,7 +166,8 @@ def test_run_signals_derive_the_encoder_angles(rig, gains, pitch):
     sd = build_simulation_diagram(rig, gains, pitch)
     simulator = Simulator(sd.diagram)
     simulator.AdvanceTo(0.3)
-    _, signals = sd.signals(*sd.logger.read(simulator.get_context()))
+    _, data = sd.logger.take_raw(simulator.get_context())
+    signals = sd.block_layout.signals(data)
     assert_array_equal(signals["motor_angle"],
                        sd.drives.encoder_angle(signals["motor_angle_true"]))
     # the encoder is coarser than the motion, so the derived angles are not the true ones

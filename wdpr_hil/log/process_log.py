@@ -369,6 +369,13 @@ def lower_priority(idle=True):
             os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
 
 
+def normal_scheduling():
+    """Back to SCHED_OTHER (keeping the niceness), for a writer whose caller's loop is
+    over: what is left is the writer's, and a busy neighbour would starve it."""
+    with contextlib.suppress(AttributeError, OSError):
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
 def run_lowered(idle, target, payload, *args):
     """Entry of a writer process: lower the priority first, then import and call.
 
@@ -433,8 +440,7 @@ def _writer_main(ring_path, doorbell, results, path, metadata, log_options, pare
             # the caller's loop is over: leave the idle class for the rows left (a busy
             # neighbour would starve us while the caller waits for the file)
             normal = True
-            with contextlib.suppress(AttributeError, OSError):
-                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            normal_scheduling()
         if item is None or item[0] == _CLOSE:
             break
         kind, payload = item

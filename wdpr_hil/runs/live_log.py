@@ -40,7 +40,7 @@ import time
 
 import numpy as np
 
-from wdpr_hil.log.process_log import run_lowered, spawn_without_main
+from wdpr_hil.log.process_log import normal_scheduling, run_lowered, spawn_without_main
 from wdpr_hil.log.shared_ring import RingChannel, receive
 from wdpr_hil.runs.outputs import signal_groups
 from wdpr_hil.runs.summary import (SummaryAccumulator, lumped_disturbance,
@@ -314,7 +314,7 @@ def _writer_main(ring_path, doorbell, outbox, path, metadata, attachments, rig, 
                     # the loop is over: what is left is ours, so leave the idle class
                     # (another busy process, an emulator, would starve us meanwhile)
                     normal = True
-                    _back_to_normal_scheduling()
+                    normal_scheduling()
                 if item is None or item[0] == "abandon":
                     write(log, deriver.finish())
                     why = ("the harness process ended" if item is None
@@ -343,12 +343,6 @@ def _writer_main(ring_path, doorbell, outbox, path, metadata, attachments, rig, 
     except Exception as err:  # reported to the parent, which names the log
         _reply(outbox, ("error", f"{path}: {type(err).__name__}: {err}"))
         raise
-
-
-def _back_to_normal_scheduling():
-    """SCHED_OTHER again (keeping the niceness): the run no longer needs the CPU."""
-    with contextlib.suppress(AttributeError, OSError):
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
 def _reply(outbox, message):
