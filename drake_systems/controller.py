@@ -43,21 +43,29 @@ def _raise_out_of_table(system_name, jacobian_table, X, time):
 
 
 class NonlinearDisturbanceObserver(LeafSystem):
-    """Sampled nonlinear disturbance observer of eq. (25), Q = P X_dot, K = P A^-1.
+    """Sampled nonlinear disturbance observer of eq. (25), Q = P X_dot, K = P A^-1,
+    with the on-line identification of the drives' friction from its estimate.
 
-    See :mod:`wdpr_hil.model.control_law` for the discretisation.  The estimate
-    computed at sample k is held in the Context and read by the controller at
-    sample k + 1 (one period of computation latency, as on the rig).
+    See :mod:`wdpr_hil.model.control_law` for the discretisation and
+    :func:`wdpr_hil.model.control_law.friction_identification_update` for the
+    identification.  The estimate computed at sample k is held in the Context
+    and read by the controller at sample k + 1 (one period of computation
+    latency, as on the rig); so are the friction parameters.
 
     Input ports
     -----------
     measured_state : (12,) [X; X_dot]
     motor_torque : (8,) model torque of the command applied from this sample
         to the next, N m (the controller's ``model_torque``)
+    friction_regressor : (16,) the controller's friction regressor
+        [tanh(th_r_dot / slip); th_r_dot rad/s]
 
     Output ports
     ------------
     disturbance_estimate : (6,) D_hat, N m (torque-scaled generalized force)
+    friction_parameters : (2,) identified [Coulomb level N m, viscous correction
+        N m s/rad] of the drives, starting from the gain set's
+        ``friction_compensation_N_m`` and 0
 
     ``jacobian_table`` (optional): take J and J_dot from this table of ``rig``.
     """
@@ -71,30 +79,51 @@ class NonlinearDisturbanceObserver(LeafSystem):
         self._P = np.asarray(gains.P, dtype=float)
         self._kind = (law.OBS_FORWARD if gains.observer_discretisation == "forward_euler"
                       else law.OBS_BACKWARD)
+        self._identification = (gains.friction_adaptation_rate_per_s,
+                                 gains.friction_adaptation_hold_s,
+                                 gains.friction_compensation_max_N_m,
+                                 gains.viscous_correction_max_N_m_s_per_rad,
+                                 gains.identify_viscous_friction, rig.period_s)
         self._enabled = gains.observer_enabled
+        initial = np.zeros(law.ID_STATE_SIZE)
+        initial[law.ID_PARAMS] = gains.friction_compensation_N_m
         self._z_index = self.DeclareDiscreteState(np.zeros(6))
         self._estimate_index = self.DeclareDiscreteState(np.zeros(6))
+        self._identification_index = self.DeclareDiscreteState(initial)
+        self._parameters_index = self.DeclareDiscreteState(
+            initial[law.ID_PARAMS:law.ID_PARAMS + 2])
         self.measured_state_input = self.DeclareVectorInputPort("measured_state", 12)
         self.motor_torque_input = self.DeclareVectorInputPort("motor_torque", 8)
+        self.friction_regressor_input = self.DeclareVectorInputPort("friction_regressor",
+                                                                    2 * law.NUM_DRIVES)
         self.disturbance_estimate_output = self.DeclareStateOutputPort(
             "disturbance_estimate", self._estimate_index)
+        self.friction_parameters_output = self.DeclareStateOutputPort(
+            "friction_parameters", self._parameters_index)
         if self._enabled:
             self.DeclarePeriodicDiscreteUpdateEvent(rig.period_s, 0.0, self._estimate)
 
     def _estimate(self, context, discrete_state):
         y = self.measured_state_input.Eval(context)
         tau = self.motor_torque_input.Eval(context)
-        z = context.get_discrete_state().value(self._z_index)
+        state = context.get_discrete_state()
+        z = state.value(self._z_index)
         if self._table is None:
-            D_hat, z_next = law.observer_step(z, y[:6], y[6:], tau, *self._model,
-                                              self._P, self._rig.period_s, self._kind)
+            D_hat, z_next, Phi, J = law.observer_step(
+                z, y[:6], y[6:], tau, *self._model, self._P, self._rig.period_s, self._kind)
         else:
-            D_hat, z_next, in_range = law.observer_step_tabulated(
+            D_hat, z_next, Phi, J, in_range = law.observer_step_tabulated(
                 z, y[:6], y[6:], tau, *self._model, self._P, self._rig.period_s, self._kind)
             if not in_range:
                 _raise_out_of_table(self.get_name(), self._table, y[:6], context.get_time())
+        identification = law.friction_identification_update(
+            state.value(self._identification_index), Phi, J, D_hat,
+            self.friction_regressor_input.Eval(context), *self._identification)
         discrete_state.set_value(self._estimate_index, D_hat)
         discrete_state.set_value(self._z_index, z_next)
+        discrete_state.set_value(self._identification_index, identification)
+        discrete_state.set_value(self._parameters_index,
+                                 identification[law.ID_PARAMS:law.ID_PARAMS + 2])
 
 
 class BacksteppingSmcController(LeafSystem):
@@ -108,7 +137,10 @@ class BacksteppingSmcController(LeafSystem):
     desired_state : (18,) [X_d; X_d_dot; X_d_ddot]
     measured_state : (12,) [X; X_dot]
     disturbance_estimate : (6,) D_hat, N m
-    motor_velocity : (8,) measured drive speeds, rad/s (drive-mode damping)
+    motor_velocity : (8,) measured drive speeds, rad/s (drive-mode damping and
+        joint-speed feedback)
+    friction_parameters : (2,) [Coulomb level N m, viscous correction N m s/rad]
+        of the friction compensation (the observer's identification)
 
     Output ports
     ------------
@@ -117,7 +149,10 @@ class BacksteppingSmcController(LeafSystem):
     sliding_surface : (6,) s1 = e_dot + (kappa + Gamma) e
     commanded_tension : (8,) tensions the law asks for, N
     tension_feasible : (1,) 1.0 when the tension distribution stayed in bounds
-    friction_estimate : (8,) the adapted Coulomb friction estimates, N m
+    friction_estimate : (8,) the Coulomb friction level each drive's
+        compensation uses, N m
+    friction_regressor : (16,) [tanh(th_r_dot / slip); th_r_dot rad/s], the
+        factors of the compensation (for the identification)
 
     ``jacobian_table`` (optional): take J, J_dot and (J^T)^+ from this table
     of ``rig``.
@@ -136,8 +171,7 @@ class BacksteppingSmcController(LeafSystem):
                       law.MAP_PINV if g.torque_map == "pseudo_inverse" else law.MAP_TENSION,
                       g.tension_reference_N, rig.tension_min_N, rig.tension_max_N,
                       g.friction_slip_speed_rad_s, g.drive_damping_N_m_s_per_rad,
-                      g.friction_adaptation_rate_per_s, g.friction_compensation_max_N_m,
-                      g.friction_adaptation_hold_s, rig.period_s)
+                      g.joint_speed_gain_N_m_s_per_rad)
         T0 = np.asarray(initial_tensions, dtype=float)
         self._torque_index = self.DeclareDiscreteState(rig.mu * T0)
         self._model_torque_index = self.DeclareDiscreteState(rig.mu * T0)
@@ -145,12 +179,13 @@ class BacksteppingSmcController(LeafSystem):
         self._tension_index = self.DeclareDiscreteState(T0)
         self._feasible_index = self.DeclareDiscreteState(np.ones(1))
         self._friction_index = self.DeclareDiscreteState(
-            np.full(8, g.friction_compensation_N_m))
-        self._reversal_index = self.DeclareDiscreteState(np.zeros(9))
+            np.full(law.NUM_DRIVES, g.friction_compensation_N_m))
+        self._regressor_index = self.DeclareDiscreteState(np.zeros(2 * law.NUM_DRIVES))
         self.desired_state_input = self.DeclareVectorInputPort("desired_state", 18)
         self.measured_state_input = self.DeclareVectorInputPort("measured_state", 12)
         self.disturbance_estimate_input = self.DeclareVectorInputPort("disturbance_estimate", 6)
         self.motor_velocity_input = self.DeclareVectorInputPort("motor_velocity", 8)
+        self.friction_parameters_input = self.DeclareVectorInputPort("friction_parameters", 2)
         self.motor_torque_command_output = self.DeclareStateOutputPort(
             "motor_torque_command", self._torque_index)
         self.model_torque_output = self.DeclareStateOutputPort("model_torque",
@@ -163,6 +198,8 @@ class BacksteppingSmcController(LeafSystem):
                                                                    self._feasible_index)
         self.friction_estimate_output = self.DeclareStateOutputPort("friction_estimate",
                                                                     self._friction_index)
+        self.friction_regressor_output = self.DeclareStateOutputPort("friction_regressor",
+                                                                     self._regressor_index)
         self.DeclarePeriodicDiscreteUpdateEvent(rig.period_s, 0.0, self._compute_torques)
 
     def _compute_torques(self, context, discrete_state):
@@ -170,22 +207,19 @@ class BacksteppingSmcController(LeafSystem):
         y = self.measured_state_input.Eval(context)
         D_hat = self.disturbance_estimate_input.Eval(context)
         theta_dot = self.motor_velocity_input.Eval(context)
-        state = context.get_discrete_state()
-        friction = state.value(self._friction_index)
-        reversal = state.value(self._reversal_index)
+        friction = self.friction_parameters_input.Eval(context)
         if self._table is None:
-            tau, tau_model, s1, T, feasible, friction_next, reversal_next = law.controller_step(
-                y[:6], y[6:], d[:6], d[6:12], d[12:], D_hat, theta_dot, friction, reversal,
+            tau, tau_model, s1, T, feasible, regressor = law.controller_step(
+                y[:6], y[6:], d[:6], d[6:12], d[12:], D_hat, theta_dot, friction,
                 *self._model, *self._args)
         else:
-            (tau, tau_model, s1, T, feasible, friction_next, reversal_next,
-             in_range) = law.controller_step_tabulated(
-                y[:6], y[6:], d[:6], d[6:12], d[12:], D_hat, theta_dot, friction, reversal,
-                *self._model, *self._args)
+            tau, tau_model, s1, T, feasible, regressor, in_range = \
+                law.controller_step_tabulated(y[:6], y[6:], d[:6], d[6:12], d[12:], D_hat,
+                                              theta_dot, friction, *self._model, *self._args)
             if not in_range:
                 _raise_out_of_table(self.get_name(), self._table, y[:6], context.get_time())
-        discrete_state.set_value(self._reversal_index, reversal_next)
-        discrete_state.set_value(self._friction_index, friction_next)
+        discrete_state.set_value(self._friction_index, np.full(law.NUM_DRIVES, friction[0]))
+        discrete_state.set_value(self._regressor_index, regressor)
         discrete_state.set_value(self._torque_index, tau)
         discrete_state.set_value(self._model_torque_index, tau_model)
         discrete_state.set_value(self._s1_index, s1)
@@ -214,6 +248,8 @@ def build_controller_subsystem(rig, gains, initial_tensions, jacobian_table=None
     builder.Connect(observer.disturbance_estimate_output,
                     controller.disturbance_estimate_input)
     builder.Connect(controller.model_torque_output, observer.motor_torque_input)
+    builder.Connect(controller.friction_regressor_output, observer.friction_regressor_input)
+    builder.Connect(observer.friction_parameters_output, controller.friction_parameters_input)
     builder.ExportInput(controller.desired_state_input, "desired_state")
     measured = builder.ExportInput(controller.measured_state_input, "measured_state")
     builder.ConnectInput(measured, observer.measured_state_input)

@@ -48,6 +48,10 @@ friction_adaptation_rate_per_s: 1.0
 friction_adaptation_hold_s: 0.1
 # Upper bound of the adapted friction estimates, N m (twice the datasheet-based estimate).
 friction_compensation_max_N_m: 0.02
+# Identify a viscous-friction correction too (no: the Coulomb level alone).
+identify_viscous_friction: false
+# Bound of the viscous correction, N m s/rad (unused).
+viscous_correction_max_N_m_s_per_rad: 0.0
 # Friction compensation fades below this speed, rad/s.
 friction_slip_speed_rad_s: 0.02
 # Drive-mode damping, N m s/rad (lowered from 0.025 so that 2 ms holds up to three periods of feedback latency, see the top).
@@ -56,3 +60,5 @@ drive_damping_N_m_s_per_rad: 0.01
 observer_enabled: true
 # Unconditionally stable discretisation.
 observer_discretisation: backward_euler
+# Joint-speed feedback, N m s/rad (none).
+joint_speed_gain_N_m_s_per_rad: 0.0

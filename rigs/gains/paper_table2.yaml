@@ -47,3 +47,9 @@ drive_damping_N_m_s_per_rad: 0.0
 observer_enabled: true
 # Plain Euler discretisation of the continuous eq. (25).
 observer_discretisation: forward_euler
+# Identify a viscous-friction correction too (no).
+identify_viscous_friction: false
+# Bound of the viscous correction, N m s/rad (unused).
+viscous_correction_max_N_m_s_per_rad: 0.0
+# Joint-speed feedback, N m s/rad (none).
+joint_speed_gain_N_m_s_per_rad: 0.0

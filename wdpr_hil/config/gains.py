@@ -44,6 +44,10 @@ class GainsConfig:
     friction_compensation_N_m: float = 0.0
     # Rate of the friction identification from the observer's estimate, 1/s (0: fixed estimates).
     friction_adaptation_rate_per_s: float = 0.0
+    # Identify a correction of the drives' viscous friction too (False: the Coulomb level alone).
+    identify_viscous_friction: bool = False
+    # Bound of the identified viscous correction, N m s/rad (either sign).
+    viscous_correction_max_N_m_s_per_rad: float = 0.0
     # Identification pauses this long after any drive's reference speed changes sign, s.
     friction_adaptation_hold_s: float = 0.0
     # Upper bound of the adapted friction estimates, N m.
@@ -52,6 +56,8 @@ class GainsConfig:
     friction_slip_speed_rad_s: float = 1.0
     # Drive-mode damping: torque per (rigid-model motor speed - measured speed), N m s/rad.
     drive_damping_N_m_s_per_rad: float = 0.0
+    # Joint-speed feedback: torque per (reference motor speed - measured speed), N m s/rad.
+    joint_speed_gain_N_m_s_per_rad: float = 0.0
     # Use the disturbance observer's estimate in the law.
     observer_enabled: bool = True
     # Discretisation of the observer: "forward_euler" or "backward_euler".
@@ -80,8 +86,11 @@ class Gains:
     friction_adaptation_rate_per_s: float
     friction_adaptation_hold_s: float
     friction_compensation_max_N_m: float
+    identify_viscous_friction: bool
+    viscous_correction_max_N_m_s_per_rad: float
     friction_slip_speed_rad_s: float
     drive_damping_N_m_s_per_rad: float
+    joint_speed_gain_N_m_s_per_rad: float
     observer_enabled: bool
     observer_discretisation: str
     config: GainsConfig
@@ -122,6 +131,9 @@ def load_gains(path) -> Gains:
                           c.friction_adaptation_rate_per_s),
                          ("friction_compensation_max_N_m", c.friction_compensation_max_N_m),
                          ("friction_adaptation_hold_s", c.friction_adaptation_hold_s),
+                         ("viscous_correction_max_N_m_s_per_rad",
+                          c.viscous_correction_max_N_m_s_per_rad),
+                         ("joint_speed_gain_N_m_s_per_rad", c.joint_speed_gain_N_m_s_per_rad),
                          ("eta", c.eta)]:
         if not np.isfinite(value) or value < 0:
             raise ConfigError(path, field, f"must be finite and >= 0, got {value}")
@@ -147,8 +159,11 @@ def load_gains(path) -> Gains:
         friction_adaptation_rate_per_s=float(c.friction_adaptation_rate_per_s),
         friction_adaptation_hold_s=float(c.friction_adaptation_hold_s),
         friction_compensation_max_N_m=float(c.friction_compensation_max_N_m),
+        identify_viscous_friction=bool(c.identify_viscous_friction),
+        viscous_correction_max_N_m_s_per_rad=float(c.viscous_correction_max_N_m_s_per_rad),
         friction_slip_speed_rad_s=float(c.friction_slip_speed_rad_s),
         drive_damping_N_m_s_per_rad=float(c.drive_damping_N_m_s_per_rad),
+        joint_speed_gain_N_m_s_per_rad=float(c.joint_speed_gain_N_m_s_per_rad),
         observer_enabled=bool(c.observer_enabled),
         observer_discretisation=_choice(path, "observer_discretisation",
                                         c.observer_discretisation, DISCRETISATIONS),

@@ -25,18 +25,16 @@ need but the printed eq. (48) omits; it is on when
   + F_fb / mu = -J^T T, solved with T in [T_min, T_max] in the null space of
   J^T; then tau = mu T + M0 th_r_ddot + C0 th_r_dot.  In the range of J^T this
   is the paper's law; it only adds pretension.  Optional drive-side terms:
-  Coulomb friction compensation f_hat_i tanh(th_r_dot_i / slip) and
+  friction compensation theta_hat[0] tanh(th_r_dot_i / slip) +
+  theta_hat[1] th_r_dot_i (Coulomb level and viscous correction, identified
+  on line from the observer: :func:`friction_identification_update`);
   drive-mode damping K_d (th_rigid_dot - th_meas_dot), th_rigid_dot =
   -(1/mu) J G X_dot, which damps the rotor-against-wire oscillation the rigid
-  model ignores.  The friction level f_hat is identified on line from the
-  observer: what the compensation leaves shows in the estimate as
-  D_hat ~ J^T tanh(th_r_dot / slip) (f - f_hat) = phi (f - f_hat) (drives of
-  one Coulomb level f), so a normalised least-mean-squares step
-  f_hat <- f_hat + h r (phi . D_hat) / (phi . phi + floor), projected onto
-  [0, f_max], converges with rate r while the drives move.  After any drive's
-  reference speed changes sign the observer still holds the old friction for
-  about its time constant, so the identification pauses for ``reversal_hold``
-  seconds.
+  model ignores; and joint-speed feedback K_v (th_r_dot - th_meas_dot), which
+  holds each drive to its reference speed at a bandwidth K_v / M0 that the
+  pose loop cannot reach (a drive that sticks at a reversal is pushed on
+  within a few periods instead of waiting for a pose error to build up),
+  clipped so that it never moves a wire's tension out of [T_min, T_max].
 
 Offline Jacobian tables
 -----------------------
@@ -77,6 +75,12 @@ SWITCH_SGN, SWITCH_BOUNDARY = 0, 1
 # not a rig parameter).
 REGRESSOR_FLOOR = 0.05
 MAP_PINV, MAP_TENSION = 0, 1
+NUM_DRIVES = 8
+# Layout of the friction identification's state (see friction_identification_update):
+# [0:2] parameters, [2:14] filtered regressor (6 x 2, row-major), [14:20] filtered
+# compensation, [20:28] signs of the reference speeds, [28] time since a reversal, s.
+ID_PARAMS, ID_PSI, ID_ZETA, ID_SIGNS, ID_SINCE = 0, 2, 14, 20, 28
+ID_STATE_SIZE = 29
 OBS_FORWARD, OBS_BACKWARD = 0, 1
 
 
@@ -94,11 +98,10 @@ def switching_term(s1, width, kind):
 
 @njit(cache=CACHE)
 def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat,
-                              theta_dot_meas, friction_comp, reversal_state, mass, I_P,
-                              weight_wrench, M0, C0, mu, vartheta, chi, K_P, use_kp,
-                              switch_kind, width, torque_map, T_ref, T_min, T_max,
-                              slip_speed, drive_damping, adaptation_rate, friction_max,
-                              reversal_hold, h):
+                              theta_dot_meas, friction_params, mass, I_P, weight_wrench, M0,
+                              C0, mu, vartheta, chi, K_P, use_kp, switch_kind, width,
+                              torque_map, T_ref, T_min, T_max, slip_speed, drive_damping,
+                              joint_speed_gain):
     """The body of the control law, given J, J_dot and (J^T)^+ at pose X.
 
     ``J`` (8, 6) is the twist Jacobian, ``Jd`` (8, 6) its time derivative
@@ -118,10 +121,11 @@ def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_ha
     F_fb = -chi * switching_term(s1, width, switch_kind) - D_hat
     if use_kp:
         F_fb -= K_P * s1
+    regressor = np.zeros(2 * NUM_DRIVES)
     if torque_map == MAP_PINV:
         F = A @ Xr_dd + B @ Xr_d - mu * weight_wrench + F_fb
         tau = -JT_pinv @ F
-        return tau, tau.copy(), s1, tau / mu, True, friction_comp.copy(), reversal_state.copy()
+        return tau, tau.copy(), s1, tau / mu, True, regressor
     JG = J @ G
     Gd = pose_rate_matrix_dot(X, Xd)
     th_r_d = -(JG @ Xr_d) / mu
@@ -131,58 +135,50 @@ def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_ha
     T, feasible = distribute_tensions(J, wrench, T_ref, T_min, T_max)
     tau_model = mu * T + M0 * th_r_dd + C0 * th_r_d
     direction = np.tanh(th_r_d / slip_speed)
-    tau = tau_model + friction_comp * direction
-    friction_next = friction_comp.copy()
-    reversal_next = reversal_state.copy()
-    signs = np.sign(th_r_d)
-    if np.any(signs != reversal_state[:8]):
-        reversal_next[8] = 0.0
-    else:
-        reversal_next[8] += h
-    reversal_next[:8] = signs
-    if adaptation_rate > 0.0 and reversal_next[8] >= reversal_hold:
-        # D_hat ~ phi (f - f_hat) with phi = J^T tanh(th_r_dot / slip) when the drives
-        # share one Coulomb level f: normalised least-mean-squares step on f_hat.
-        phi = J.T @ direction
-        floor = REGRESSOR_FLOOR * np.sum(J * J)
-        friction_next += h * adaptation_rate * (phi @ D_hat) / (phi @ phi + floor)
-        friction_next = np.minimum(friction_max, np.maximum(0.0, friction_next))
+    regressor[:NUM_DRIVES] = direction
+    regressor[NUM_DRIVES:] = th_r_d
+    tau = tau_model + friction_params[0] * direction + friction_params[1] * th_r_d
     if drive_damping > 0.0:
         th_rigid_d = -(JG @ Xd) / mu
         tau += drive_damping * (th_rigid_d - theta_dot_meas)
-    return tau, tau_model, s1, T, feasible, friction_next, reversal_next
+    if joint_speed_gain > 0.0:
+        # clipped so that it never asks a wire for less than T_min or more than T_max
+        # beyond the distribution's tension (a drive that lags its reference at the start
+        # of an abrupt trajectory would otherwise pull its wire slack)
+        push = joint_speed_gain * (th_r_d - theta_dot_meas)
+        tau += np.minimum(mu * (T_max - T), np.maximum(mu * (T_min - T), push))
+    return tau, tau_model, s1, T, feasible, regressor
 
 
 @njit(cache=CACHE)
-def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_comp,
-                    reversal_state, p_PA, p_WB, mass, I_P, weight_wrench, M0, C0, mu,
-                    vartheta, chi, K_P, use_kp, switch_kind, width, torque_map,
-                    T_ref, T_min, T_max, slip_speed, drive_damping,
-                    adaptation_rate, friction_max, reversal_hold, h):
+def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_params,
+                    p_PA, p_WB, mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi, K_P,
+                    use_kp, switch_kind, width, torque_map, T_ref, T_min, T_max, slip_speed,
+                    drive_damping, joint_speed_gain):
     """One sample of the control law.
 
     Parameters are the measured pose X and pose rate Xd (m, rad, m/s, rad/s),
     the desired pose and its two derivatives, the observer estimate D_hat
-    (N m), the drives' measured speeds (rad/s), the current per-drive
-    Coulomb friction estimates (8,) N m, the reversal state (9,) of the
-    friction identification ([sign of each drive's reference speed at the last
-    sample, time since any of them changed sign in s]), the nominal model and
-    gains, and the control period h (s).
+    (N m), the drives' measured speeds (rad/s), the identified friction
+    parameters (2,) [Coulomb level N m, viscous correction N m s/rad] (see
+    :func:`friction_identification_update`), the nominal model and the gains.
 
     Returns
     -------
     tau : (8,) motor torque command, N m (positive reels in)
     tau_model : (8,) the part of tau that the rigid model explains
-        (-J^T tau_model = F); the drive-side friction compensation and
-        drive-mode damping are left out, so the observer, which is fed
-        tau_model, estimates the friction the compensation leaves and does
-        not count the compensation twice
+        (-J^T tau_model = F); the drive-side friction compensation, drive-mode
+        damping and joint-speed feedback are left out, so the observer, which
+        is fed tau_model, estimates the friction the compensation leaves and
+        does not count the compensation twice
     s1 : (6,) switching function
     T_cmd : (8,) wire tensions the law asks for, N (NaN-free; the
         pseudo-inverse map reports mu^-1 tau, the rigid-model tension)
     feasible : bool, tension distribution found T within bounds
-    friction_next : (8,) friction estimates for the next sample, N m
-    reversal_next : (9,) reversal state for the next sample
+    regressor : (16,) the friction compensation's regressor per drive,
+        [tanh(theta_r_dot / slip) (8,); theta_r_dot (8,) rad/s]: the torque
+        it adds is friction_params[0] * first + friction_params[1] * second
+        (zeros for the pseudo-inverse map, which compensates no friction)
     """
     J, Jd, _ = jacobian_and_rate(p_PA, p_WB, X, Xd)
     if torque_map == MAP_PINV:
@@ -192,26 +188,24 @@ def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, frictio
         # that JT_pinv has one array type (a mixed layout would change the BLAS path)
         JT_pinv = np.asfortranarray(np.empty((0, 0)))
     return control_law_from_jacobian(
-        J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_comp,
-        reversal_state, mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi, K_P, use_kp,
-        switch_kind, width, torque_map, T_ref, T_min, T_max, slip_speed, drive_damping,
-        adaptation_rate, friction_max, reversal_hold, h)
+        J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_params,
+        mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi, K_P, use_kp, switch_kind, width,
+        torque_map, T_ref, T_min, T_max, slip_speed, drive_damping, joint_speed_gain)
 
 
 @njit(cache=CACHE)
 def controller_step_tabulated(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas,
-                              friction_comp, reversal_state, axes, grid_min, grid_step,
-                              n_points, interpolation, lower, upper, J_tab, dJ_tab,
-                              JTpinv_tab, dJTpinv_tab, mass, I_P, weight_wrench, M0, C0, mu,
-                              vartheta, chi, K_P, use_kp, switch_kind, width, torque_map,
-                              T_ref, T_min, T_max, slip_speed, drive_damping,
-                              adaptation_rate, friction_max, reversal_hold, h):
+                              friction_params, axes, grid_min, grid_step, n_points,
+                              interpolation, lower, upper, J_tab, dJ_tab, JTpinv_tab,
+                              dJTpinv_tab, mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi,
+                              K_P, use_kp, switch_kind, width, torque_map, T_ref, T_min, T_max,
+                              slip_speed, drive_damping, joint_speed_gain):
     """:func:`controller_step` with J, J_dot and (J^T)^+ from a Jacobian table.
 
     The table arguments (``axes`` ... ``dJTpinv_tab``) are those of
     :func:`wdpr_hil.model.jacobian_tables.jacobian_table_lookup`, in that order
     (``JacobianTable.kernel_args()``); they replace p_PA and p_WB.  Returns
-    the seven results of :func:`controller_step` and ``in_range`` (bool):
+    the six results of :func:`controller_step` and ``in_range`` (bool):
     False when the pose left the table's bounds, in which case the results
     were computed at the pose clamped into the table and must not be used
     (the caller raises).
@@ -219,12 +213,11 @@ def controller_step_tabulated(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_mea
     J, Jd, JT_pinv, in_range = jacobian_table_lookup(
         X, Xd, axes, grid_min, grid_step, n_points, interpolation, lower, upper,
         J_tab, dJ_tab, JTpinv_tab, dJTpinv_tab)
-    tau, tau_model, s1, T, feasible, friction_next, reversal_next = control_law_from_jacobian(
-        J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_comp,
-        reversal_state, mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi, K_P, use_kp,
-        switch_kind, width, torque_map, T_ref, T_min, T_max, slip_speed, drive_damping,
-        adaptation_rate, friction_max, reversal_hold, h)
-    return tau, tau_model, s1, T, feasible, friction_next, reversal_next, in_range
+    tau, tau_model, s1, T, feasible, regressor = control_law_from_jacobian(
+        J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_params,
+        mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi, K_P, use_kp, switch_kind, width,
+        torque_map, T_ref, T_min, T_max, slip_speed, drive_damping, joint_speed_gain)
+    return tau, tau_model, s1, T, feasible, regressor, in_range
 
 
 @njit(cache=CACHE)
@@ -239,23 +232,97 @@ def observer_gains(A, P, h, discretisation):
 @njit(cache=CACHE)
 def observer_update(A, B, J, z, Xd, tau, weight_wrench, mu, P, h, discretisation):
     """The observer sample given the model matrices A, B and J at the measured
-    pose: returns (D_hat_k, z_{k+1}) (see :func:`observer_step`)."""
+    pose: returns (D_hat_k, z_{k+1}, Phi_k) (see :func:`observer_step`); Phi_k
+    (6, 6) is the gain of the estimate's error map, D_hat_{k+1} = D_hat_k +
+    Phi_k (D_k - D_hat_k)."""
     Phi, L = observer_gains(A, P, h, discretisation)
     D_hat = z + L @ Xd
     w = B @ Xd - mu * weight_wrench + J.T @ tau
-    return D_hat, z + Phi @ (w - D_hat)
+    return D_hat, z + Phi @ (w - D_hat), Phi
+
+
+@njit(cache=CACHE)
+def friction_identification_update(state, Phi, J, D_hat, regressor, rate, hold,
+                                   coulomb_max, viscous_max, identify_viscous, h):
+    """One sample of the on-line friction identification; returns the next state.
+
+    The controller adds theta_hat[0] tanh(th_r_dot / slip) + theta_hat[1]
+    th_r_dot to every drive's torque (``regressor`` (16,) holds both factors,
+    see :func:`controller_step`) and feeds the observer only the model torque.
+    What the compensation leaves of the drives' true Coulomb level f_c and
+    viscous error dc therefore shows in the disturbance the observer
+    estimates, D_k = phi_k (theta - theta_hat_k) + (the rest), with
+    phi_k = J^T [tanh(th_r_dot / slip), th_r_dot] (6, 2).  The estimate
+    follows D through the observer's own error map, D_hat_{k+1} = D_hat_k +
+    Phi_k (D_k - D_hat_k) (:func:`observer_update`), so comparing D_hat with
+    phi theta directly would see the observer's lag as a parameter error
+    (an on-line identification on the raw regressor overshoots).  Instead both
+    the regressor and the applied compensation pass through the same map
+    (filtered regressor, the swapping lemma of adaptive control):
+
+        psi_{k+1} = psi_k + Phi_k (phi_k - psi_k),
+        zeta_{k+1} = zeta_k + Phi_k (phi_k theta_hat_k - zeta_k),
+
+    and y_k = D_hat_k + zeta_k = psi_k theta + (filtered rest), a linear
+    regression with no lag.  A damped Gauss-Newton step,
+    theta_hat += h rate (psi^T psi + floor I)^-1 psi^T (y - psi theta_hat),
+    projected onto [0, coulomb_max] x [-viscous_max, viscous_max], converges at
+    ``rate`` (1/s) where the motion excites both columns; the floor
+    (``REGRESSOR_FLOOR`` ||J||_F^2) stops it where it does not.  After any
+    drive's reference speed changes sign the drive sticks for a few periods
+    and tanh(...) is not its friction's direction, so the step pauses for
+    ``hold`` s (the filters keep running).  ``identify_viscous`` False keeps
+    theta_hat[1] at its initial value and steps theta_hat[0] alone.
+
+    ``state`` (ID_STATE_SIZE,) is laid out as the ``ID_*`` offsets say;
+    ``Phi`` (6, 6) and ``D_hat`` (6,) N m are the observer's of this sample,
+    ``J`` (8, 6) the Jacobian at the measured pose, ``h`` the period, s.
+    """
+    nxt = state.copy()
+    theta = state[ID_PARAMS:ID_PARAMS + 2].copy()
+    psi = state[ID_PSI:ID_ZETA].copy().reshape((6, 2))
+    zeta = state[ID_ZETA:ID_SIGNS].copy()
+    phi = np.empty((6, 2))
+    phi[:, 0] = J.T @ regressor[:NUM_DRIVES]
+    phi[:, 1] = J.T @ regressor[NUM_DRIVES:]
+    signs = np.sign(regressor[:NUM_DRIVES])
+    if np.any(signs != state[ID_SIGNS:ID_SINCE]):
+        nxt[ID_SINCE] = 0.0
+    else:
+        nxt[ID_SINCE] = state[ID_SINCE] + h
+    nxt[ID_SIGNS:ID_SINCE] = signs
+    updated = theta.copy()
+    if rate > 0.0 and nxt[ID_SINCE] >= hold:
+        residual = D_hat + zeta - psi @ theta
+        floor = REGRESSOR_FLOOR * np.sum(J * J)
+        if identify_viscous:
+            N = psi.T @ psi + floor * np.eye(2)
+            updated += h * rate * np.linalg.solve(N, psi.T @ residual)
+        else:
+            column = np.ascontiguousarray(psi[:, 0])
+            updated[0] += h * rate * (column @ residual) / (column @ column + floor)
+        updated[0] = min(coulomb_max, max(0.0, updated[0]))
+        updated[1] = min(viscous_max, max(-viscous_max, updated[1]))
+    nxt[ID_PARAMS:ID_PARAMS + 2] = updated
+    # the filters advance with the compensation applied from this sample on (theta)
+    nxt[ID_PSI:ID_ZETA] = (psi + Phi @ (phi - psi)).ravel()
+    nxt[ID_ZETA:ID_SIGNS] = zeta + Phi @ (phi @ theta - zeta)
+    return nxt
 
 
 @njit(cache=CACHE)
 def observer_step(z, X, Xd, tau, p_PA, p_WB, mass, I_P, weight_wrench, M0, C0, mu,
                   P, h, discretisation):
-    """One observer sample: returns (D_hat_k, z_{k+1}).
+    """One observer sample: returns (D_hat_k, z_{k+1}, Phi_k, J_k), the last two for
+    :func:`friction_identification_update`.
 
     ``tau`` (8,) N m is the model torque (see :func:`controller_step`) of the
     command applied from this sample to the next.
     """
     A, B, J, G = model_matrices(p_PA, p_WB, mass, I_P, M0, C0, mu, X, Xd)
-    return observer_update(A, B, J, z, Xd, tau, weight_wrench, mu, P, h, discretisation)
+    D_hat, z_next, Phi = observer_update(A, B, J, z, Xd, tau, weight_wrench, mu, P, h,
+                                         discretisation)
+    return D_hat, z_next, Phi, J
 
 
 @njit(cache=CACHE)
@@ -266,7 +333,7 @@ def observer_step_tabulated(z, X, Xd, tau, axes, grid_min, grid_step, n_points,
     """:func:`observer_step` with J and J_dot from a Jacobian table.
 
     The table arguments replace p_PA and p_WB as in
-    :func:`controller_step_tabulated`.  Returns (D_hat_k, z_{k+1}, in_range);
+    :func:`controller_step_tabulated`.  Returns (D_hat_k, z_{k+1}, Phi_k, J_k, in_range);
     when ``in_range`` is False the pose left the table and the results must
     not be used.
     """
@@ -274,6 +341,6 @@ def observer_step_tabulated(z, X, Xd, tau, axes, grid_min, grid_step, n_points,
         X, Xd, axes, grid_min, grid_step, n_points, interpolation, lower, upper,
         J_tab, dJ_tab, JTpinv_tab, dJTpinv_tab)
     A, B, J, G = model_matrices_from_jacobian(J, Jd, mass, I_P, M0, C0, mu, X, Xd)
-    D_hat, z_next = observer_update(A, B, J, z, Xd, tau, weight_wrench, mu, P, h,
-                                    discretisation)
-    return D_hat, z_next, in_range
+    D_hat, z_next, Phi = observer_update(A, B, J, z, Xd, tau, weight_wrench, mu, P, h,
+                                         discretisation)
+    return D_hat, z_next, Phi, J, in_range
