@@ -12,13 +12,14 @@ from pathlib import Path
 
 # Kinds of input file -> their folder inside the bundled rigs folder.
 BUNDLED_FOLDERS = {"rig": ".", "gains": "gains", "trajectory": "trajectories",
-                   "acceptance": "acceptance", "campaign": "campaigns"}
+                   "acceptance": "acceptance", "campaign": "campaigns", "design": "design"}
 
 DEFAULT_RIG = "wind_tunnel_8w"                   # the paper's rig (Tables 1 and 2)
 DEFAULT_GAINS = "designed_sampled"               # LMI-designed, sampled at 1 kHz
 DEFAULT_ACCEPTANCE = "paper_section6"            # the paper's Section 6 bounds
 PITCH_TRAJECTORY = "pitch_sine"                  # the single-DOF pitch test
 DEFAULT_CAMPAIGN = "wind_tunnel_8w_uncertainty"  # the rig's uncertain parameters
+DEFAULT_DESIGN_TARGETS = "sampled_loop"          # the rules of design-gains
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 

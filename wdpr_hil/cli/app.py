@@ -13,7 +13,7 @@ import sys
 import can
 
 from wdpr_hil import defaults
-from wdpr_hil.cli import (bus_load, campaign, check_trajectory, design_observer,
+from wdpr_hil.cli import (bus_load, campaign, check_trajectory, design_gains, design_observer,
                           emulate_rig, report, run, tables)
 from wdpr_hil.cli.exit_codes import (EXIT_BAD_INPUT, EXIT_BUS_OVERLOADED, EXIT_CHECK_FAILED,
                                      EXIT_RIG_LINK)
@@ -56,6 +56,9 @@ def build_parser():
                        help="solve the observer LMI (eq. 38) with a sampling constraint")
     design_observer.add_design_observer_arguments(p)
     p.set_defaults(handler=design_observer.design_observer_main)
+    p = sub.add_parser("design-gains",
+                       help="derive the whole gain set from a rig file and a trajectory")
+    design_gains.add_design_gains_arguments(p)
     return parser
 
 

@@ -1,0 +1,34 @@
+# Design targets of `wdpr-hil design-gains`: the rules that turn a rig file and a trajectory
+# into a gain set (docs/controller_design.md derives each).  Ratios and margins, not gains:
+# the gains follow from the rig's physics (rotor inertia, wire stiffness, encoder, friction).
+name: sampled_loop
+# Phase margin of each drive's joint-speed loop, deg.  The loop is the rotor inertia M0 behind
+# the loop delay 1.5 h + tau_i (sample, hold, torque loop); 40 deg leaves a gain margin of 1.8.
+joint_speed_phase_margin_deg: 40.0
+# Bandwidth of the pose error dynamics vartheta = kappa + Gamma as a fraction of the lowest
+# rotor-against-wire mode sqrt(k mu^2 / M0), 1 (a decade below the mode the rigid model ignores).
+error_bandwidth_fraction_of_drive_mode: 0.1
+# kappa's share of vartheta (Gamma gets the rest), 1 (the paper's Table 2 splits 5 : 15).
+kappa_share: 0.5
+# Bandwidth of the -K_P s1 loop (K_P = that x diag A at home) over vartheta, 1.
+sliding_bandwidth_over_error_bandwidth: 3.0
+# Largest observer bandwidth rho(P A^-1) over vartheta, 1 (the LMI of eq. 38 with this bound).
+observer_bandwidth_over_error_bandwidth: 1.5
+# eta of eq. (38) = this x the ||sym(A_dot)|| measured along the trajectory, 1.
+eta_factor: 1.1
+# Pi of eq. (34), diagonal (paper Table 2: 0.01 diag[5 7 9 8 10 15]).
+Pi: [0.05, 0.07, 0.09, 0.08, 0.10, 0.15]
+# Reference tension of the tension distribution over the rig's tension_min_N, 1.
+tension_reference_over_minimum: 2.0
+# Rate of the friction identification over the observer bandwidth, 1 (slow enough that the
+# observer's estimate has settled at the rate the parameters move).
+friction_identification_rate_over_observer_bandwidth: 0.1
+# Identification pause after a reversal, in observer time constants 1 / bandwidth, 1.
+friction_hold_observer_time_constants: 3.0
+# Bound of the identified Coulomb level over the rig file's value, 1 (campaigns draw 0.5-2x).
+friction_max_over_rig: 2.5
+# Bound of the identified viscous correction over the rig file's C0 (either sign), 1.
+viscous_correction_max_over_rig: 1.0
+# Speed below which the friction compensation fades (tanh), in encoder counts per period, 1
+# (a few counts: the speed a drive can still tell from zero).
+slip_speed_counts_per_period: 3.0

@@ -1,0 +1,72 @@
+"""Design targets of ``wdpr-hil design-gains``: schema of ``rigs/design/*.yaml``."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from wdpr_hil.config.loading import ConfigError, load_typed, require_shape
+
+
+@dataclasses.dataclass
+class DesignTargetsConfig:
+    # Name of the set of targets.
+    name: str = ""
+    # Phase margin of each drive's joint-speed loop, deg.
+    joint_speed_phase_margin_deg: float = 0.0
+    # vartheta = kappa + Gamma as a fraction of the lowest rotor-against-wire mode, 1.
+    error_bandwidth_fraction_of_drive_mode: float = 0.0
+    # kappa's share of vartheta, 1 (0 < share < 1).
+    kappa_share: float = 0.0
+    # Bandwidth of the -K_P s1 loop over vartheta, 1.
+    sliding_bandwidth_over_error_bandwidth: float = 0.0
+    # Largest observer bandwidth rho(P A^-1) over vartheta, 1.
+    observer_bandwidth_over_error_bandwidth: float = 0.0
+    # eta of eq. (38) over the value measured along the trajectory, 1 (>= 1).
+    eta_factor: float = 0.0
+    # Pi of eq. (34), diagonal (6,).
+    Pi: list[float] = dataclasses.field(default_factory=list)
+    # Reference tension of the tension distribution over the rig's tension_min_N, 1.
+    tension_reference_over_minimum: float = 0.0
+    # Rate of the friction identification over the observer bandwidth, 1.
+    friction_identification_rate_over_observer_bandwidth: float = 0.0
+    # Identification pause after a reversal, observer time constants, 1.
+    friction_hold_observer_time_constants: float = 0.0
+    # Bound of the identified Coulomb level over the rig file's value, 1 (>= 1).
+    friction_max_over_rig: float = 0.0
+    # Bound of the identified viscous correction over the rig file's C0, 1.
+    viscous_correction_max_over_rig: float = 0.0
+    # Speed where the friction compensation fades, encoder counts per period, 1.
+    slip_speed_counts_per_period: float = 0.0
+
+
+def _positive(path, field, value):
+    if not (np.isfinite(value) and value > 0):
+        raise ConfigError(path, field, f"must be finite and > 0, got {value}")
+    return float(value)
+
+
+def load_design_targets(path) -> DesignTargetsConfig:
+    """Load and validate a design-targets file; errors name the file and the field."""
+    path = Path(path)
+    c = load_typed(path, DesignTargetsConfig)
+    for field in ("error_bandwidth_fraction_of_drive_mode",
+                  "sliding_bandwidth_over_error_bandwidth",
+                  "observer_bandwidth_over_error_bandwidth", "eta_factor",
+                  "tension_reference_over_minimum",
+                  "friction_identification_rate_over_observer_bandwidth",
+                  "friction_hold_observer_time_constants", "friction_max_over_rig",
+                  "viscous_correction_max_over_rig", "slip_speed_counts_per_period"):
+        _positive(path, field, getattr(c, field))
+    if not 0 < c.joint_speed_phase_margin_deg < 90:
+        raise ConfigError(path, "joint_speed_phase_margin_deg",
+                          f"must be in (0, 90) deg, got {c.joint_speed_phase_margin_deg}")
+    if not 0 < c.kappa_share < 1:
+        raise ConfigError(path, "kappa_share", f"must be in (0, 1), got {c.kappa_share}")
+    for field in ("eta_factor", "friction_max_over_rig", "tension_reference_over_minimum"):
+        if getattr(c, field) < 1:
+            raise ConfigError(path, field, f"must be >= 1, got {getattr(c, field)}")
+    Pi = require_shape(path, "Pi", c.Pi, (6,))
+    if np.any(Pi <= 0):
+        raise ConfigError(path, "Pi", "every entry must be > 0")
+    return c

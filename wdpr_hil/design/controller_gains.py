@@ -1,0 +1,229 @@
+"""The whole gain set from a rig file and a trajectory: ``wdpr-hil design-gains``.
+
+The procedure (docs/controller_design.md, "design-gains") goes from the rig's physics
+to the gains, with the ratios and margins of a design-targets file
+(:mod:`wdpr_hil.config.design_targets`):
+
+1. Loop delay of a drive, s: tau_d = 1.5 h + tau_i (the torque computed from the
+   sample at t_k acts from t_k + h on, held for h: one period and a half on average,
+   plus the drive's torque-loop lag tau_i).
+2. Joint-speed gain, N m s/rad: above the rotor-against-wire mode a drive is the rotor
+   inertia M0 alone, so the speed loop is K_v / (M0 s) e^(-s tau_d), whose crossover
+   w_c = K_v / M0 has the phase margin pi/2 - w_c tau_d:  K_v = M0 (pi/2 - PM) / tau_d.
+3. Lowest rotor-against-wire mode, rad/s: w_d = sqrt(k_min mu^2 / M0), k_min the
+   stiffest-free (smallest) wire stiffness EA / (L + l_drum) at home.  The pose error
+   dynamics vartheta = kappa + Gamma are a fraction of it; -K_P s1 acts at a multiple
+   of vartheta on A's diagonal at home; the observer's bandwidth is bounded by a
+   multiple of vartheta, and P comes from the LMI of eq. (38) with that bound
+   (:func:`wdpr_hil.design.observer_lmi.design_observer_P`), eta measured along the
+   trajectory.
+4. Friction: the compensation starts from the rig file's Coulomb level; the observer
+   identifies the Coulomb level and a viscous correction on line at a fraction of its
+   bandwidth, paused a few of its time constants after a reversal; the compensation
+   fades below a few encoder counts per period.
+5. Pretension: the tension distribution's reference is a multiple of the rig's T_min.
+"""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.design.observer_lmi import (check_lmi, check_Y, design_observer_P,
+                                          measure_eta, sampled_observer_radii,
+                                          trajectory_model_samples)
+from wdpr_hil.files import atomic_write_text
+from wdpr_hil.model.kinematics import wire_geometry
+from wdpr_hil.model.nominal_model import model_matrices
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignedGains:
+    """A designed gain set: its fields in file order with a comment each, and margins.
+
+    ``fields`` is a list of (name, value, comment); ``margins`` a JSON-ready dict of
+    what the design reached (bandwidths rad/s, margins deg and 1, LMI eigenvalues).
+    """
+
+    fields: list
+    margins: dict
+
+    def value(self, name):
+        """The designed value of field ``name``."""
+        return next(v for n, v, _ in self.fields if n == name)
+
+
+def loop_delay_s(rig, period_s):
+    """Mean delay from a sample to the torque acting on the rotor, s: 1.5 h + tau_i."""
+    return 1.5 * period_s + rig.torque_tau_s
+
+
+def lowest_drive_mode_rad_s(rig):
+    """Lowest rotor-against-wire mode at home, rad/s: sqrt(k_min mu^2 / M0) with
+    k_min = EA / (L_max + l_drum) N/m, the longest (softest) wire at the home pose."""
+    L, _, _ = wire_geometry(rig.p_PA, rig.p_WB, rig.home_pose)
+    k_min = rig.wire_EA_N / (np.max(L) + rig.wire_extra_length_m)
+    return float(np.sqrt(k_min * rig.mu ** 2 / rig.M0))
+
+
+def joint_speed_loop(rig, period_s, phase_margin_deg):
+    """K_v (N m s/rad) of the phase margin and the loop's figures (rad/s, deg, 1, s)."""
+    tau_d = loop_delay_s(rig, period_s)
+    pm = math.radians(phase_margin_deg)
+    w_c = (0.5 * math.pi - pm) / tau_d
+    w_180 = 0.5 * math.pi / tau_d
+    return rig.M0 * w_c, {
+        "loop_delay_s": tau_d, "crossover_rad_s": w_c, "phase_margin_deg": phase_margin_deg,
+        "gain_margin": w_180 / w_c, "delay_margin_s": pm / w_c,
+        "phase_crossover_rad_s": w_180}
+
+
+def home_inertia_diagonal(rig):
+    """diag A(X_home) of the consistent-sign model, N m s^2 per pose unit."""
+    A, _, _, _ = model_matrices(rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2,
+                                rig.M0, rig.C0, rig.mu, np.ascontiguousarray(rig.home_pose),
+                                np.zeros(6))
+    return np.diag(A).copy()
+
+
+def design_gains(rig, trajectory, targets, period_s=None, name=None):
+    """Derive the gain set of ``rig`` for ``trajectory`` with ``targets``.
+
+    Parameters
+    ----------
+    rig : wdpr_hil.config.rig.Rig
+    trajectory : wdpr_hil.config.trajectory.Trajectory
+    targets : wdpr_hil.config.design_targets.DesignTargetsConfig
+    period_s : float, optional
+        Control period, s (default the rig's).
+    name : str, optional
+        Name of the gain set (default ``designed_<rig>_<trajectory>``).
+
+    Returns
+    -------
+    DesignedGains
+
+    Raises
+    ------
+    ValueError
+        The observer LMI has no solution with these targets (the message says which
+        bandwidth it would need).
+    """
+    t = targets
+    h = float(rig.period_s if period_s is None else period_s)
+    K_v, speed_loop = joint_speed_loop(rig, h, t.joint_speed_phase_margin_deg)
+    w_d = lowest_drive_mode_rad_s(rig)
+    vartheta = t.error_bandwidth_fraction_of_drive_mode * w_d
+    kappa = t.kappa_share * vartheta
+    Gamma = vartheta - kappa
+    w_s = t.sliding_bandwidth_over_error_bandwidth * vartheta
+    K_P = w_s * home_inertia_diagonal(rig)
+    w_obs = t.observer_bandwidth_over_error_bandwidth * vartheta
+    eta = measure_eta(rig, trajectory)
+    eta_design = t.eta_factor * eta["eta"]
+    Pi = np.asarray(t.Pi, float)
+    obs = design_observer_P(rig, trajectory, Pi, eta_design, h, w_obs)
+    if obs["P"] is None:
+        need = obs.get("bandwidth_needed_rad_s_at_least")
+        raise ValueError(
+            f"the observer LMI (eq. 38) has no solution with bandwidth <= {w_obs:.4g} rad/s "
+            f"and eta = {eta_design:.4g} N m s (status {obs['status']})"
+            + (f"; it needs at least {need:.4g} rad/s" if need else ""))
+    P = np.asarray(obs["P"])
+    rate = t.friction_identification_rate_over_observer_bandwidth * w_obs
+    hold = t.friction_hold_observer_time_constants / w_obs
+    count_speed = 2.0 * np.pi / (rig.encoder_counts_per_rev * h)
+    slip = t.slip_speed_counts_per_period * count_speed
+    T_ref = t.tension_reference_over_minimum * rig.tension_min_N
+    six = lambda x: [float(x)] * 6  # noqa: E731 (a diagonal of equal entries)
+    fields = [
+        ("name", name or f"designed_{rig.name}_{trajectory.name}",
+         f"Gain set written by wdpr-hil design-gains (targets '{t.name}') for rig "
+         f"'{rig.name}' and trajectory '{trajectory.name}' at a {h * 1e3:g} ms period; "
+         "the rules: docs/controller_design.md"),
+        ("Gamma", six(Gamma), f"Gamma, 1/s: (1 - kappa_share) vartheta, vartheta = "
+         f"{t.error_bandwidth_fraction_of_drive_mode:g} x the {w_d:.4g} rad/s drive mode"),
+        ("kappa", six(kappa), f"kappa, 1/s: kappa_share = {t.kappa_share:g} of vartheta"),
+        ("chi", six(0.0), "chi, N m: no switching (it excites the drive mode)"),
+        ("eta", float(eta_design), f"eta, N m s: {t.eta_factor:g} x max ||sym(A_dot)|| "
+         f"= {eta['eta']:.4g} measured along the trajectory"),
+        ("P", P.tolist(), f"P, observer matrix: LMI of eq. (38) with rho(P A^-1) <= "
+         f"{w_obs:.4g} rad/s ({t.observer_bandwidth_over_error_bandwidth:g} x vartheta)"),
+        ("Pi", Pi.tolist(), "Pi, observer convergence matrix diagonal (design targets)"),
+        ("K_P", K_P.tolist(), f"K_P, N m s per pose unit: {w_s:.4g} rad/s "
+         f"({t.sliding_bandwidth_over_error_bandwidth:g} x vartheta) x diag A at home"),
+        ("sliding_feedback_in_law", True, "Use -K_P s1 in the law (eq. 49-50 need it)"),
+        ("switching", "boundary_layer", "Boundary-layer switching (unused: chi = 0)"),
+        ("boundary_layer_width", six(1.0), "Boundary-layer width, pose units/s (unused)"),
+        ("torque_map", "tension_distribution", "Null-space tension distribution"),
+        ("tension_reference_N", float(T_ref), f"Reference tension, N: "
+         f"{t.tension_reference_over_minimum:g} x the rig's tension_min_N"),
+        ("friction_compensation_N_m", float(rig.coulomb_N_m),
+         "Initial Coulomb level of the compensation, N m: the rig file's"),
+        ("friction_adaptation_rate_per_s", float(rate), f"Friction identification rate, "
+         f"1/s: {t.friction_identification_rate_over_observer_bandwidth:g} x the observer "
+         "bandwidth"),
+        ("friction_adaptation_hold_s", float(hold), f"Pause after a reversal, s: "
+         f"{t.friction_hold_observer_time_constants:g} observer time constants"),
+        ("friction_compensation_max_N_m", float(t.friction_max_over_rig * rig.coulomb_N_m),
+         f"Bound of the Coulomb level, N m: {t.friction_max_over_rig:g} x the rig file's"),
+        ("identify_viscous_friction", True, "Identify a viscous correction too"),
+        ("viscous_correction_max_N_m_s_per_rad",
+         float(t.viscous_correction_max_over_rig * rig.C0),
+         f"Bound of the viscous correction, N m s/rad: {t.viscous_correction_max_over_rig:g}"
+         " x the rig's C0"),
+        ("friction_slip_speed_rad_s", float(slip), f"Compensation fades below, rad/s: "
+         f"{t.slip_speed_counts_per_period:g} encoder counts per period"),
+        ("drive_damping_N_m_s_per_rad", 0.0,
+         "Drive-mode damping, N m s/rad: none (the joint-speed loop damps the mode)"),
+        ("joint_speed_gain_N_m_s_per_rad", float(K_v), f"Joint-speed gain, N m s/rad: "
+         f"M0 (pi/2 - {t.joint_speed_phase_margin_deg:g} deg) / (1.5 h + tau_i)"),
+        ("observer_enabled", True, "Observer on"),
+        ("observer_discretisation", "backward_euler", "Unconditionally stable discretisation"),
+    ]
+    samples = trajectory_model_samples(rig, trajectory)
+    margins = {
+        "period_s": h, "drive_mode_rad_s": w_d, "vartheta_per_s": vartheta,
+        "sliding_bandwidth_rad_s": w_s, "observer_bandwidth_max_rad_s": w_obs,
+        "joint_speed_loop": speed_loop,
+        "drive_mode_over_vartheta": w_d / vartheta,
+        "eta_measured": eta["eta"], "eta_design": eta_design,
+        "lmi": check_lmi(P, Pi, eta_design),
+        "observer": sampled_observer_radii(samples["A"], P, h),
+        "friction_identification_rate_per_s": rate, "friction_hold_s": hold,
+    }
+    return DesignedGains(fields=fields, margins=margins)
+
+
+def _yaml_value(value):
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, float):
+        return repr(value)
+    return json.dumps(value)  # a flow list: JSON is YAML
+
+
+def gains_yaml_text(designed):
+    """The gain file's text: a comment line before each field (P as block rows)."""
+    lines = []
+    for name, value, comment in designed.fields:
+        lines.append(f"# {comment}.")
+        if name == "P":
+            lines.append("P:")
+            lines.extend(f"  - {json.dumps(row)}" for row in value)
+        else:
+            lines.append(f"{name}: {_yaml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def write_designed_gains(designed, out_path, rig, trajectory):
+    """Write the gain file atomically, reload it and add the checks that need the
+    loaded set (Y of eq. 50) to ``designed.margins``; returns the loaded Gains."""
+    atomic_write_text(out_path, gains_yaml_text(designed))
+    gains = load_gains(out_path)
+    designed.margins["Y"] = check_Y(rig, gains, trajectory)
+    return gains
