@@ -151,21 +151,24 @@ def test_port_names_and_sizes(rig, gains):
     assert source.desired_state_output.get_name() == "desired_state"
 
     observer = NonlinearDisturbanceObserver(rig, gains)
-    _assert_ports(observer, {"measured_state": 12, "motor_torque": 8},
-                  {"disturbance_estimate": 6})
-    assert observer.measured_state_input.get_name() == "measured_state"
-    assert observer.motor_torque_input.get_name() == "motor_torque"
-    assert observer.disturbance_estimate_output.get_name() == "disturbance_estimate"
+    _assert_ports(observer, {"measured_state": 12, "motor_torque": 8, "friction_regressor": 16},
+                  {"disturbance_estimate": 6, "friction_parameters": 2})
+    for name in ("measured_state", "motor_torque", "friction_regressor"):
+        assert getattr(observer, f"{name}_input").get_name() == name
+    for name in ("disturbance_estimate", "friction_parameters"):
+        assert getattr(observer, f"{name}_output").get_name() == name
 
     controller = BacksteppingSmcController(rig, gains, T0)
     controller_outputs = {"motor_torque_command": 8, "model_torque": 8,
                           "sliding_surface": 6, "commanded_tension": 8,
-                          "tension_feasible": 1, "friction_estimate": 8}
+                          "tension_feasible": 1, "friction_estimate": 8,
+                          "friction_regressor": 16}
     _assert_ports(controller,
                   {"desired_state": 18, "measured_state": 12, "disturbance_estimate": 6,
-                   "motor_velocity": 8},
+                   "motor_velocity": 8, "friction_parameters": 2},
                   controller_outputs)
-    for name in ("desired_state", "measured_state", "disturbance_estimate", "motor_velocity"):
+    for name in ("desired_state", "measured_state", "disturbance_estimate", "motor_velocity",
+                 "friction_parameters"):
         assert getattr(controller, f"{name}_input").get_name() == name
     for name in controller_outputs:
         assert getattr(controller, f"{name}_output").get_name() == name
@@ -506,8 +509,12 @@ def test_observer_estimates_constant_external_force(rig0, gains, tmp_path):
     # The plant has no Coulomb friction, so the controller must not
     # compensate any either (its 0.008 N m compensation against a
     # frictionless drive is a model error that the observer, correctly,
-    # reports as an oscillating disturbance).  Everything else as designed.
-    g = dataclasses.replace(gains, friction_compensation_N_m=0.0)
+    # reports as an oscillating disturbance), and it must not identify any: the
+    # identification would take part of the force for friction at rest (tanh of
+    # the tiny reference speeds), which is not what this test is about
+    # (tests/test_friction_identification.py is).  Everything else as designed.
+    g = dataclasses.replace(gains, friction_compensation_N_m=0.0,
+                            friction_adaptation_rate_per_s=0.0)
     w_e = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
     sd = build_simulation_diagram(rig0, g, trajectory, wire_model="bilateral_rigid",
                                   external_wrench=w_e)
@@ -543,15 +550,14 @@ def _controller_step_at_home_at_rest(rig, gains, torque_map):
     X, zero6, zero8 = rig.home_pose.copy(), np.zeros(6), np.zeros(8)
     return law.controller_step(
         X, zero6, X.copy(), zero6, zero6, zero6, zero8,
-        np.full(8, g.friction_compensation_N_m), np.zeros(9),
+        np.array([g.friction_compensation_N_m, 0.0]),
         rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2, rig.weight_wrench,
         rig.M0, rig.C0, rig.mu,
         g.vartheta, g.chi, g.K_P, g.sliding_feedback_in_law,
         law.SWITCH_SGN if g.switching == "sgn" else law.SWITCH_BOUNDARY,
         g.boundary_layer_width, torque_map, g.tension_reference_N,
         rig.tension_min_N, rig.tension_max_N, g.friction_slip_speed_rad_s,
-        g.drive_damping_N_m_s_per_rad, g.friction_adaptation_rate_per_s,
-        g.friction_compensation_max_N_m, g.friction_adaptation_hold_s, rig.period_s)
+        g.drive_damping_N_m_s_per_rad, g.joint_speed_gain_N_m_s_per_rad)
 
 
 def _commanded_tension_of_system(rig, gains):
@@ -565,13 +571,15 @@ def _commanded_tension_of_system(rig, gains):
     controller.measured_state_input.FixValue(context, np.concatenate([home, np.zeros(6)]))
     controller.disturbance_estimate_input.FixValue(context, np.zeros(6))
     controller.motor_velocity_input.FixValue(context, np.zeros(8))
+    controller.friction_parameters_input.FixValue(
+        context, np.array([gains.friction_compensation_N_m, 0.0]))
     simulator = Simulator(controller, context)
     simulator.AdvanceTo(rig.period_s)
     return controller.commanded_tension_output.Eval(context)
 
 
 def test_pseudo_inverse_asks_for_negative_tensions_at_home(rig, gains):
-    tau, tau_model, s1, T, feasible, _, _ = _controller_step_at_home_at_rest(
+    tau, tau_model, s1, T, feasible, _ = _controller_step_at_home_at_rest(
         rig, gains, law.MAP_PINV)
     assert_allclose(s1, np.zeros(6), rtol=0, atol=0)
     # The minimum-norm torques hold the weight (-J^T T = -w_g) ...
@@ -587,7 +595,7 @@ def test_pseudo_inverse_asks_for_negative_tensions_at_home(rig, gains):
 
 def test_tension_distribution_keeps_tensions_in_bounds_at_home(rig, gains):
     assert gains.torque_map == "tension_distribution"
-    tau, tau_model, s1, T, feasible, _, _ = _controller_step_at_home_at_rest(
+    tau, tau_model, s1, T, feasible, _ = _controller_step_at_home_at_rest(
         rig, gains, law.MAP_TENSION)
     assert feasible
     assert np.all(T >= rig.tension_min_N) and np.all(T <= rig.tension_max_N)

@@ -1,7 +1,7 @@
 """``rigs/gains/designed_sampled_2ms.yaml`` at its period, in simulation: it tracks within
 the acceptance file's pitch bound without sensor latency, and stays stable with three
 periods of it (the longest feedback age the paced loop's 3-period watchdog lets a run
-reach), where the 1-ms designed set's drive-mode damping (0.025 N m s/rad) diverges.
+reach).
 
 The period is the one the gain file is named for; it is read from the file's name, so
 this test and the file cannot drift apart."""
@@ -44,9 +44,14 @@ def watchdog_periods():
     return load_rig(ROOT / "rigs" / "wind_tunnel_8w.yaml").can.feedback_timeout_periods
 
 
-def test_the_2ms_set_is_the_designed_set_with_less_drive_damping():
+def _drive_side_speed_gain(gains):
+    """Torque per rad/s of motor-speed error of both drive-side terms, N m s/rad."""
+    return gains.drive_damping_N_m_s_per_rad + gains.joint_speed_gain_N_m_s_per_rad
+
+
+def test_the_2ms_set_has_less_drive_side_speed_gain_than_the_1ms_set():
     two, one = load_gains(GAINS_2MS), load_gains(GAINS_1MS)
-    assert two.drive_damping_N_m_s_per_rad < one.drive_damping_N_m_s_per_rad
+    assert _drive_side_speed_gain(two) < _drive_side_speed_gain(one)
 
 
 def test_2ms_gains_track_at_2ms_and_hold_the_watchdogs_latency(tmp_path, watchdog_periods):
@@ -57,6 +62,3 @@ def test_2ms_gains_track_at_2ms_and_hold_the_watchdogs_latency(tmp_path, watchdo
     late = _pitch_test(tmp_path, "late", GAINS_2MS, watchdog_periods)
     assert late["stop_reason"] == "completed", late["stop_reason"]
     assert not late["diverged"]
-    # the same latency with the 1-ms set's damping: why the 2-ms file exists
-    base = _pitch_test(tmp_path, "base_late", GAINS_1MS, watchdog_periods)
-    assert base["stop_reason"].startswith("diverged"), base["stop_reason"]

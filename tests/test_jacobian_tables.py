@@ -316,12 +316,14 @@ def test_controller_system_raises_naming_the_coordinate(table, rig, gains):
     controller.measured_state_input.FixValue(context, np.concatenate([X, np.zeros(6)]))
     controller.disturbance_estimate_input.FixValue(context, np.zeros(6))
     controller.motor_velocity_input.FixValue(context, np.zeros(8))
+    controller.friction_parameters_input.FixValue(context, np.zeros(2))
     with pytest.raises(RuntimeError, match=r"pitch = 0\.7 rad is outside"):
         Simulator(controller, context).AdvanceTo(rig.period_s)
     observer = NonlinearDisturbanceObserver(rig, gains, jacobian_table=table)
     context = observer.CreateDefaultContext()
     observer.measured_state_input.FixValue(context, np.concatenate([X, np.zeros(6)]))
     observer.motor_torque_input.FixValue(context, rig.mu * T0)
+    observer.friction_regressor_input.FixValue(context, np.zeros(16))
     with pytest.raises(RuntimeError, match=r"pitch = 0\.7 rad is outside"):
         Simulator(observer, context).AdvanceTo(rig.period_s)
 
@@ -418,8 +420,7 @@ def _law_args(rig, gains, torque_map):
             law.SWITCH_SGN if g.switching == "sgn" else law.SWITCH_BOUNDARY,
             g.boundary_layer_width, torque_map, g.tension_reference_N,
             rig.tension_min_N, rig.tension_max_N, g.friction_slip_speed_rad_s,
-            g.drive_damping_N_m_s_per_rad, g.friction_adaptation_rate_per_s,
-            g.friction_compensation_max_N_m, g.friction_adaptation_hold_s, rig.period_s)
+            g.drive_damping_N_m_s_per_rad, g.joint_speed_gain_N_m_s_per_rad)
 
 
 def _sampled_states(pitch, rng, n=120):
@@ -451,14 +452,13 @@ def test_tabulated_controller_step_matches_online(table, rig, gains, pitch, rng,
     args = _law_args(rig, gains, torque_map)
     for X, Xd, (Xdes, Xdes_d, Xdes_dd) in _sampled_states(pitch, rng):
         D_hat, theta_dot = rng.normal(0.0, 1e-3, 6), rng.normal(0.0, 1.0, 8)
-        friction = np.full(8, gains.friction_compensation_N_m)
-        reversal = np.concatenate([np.sign(rng.normal(size=8)), [1.0]])
-        common = (X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot, friction, reversal)
+        friction = np.array([gains.friction_compensation_N_m, rng.normal(0.0, 1e-3)])
+        common = (X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot, friction)
         online = law.controller_step(*common, rig.p_PA, rig.p_WB, *model, *args)
         tabulated = law.controller_step_tabulated(*common, *table.kernel_args(), *model, *args)
-        assert tabulated[7], "state on the table"
+        assert tabulated[6], "state on the table"
         assert tabulated[4] == online[4]
-        for k in (0, 1, 2, 3, 5, 6):
+        for k in (0, 1, 2, 3, 5):
             scale = max(np.abs(online[k]).max(), 1e-300)
             assert_allclose(tabulated[k], online[k], rtol=0, atol=STEP_RTOL * scale,
                             err_msg=f"result {k} at X = {X}")
@@ -474,16 +474,18 @@ def test_tabulated_observer_step_matches_online(table, rig, gains, pitch, rng):
                                        rig.period_s, kind)
             tabulated = law.observer_step_tabulated(z, X, Xd, tau, *table.kernel_args(), *model,
                                                     P, rig.period_s, kind)
-            assert tabulated[2]
-            for a, b in zip(tabulated[:2], online):
+            assert tabulated[4]
+            for a, b in zip(tabulated[:4], online):
                 assert_allclose(a, b, rtol=0, atol=STEP_RTOL * np.abs(b).max())
 
 
 CLOSED_LOOP_S = 0.5
 FINE_ENCODER_COUNTS = 2**44
-# The tension distribution fixes wires at a bound only in the abrupt start (measured:
-# samples 1-8); after this time it is the closed-form solution, continuous in its inputs.
-BOUND_DECISIONS_END_S = 0.01
+# The tension distribution fixes wires at a bound only in the abrupt start (measured with
+# the joint-speed feedback of the designed set: until 0.058 s, the drives catching up
+# with the reference speed); after this time it is the closed-form solution, continuous
+# in its inputs.
+BOUND_DECISIONS_END_S = 0.1
 # The two runs are compared from here on (see the test's docstring).
 JUDGED_FROM_S = 0.3
 # A relative J error e_J moves the torques by about e_J |tau| per sample and the stable
@@ -549,14 +551,14 @@ def test_closed_loop_torques_with_and_without_table(table, rig, gains, pitch):
 
     Tolerance from 0.3 s on.  On the measured poses the table's J differs from the
     online J by e_J: the interpolation error (<= 1e-11) plus the off-manifold error of
-    the held coordinates (1.3e-4 at the abrupt start, where z strays 1.6e-4 m; 2.1e-6
+    the held coordinates (5.3e-4 at the abrupt start, where z strays; 2.1e-6
     from 0.3 s on).  The torques then differ by about e_J |tau|; asserted
     TORQUE_PER_J_ERROR e_J max|tau| with e_J and |tau| over the judged part: with an
     ideal encoder (2^44 counts) 1.4e-6 N m against 2.6e-7 measured (2.4e-7 when the
     start's tie goes the other way).  With the shipped 20-bit encoder a state
     difference of 1e-7 rad flips encoder counts now and then; one count changes a
-    drive's speed estimate by 2 pi / (counts h) and its torque by drive_damping times
-    that (1.5e-4 N m): measured 3.1e-4 N m (two quanta); asserted COUNT_FLIPS quanta
+    drive's speed estimate by 2 pi / (counts h) and its torque by the drive-side speed
+    gains (drive damping plus joint-speed gain) times that (2.2e-4 N m): measured 3.1e-4 N m (two quanta); asserted COUNT_FLIPS quanta
     more.  The poses differ by 3.6e-8 (ideal encoder) and 3.7e-7 m / rad (20 bits)
     from 0.3 s on; asserted POSE_ATOL.
     """
@@ -571,12 +573,14 @@ def test_closed_loop_torques_with_and_without_table(table, rig, gains, pitch):
         assert_array_equal(tabulated.times, online.times)
         e_J, e_interp = _J_error_along_run(table, r, tabulated.signals["measured_state"])
         assert e_interp <= BETWEEN_RTOL
-        assert e_J < 3e-4
+        assert e_J < 1e-3  # measured 5.3e-4 (the abrupt start, see the docstring)
         e_J_judged, _ = _J_error_along_run(table, r,
                                            tabulated.signals["measured_state"][judged])
         tau = online.signals["torque_command"][judged]
         tau_tab = tabulated.signals["torque_command"][judged]
-        quantum = gains.drive_damping_N_m_s_per_rad * 2 * np.pi / (counts * r.period_s)
+        # one count moves the speed feedback of both drive-side terms
+        speed_gain = gains.drive_damping_N_m_s_per_rad + gains.joint_speed_gain_N_m_s_per_rad
+        quantum = speed_gain * 2 * np.pi / (counts * r.period_s)
         tolerance = TORQUE_PER_J_ERROR * e_J_judged * np.abs(tau).max() + COUNT_FLIPS * quantum
         assert_allclose(tau_tab, tau, rtol=0, atol=tolerance, err_msg=f"{counts} counts")
         assert_allclose(tabulated.signals["pose"][judged], online.signals["pose"][judged],

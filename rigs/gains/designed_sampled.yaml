@@ -1,56 +1,54 @@
-# Gain set designed for the sampled controller (1 kHz) against the elastic, unilateral plant.
-# Rationale per field in docs/controller_design.md.
-name: designed_sampled
-# Gamma, 1/s.
-Gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
-# kappa, 1/s.
-kappa: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
-# chi, N m (boundary-layer switching).
+# Gain set written by wdpr-hil design-gains (targets 'sampled_loop') for rig 'wind_tunnel_8w' and trajectory 'pitch_sine' at a 1 ms period; the rules: docs/controller_design.md.
+name: "designed_sampled"
+# Gamma, 1/s: (1 - kappa_share) vartheta, vartheta = 0.1 x the 195.2 rad/s drive mode.
+Gamma: [9.759799358090588, 9.759799358090588, 9.759799358090588, 9.759799358090588, 9.759799358090588, 9.759799358090588]
+# kappa, 1/s: kappa_share = 0.5 of vartheta.
+kappa: [9.759799358090588, 9.759799358090588, 9.759799358090588, 9.759799358090588, 9.759799358090588, 9.759799358090588]
+# chi, N m: no switching (it excites the drive mode).
 chi: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-# eta, bound on ||A_dot||, N m s (measured along the trajectory by design-observer).
+# eta, N m s: 1.1 x max ||sym(A_dot)|| = 0.001473 measured along the trajectory.
 eta: 0.0016199055745372234
-# P, observer matrix, written by design-observer.
+# P, observer matrix: LMI of eq. (38) with rho(P A^-1) <= 29.28 rad/s (1.5 x vartheta).
 P:
-  - [0.5474930311574147, 0.0, -0.008569575009658284, 0.0, 0.0011269658080005716, 0.0]
-  - [0.0, 0.5033162999568636, 0.0, -0.0009402853037281245, 0.0, -0.01329517568924743]
-  - [-0.008569575009658284, 0.0, 1.5245858603884774, 0.0, 0.109640897419545, 0.0]
-  - [0.0, -0.0009402853037281245, 0.0, 0.0027280899143537272, 0.0, 0.00048207405397331744]
-  - [0.0011269658080005716, 0.0, 0.109640897419545, 0.0, 0.021471163396881456, 0.0]
-  - [0.0, -0.01329517568924743, 0.0, 0.00048207405397331744, 0.0, 0.006965968385403471]
-# Pi, observer convergence matrix diagonal.
-Pi: [0.05, 0.07, 0.09, 0.08, 0.10, 0.15]
-# K_P, sliding feedback, N m s per pose unit (about 60 rad/s on A's diagonal at home).
-K_P: [1.4, 1.2, 3.1, 0.01, 0.06, 0.045]
-# Use -K_P s1 in the law.
+  - [0.5343422124818794, 0.0, -0.008363727433014936, 0.0, 0.0010998957991059063, 0.0]
+  - [0.0, 0.49122665722480147, 0.0, -0.0009176996425183205, 0.0, -0.012975823914889842]
+  - [-0.008363727433014936, 0.0, 1.4879652114875954, 0.0, 0.10700731695964155, 0.0]
+  - [0.0, -0.0009176996425183205, 0.0, 0.0026625610220045322, 0.0, 0.0004704946456813247]
+  - [0.0010998957991059063, 0.0, 0.10700731695964155, 0.0, 0.02095542458449057, 0.0]
+  - [0.0, -0.012975823914889842, 0.0, 0.0004704946456813247, 0.0, 0.006798644804116252]
+# Pi, observer convergence matrix diagonal (design targets).
+Pi: [0.05, 0.07, 0.09, 0.08, 0.1, 0.15]
+# K_P, N m s per pose unit: 58.56 rad/s (3 x vartheta) x diag A at home.
+K_P: [1.3718414081337316, 1.1950258534050582, 3.0268501195416597, 0.009257120350254493, 0.0604049533996836, 0.04363431491324545]
+# Use -K_P s1 in the law (eq. 49-50 need it).
 sliding_feedback_in_law: true
-# Boundary-layer switching.
-switching: boundary_layer
-# Boundary-layer width, pose units/s.
-boundary_layer_width: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
+# Boundary-layer switching (unused: chi = 0).
+switching: "boundary_layer"
+# Boundary-layer width, pose units/s (unused).
+boundary_layer_width: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
 # Null-space tension distribution.
-torque_map: tension_distribution
-# Reference tension of the distribution, N.
+torque_map: "tension_distribution"
+# Reference tension, N: 2 x the rig's tension_min_N.
 tension_reference_N: 10.0
-# Controller's initial estimate of drive Coulomb friction, N m (80 % of the rig's 0.01: a deliberate model error
-# that the on-line identification below removes while the rig moves).
-friction_compensation_N_m: 0.008
-# Rate of the friction identification from the observer's estimate, 1/s (2.0 overshoots, see docs/controller_design.md).
-friction_adaptation_rate_per_s: 1.0
-# Identification pauses after a reversal while the observer's estimate still holds the old sign, s (~ its time constant).
-friction_adaptation_hold_s: 0.1
-# Upper bound of the adapted friction estimates, N m (twice the datasheet-based estimate).
-friction_compensation_max_N_m: 0.02
-# Identify a viscous-friction correction too (no: the Coulomb level alone).
-identify_viscous_friction: false
-# Bound of the viscous correction, N m s/rad (unused).
-viscous_correction_max_N_m_s_per_rad: 0.0
-# Friction compensation fades below this speed, rad/s.
-friction_slip_speed_rad_s: 0.02
-# Drive-mode damping, N m s/rad (about critical on the 210 rad/s rotor-wire mode with C0; 0.06 destabilises).
-drive_damping_N_m_s_per_rad: 0.025
+# Initial Coulomb level of the compensation, N m: the rig file's.
+friction_compensation_N_m: 0.01
+# Friction identification rate, 1/s: 0.1 x the observer bandwidth.
+friction_adaptation_rate_per_s: 2.927939807427176
+# Pause after a reversal, s: 3 observer time constants.
+friction_adaptation_hold_s: 0.10246112274542092
+# Bound of the Coulomb level, N m: 2.5 x the rig file's.
+friction_compensation_max_N_m: 0.025
+# Identify a viscous correction too.
+identify_viscous_friction: true
+# Bound of the viscous correction, N m s/rad: 1 x the rig's C0.
+viscous_correction_max_N_m_s_per_rad: 0.005
+# Compensation fades below, rad/s: 3 encoder counts per period.
+friction_slip_speed_rad_s: 0.017976337358034857
+# Drive-mode damping, N m s/rad: none (the joint-speed loop damps the mode).
+drive_damping_N_m_s_per_rad: 0.0
+# Joint-speed gain, N m s/rad: M0 (pi/2 - 40 deg) / (1.5 h + tau_i).
+joint_speed_gain_N_m_s_per_rad: 0.036799110734820194
 # Observer on.
 observer_enabled: true
 # Unconditionally stable discretisation.
-observer_discretisation: backward_euler
-# Joint-speed feedback, N m s/rad (none).
-joint_speed_gain_N_m_s_per_rad: 0.0
+observer_discretisation: "backward_euler"

@@ -1,3 +1,5 @@
+# Hand-set (not written by design-gains: at this period its joint-speed rule puts the
+# crossover onto the drive mode, see docs/controller_design.md); joint-speed feedback off.
 # The designed gain set for a control period of 2 ms (paced HIL on a slow host, e.g. inside
 # user-mode-linux): designed_sampled, its P designed again for 2 ms (`wdpr-hil design-observer
 # --rig <the rig at control.period_s 0.002> --bandwidth-max 30`: the same P and eta, the

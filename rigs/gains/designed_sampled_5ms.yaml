@@ -1,3 +1,5 @@
+# Hand-set (not written by design-gains: at this period its joint-speed rule puts the
+# crossover onto the drive mode, see docs/controller_design.md); joint-speed feedback off.
 # The designed gain set for control periods of 2-5 ms (a slow HIL host, e.g. inside
 # user-mode-linux): designed_sampled with the drive-mode damping lowered to 0.01 N m s/rad.
 # That term acts on count-difference motor speeds, which lag half a period: at 0.025 the

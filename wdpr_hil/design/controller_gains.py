@@ -10,6 +10,10 @@ to the gains, with the ratios and margins of a design-targets file
 2. Joint-speed gain, N m s/rad: above the rotor-against-wire mode a drive is the rotor
    inertia M0 alone, so the speed loop is K_v / (M0 s) e^(-s tau_d), whose crossover
    w_c = K_v / M0 has the phase margin pi/2 - w_c tau_d:  K_v = M0 (pi/2 - PM) / tau_d.
+   That holds only while w_c clears the rotor-against-wire mode (by 2x, checked and
+   reported): at 1 ms, 526 rad/s against the shipped rig's 195 rad/s; at 2 ms the
+   crossover (276 rad/s) falls onto the mode and the loop is unstable in simulation,
+   so design-gains warns and the 2-ms and 5-ms sets stay hand-set.
 3. Lowest rotor-against-wire mode, rad/s: w_d = sqrt(k_min mu^2 / M0), k_min the
    stiffest-free (smallest) wire stiffness EA / (L + l_drum) at home.  The pose error
    dynamics vartheta = kappa + Gamma are a fraction of it; -K_P s1 acts at a multiple
@@ -188,6 +192,8 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
         "period_s": h, "drive_mode_rad_s": w_d, "vartheta_per_s": vartheta,
         "sliding_bandwidth_rad_s": w_s, "observer_bandwidth_max_rad_s": w_obs,
         "joint_speed_loop": speed_loop,
+        # the rule assumes the rotor alone above the mode: the crossover must clear it
+        "joint_speed_crossover_above_drive_mode": speed_loop["crossover_rad_s"] >= 2.0 * w_d,
         "drive_mode_over_vartheta": w_d / vartheta,
         "eta_measured": eta["eta"], "eta_design": eta_design,
         "lmi": check_lmi(P, Pi, eta_design),
