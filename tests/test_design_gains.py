@@ -1,0 +1,87 @@
+"""``wdpr-hil design-gains``: the shipped gain set is its output, and gains it derives for
+rig variants nobody tuned to (tests/rigs/: heavier and more frictional, pulleys moved,
+and one built like the issue's held-back rig) pass every Section 6 criterion on the
+pitch test and on a second trajectory (yaw plus heave)."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from hil_support import ROOT
+from wdpr_hil.cli import app as cli
+from wdpr_hil.config.acceptance import load_acceptance
+from wdpr_hil.config.design_targets import load_design_targets
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.config.loading import ConfigError
+from wdpr_hil.config.rig import load_rig
+from wdpr_hil.config.trajectory import load_trajectory
+from wdpr_hil.design.controller_gains import joint_speed_loop, loop_delay_s
+from wdpr_hil.runs.simulation import run_simulation
+from wdpr_hil.runs.summary import summarize
+
+RIGS = ROOT / "rigs"
+VARIANTS = ["heavy_frictional", "moved_pulleys", "unseen_like"]
+TRAJECTORIES = ["pitch_sine", "yaw_heave"]
+ACCEPTANCE = RIGS / "acceptance" / "paper_section6.yaml"
+# cvxpy's interior-point solution of the observer LMI agrees across BLAS builds to about
+# 1e-9 relative (its tolerance); every other field is closed-form arithmetic.
+P_RTOL = 1e-6
+CLOSED_FORM_RTOL = 1e-12
+
+
+def _design(tmp_path, rig_path, trajectory, *extra):
+    out = tmp_path / f"{rig_path.stem}_{trajectory}.yaml"
+    assert cli.main(["design-gains", "--rig", str(rig_path), "--trajectory", trajectory,
+                     "--out", str(out), *extra]) == 0
+    return out
+
+
+def test_the_shipped_gain_set_is_what_design_gains_writes(tmp_path):
+    out = _design(tmp_path, RIGS / "wind_tunnel_8w.yaml", "pitch_sine",
+                  "--name", "designed_sampled")
+    written, shipped = load_gains(out), load_gains(RIGS / "gains" / "designed_sampled.yaml")
+    assert_allclose(written.P, shipped.P, rtol=P_RTOL, atol=P_RTOL * np.abs(shipped.P).max())
+    for name, value in vars(written.config).items():
+        if name == "P":
+            continue
+        other = getattr(shipped.config, name)
+        if isinstance(value, (str, bool)):
+            assert value == other, name
+        else:
+            assert_allclose(value, other, rtol=CLOSED_FORM_RTOL, err_msg=name)
+
+
+def test_joint_speed_gain_sets_the_phase_margin():
+    """K_v / M0 is the crossover of K_v / (M0 s) e^(-s tau_d): its phase there is
+    -pi/2 - w_c tau_d, so the margin is pi/2 - w_c tau_d."""
+    rig = load_rig(RIGS / "wind_tunnel_8w.yaml")
+    K_v, loop = joint_speed_loop(rig, rig.period_s, 40.0)
+    w_c = K_v / rig.M0
+    assert_allclose(w_c, loop["crossover_rad_s"], rtol=1e-12)
+    tau_d = loop_delay_s(rig, rig.period_s)
+    assert_allclose(np.degrees(np.pi / 2 - w_c * tau_d), 40.0, rtol=1e-12)
+    # |L(j w_c)| = 1 (the crossover), and the phase reaches -pi at w_180 = pi / (2 tau_d)
+    L = K_v / (rig.M0 * 1j * w_c) * np.exp(-1j * w_c * tau_d)
+    assert_allclose(abs(L), 1.0, rtol=1e-12)
+    assert_allclose(loop["gain_margin"] * w_c, np.pi / 2 / tau_d, rtol=1e-12)
+
+
+def test_design_targets_errors_name_the_file_and_field(tmp_path):
+    text = (RIGS / "design" / "sampled_loop.yaml").read_text()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace("kappa_share: 0.5", "kappa_share: 1.5"))
+    with pytest.raises(ConfigError, match=r"bad\.yaml.*kappa_share"):
+        load_design_targets(bad)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("trajectory", TRAJECTORIES)
+def test_designed_gains_pass_on_rigs_nobody_tuned_to(tmp_path, variant, trajectory):
+    rig_path = ROOT / "tests" / "rigs" / f"{variant}.yaml"
+    gains = load_gains(_design(tmp_path, rig_path, trajectory))
+    rig, traj = load_rig(rig_path), load_trajectory(RIGS / "trajectories" / f"{trajectory}.yaml")
+    acceptance = load_acceptance(ACCEPTANCE)
+    result = run_simulation(rig, gains, traj, traj.duration_s, acceptance, progress=None)
+    summary = summarize(result, rig, gains, traj, acceptance, traj.duration_s, "elastic")
+    failed = [c for c in summary["criteria"] if not c["pass"]]
+    assert not failed, failed
