@@ -4,7 +4,6 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from wdpr_hil.model.kinematics import cable_lengths, euler_rate_matrix
-from wdpr_hil.model.period_jitter import PeriodJitter
 from wdpr_hil.model.plant_dynamics import (E_P, E_Q, E_SIZE, ELASTIC_OUTPUTS, R_SIZE, R_X,
                                            R_XD, elastic_outputs, elastic_step,
                                            rigid_accelerations, rigid_step, rigid_tensions,
@@ -48,14 +47,12 @@ class CablePlant(LeafSystem):
         (the paper's eq. 16 with drive Coulomb friction).
     external_wrench : (6,) constant wrench [f; m] on the platform about P in
         W, N and N m (aerodynamic load; zero by default).
-    period_jitter : wdpr_hil.model.period_jitter.PeriodJitter, optional
-        Jitter of the control loop's sample instants: period k of the
-        mechanism lasts h + j_{k+1} - j_k s instead of h (none by default).
-        The offset of the current instant is kept in the discrete state.
+
+    The mechanism runs on the drives' clock: every period lasts exactly h (host
+    jitter delays the drives' commands, ``drake_systems.motor_drives.MotorDrives``).
     """
 
-    def __init__(self, rig, initial_tensions, wire_model="elastic", external_wrench=None,
-                 period_jitter=None):
+    def __init__(self, rig, initial_tensions, wire_model="elastic", external_wrench=None):
         super().__init__()
         if wire_model not in WIRE_MODELS:
             raise ValueError(f"wire_model must be one of {WIRE_MODELS}, got {wire_model!r}")
@@ -80,9 +77,6 @@ class CablePlant(LeafSystem):
         self._elastic_output_args = (rig.p_PA, rig.p_WB, self._L_rest0, rig.mu, rig.wire_EA_N,
                                      rig.wire_extra_length_m, rig.wire_damping_N_s_m)
         self._mech_index = self.DeclareDiscreteState(self._initial_mechanism_state())
-        self._jitter = PeriodJitter() if period_jitter is None else period_jitter
-        # offset j_k (s) of the sample instant the mechanism state belongs to
-        self._jitter_index = self.DeclareDiscreteState(1)
         self._outputs = {}
         n = rig.p_PA.shape[0]
         sizes = {"pose": 6, "pose_rate": 6, "twist": 6, "wire_lengths": n, "tensions": n,
@@ -155,23 +149,11 @@ class CablePlant(LeafSystem):
         return {"pose": X, "pose_rate": Xd, "twist": twist, "wire_lengths": L,
                 "tensions": T, "motor_angle": theta, "motor_velocity": theta_d}
 
-    def _substep_length(self, context, discrete_state):
-        """Sub-step (s) of the period that starts now: h / n without jitter, else
-        (h + j_{k+1} - j_k) / n, storing j_{k+1} in the discrete state."""
-        if not self._jitter.active:
-            return self._h
-        r = self._rig
-        k = int(round(context.get_time() / r.period_s))
-        j_now = context.get_discrete_state().value(self._jitter_index)[0]
-        j_next = self._jitter.offset(k + 1, r.period_s)
-        discrete_state.set_value(self._jitter_index, [j_next])
-        return (r.period_s + j_next - j_now) / r.plant_substeps
-
     def _advance_mechanism(self, context, discrete_state):
         r = self._rig
         tau = self.motor_torque_input.Eval(context)
         s = context.get_discrete_state().value(self._mech_index)
-        h = self._substep_length(context, discrete_state)
+        h = self._h
         if self._wire_model == "elastic":
             s_new = elastic_step(s, tau, r.plant_substeps, h, *self._elastic_step_args)
             discrete_state.set_value(self._mech_index, s_new)

@@ -3,9 +3,10 @@
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from wdpr_hil.model.drive_electronics import (encoder_angle, encoder_counts,
-                                              encoder_velocity, saturated_torque,
-                                              torque_loop_response)
+from wdpr_hil.model.drive_electronics import (delayed_command_response, encoder_angle,
+                                              encoder_counts, encoder_velocity,
+                                              saturated_torque, torque_loop_response)
+from wdpr_hil.model.period_jitter import PeriodJitter
 
 
 class MotorDrives(LeafSystem):
@@ -17,7 +18,12 @@ class MotorDrives(LeafSystem):
     over that period (so the impulse on the rotor is exact), and the loop
     state at the period's end is kept in the Context.  Motor angles are
     quantised to the encoder's counts; the velocity is the count difference
-    over one period, as a drive computes it.  The rotor's inertia M0, viscous
+    over one period, as a drive computes it on its own clock: the drives and the
+    mechanism run on uniform periods h.  Host jitter (``period_jitter``) acts where
+    it does on a rig: the command of period k takes effect j_k after the period's
+    start, the previous command holding until then (the loop's mean and end state
+    stay exact, :func:`wdpr_hil.model.drive_electronics.delayed_command_response`).
+    The rotor's inertia M0, viscous
     and Coulomb friction and the transmission mu act in the mechanism
     integrator (``CablePlant``), where the stiff wire couples them to the
     platform; they are the same rig parameters.
@@ -32,12 +38,22 @@ class MotorDrives(LeafSystem):
     applied_torque : (8,) mean torque applied over the coming period, N m
     motor_angle : (8,) encoder angles, rad (quantised)
     motor_velocity : (8,) encoder velocities, rad/s (count difference / period)
+
+    Parameters
+    ----------
+    rig : wdpr_hil.config.rig.Rig
+    initial_torque : (8,) N m, the torque loop's state and the command before the run
+    period_jitter : wdpr_hil.model.period_jitter.PeriodJitter, optional
+        Arrival delays of the host's commands (none by default).  The command in
+        effect before the new one arrives is kept in the discrete state.
     """
 
-    def __init__(self, rig, initial_torque):
+    def __init__(self, rig, initial_torque, period_jitter=None):
         super().__init__()
         self._rig = rig
         h = rig.period_s
+        self._jitter = PeriodJitter() if period_jitter is None else period_jitter
+        self._delay_memo = (None, 0.0)   # (k, j_k): a cache of a pure function of k
         self._decay = np.exp(-h / rig.torque_tau_s)
         # mean over [0, h] of exp(-t / tau):
         self._mean_decay = rig.torque_tau_s / h * (1.0 - self._decay)
@@ -45,12 +61,19 @@ class MotorDrives(LeafSystem):
         self._peak = float(rig.peak_torque_N_m)
         self._torque_index = self.DeclareDiscreteState(np.asarray(initial_torque, float))
         self._counts_index = self.DeclareDiscreteState(np.zeros(8))
+        torque_tickets = {self.discrete_state_ticket(self._torque_index)}
+        if self._jitter.active:
+            # the command in effect until the period's new one arrives, N m
+            self._previous_command_index = self.DeclareDiscreteState(
+                np.asarray(initial_torque, float))
+            torque_tickets |= {self.discrete_state_ticket(self._previous_command_index),
+                               self.time_ticket()}
         self.torque_command_input = self.DeclareVectorInputPort("torque_command", 8)
+        torque_tickets.add(self.torque_command_input.ticket())
         self.rotor_angle_input = self.DeclareVectorInputPort("rotor_angle", 8)
         self.applied_torque_output = self.DeclareVectorOutputPort(
             "applied_torque", 8, self._calc_applied_torque,
-            prerequisites_of_calc={self.torque_command_input.ticket(),
-                                   self.discrete_state_ticket(self._torque_index)})
+            prerequisites_of_calc=torque_tickets)
         self.motor_angle_output = self.DeclareVectorOutputPort(
             "motor_angle", 8, self._calc_encoder_angle,
             prerequisites_of_calc={self.rotor_angle_input.ticket()})
@@ -77,7 +100,28 @@ class MotorDrives(LeafSystem):
         each period for the log alone."""
         return encoder_angle(rotor_angle, self._rad_per_count)
 
+    def _command_delay(self, context):
+        """Delay j_k (s) of the command of the period that starts now."""
+        k = int(round(context.get_time() / self._rig.period_s))
+        memo_k, delay = self._delay_memo
+        if memo_k != k:
+            delay = self._jitter.command_delay(k, self._rig.period_s)
+            self._delay_memo = (k, delay)
+        return delay
+
+    def _delayed_response(self, context):
+        """(mean, end) of the torque loop over the period that starts now, the new
+        command arriving j_k late (jitter active only)."""
+        state = context.get_discrete_state()
+        return delayed_command_response(
+            state.value(self._previous_command_index), self.torque_command_input.Eval(context),
+            state.value(self._torque_index), self._peak, self._command_delay(context),
+            self._rig.period_s, self._rig.torque_tau_s)
+
     def _calc_applied_torque(self, context, output):
+        if self._jitter.active:
+            output.SetFromVector(self._delayed_response(context)[0])
+            return
         start = context.get_discrete_state().value(self._torque_index)
         output.SetFromVector(torque_loop_response(self.torque_command_input.Eval(context),
                                                   start, self._peak, self._mean_decay))
@@ -91,8 +135,13 @@ class MotorDrives(LeafSystem):
                                               self._rad_per_count, self._rig.period_s))
 
     def _advance_drives(self, context, discrete_state):
-        start = context.get_discrete_state().value(self._torque_index)
-        discrete_state.set_value(self._torque_index, torque_loop_response(
-            self.torque_command_input.Eval(context), start, self._peak, self._decay))
+        if self._jitter.active:
+            discrete_state.set_value(self._torque_index, self._delayed_response(context)[1])
+            discrete_state.set_value(self._previous_command_index,
+                                     self.torque_command_input.Eval(context))
+        else:
+            start = context.get_discrete_state().value(self._torque_index)
+            discrete_state.set_value(self._torque_index, torque_loop_response(
+                self.torque_command_input.Eval(context), start, self._peak, self._decay))
         discrete_state.set_value(self._counts_index, encoder_counts(
             self.rotor_angle_input.Eval(context), self._rad_per_count))

@@ -74,12 +74,12 @@ def add_drives_and_plant(builder, rig, initial_tensions, wire_model="elastic",
     This is the part of the loop that the rig emulator runs on its own (and
     that the CAN bridge replaces in a HIL Diagram).  Returns (drives, plant);
     ``drives.torque_command_input`` is left unconnected.  ``period_jitter``
-    (a :class:`wdpr_hil.model.period_jitter.PeriodJitter`) jitters the mechanism's periods.
+    (a :class:`wdpr_hil.model.period_jitter.PeriodJitter`) delays the drives' commands.
     """
     T0 = np.asarray(initial_tensions, dtype=float)
-    drives = builder.AddNamedSystem("motor_drives", MotorDrives(rig, rig.mu * T0))
+    drives = builder.AddNamedSystem("motor_drives", MotorDrives(rig, rig.mu * T0, period_jitter))
     plant = builder.AddNamedSystem(
-        "cable_plant", CablePlant(rig, T0, wire_model, external_wrench, period_jitter))
+        "cable_plant", CablePlant(rig, T0, wire_model, external_wrench))
     builder.Connect(drives.applied_torque_output, plant.motor_torque_input)
     builder.Connect(plant.motor_angle_output, drives.rotor_angle_input)
     return drives, plant

@@ -29,6 +29,34 @@ def torque_loop_response(command, start, peak, factor):
 
 
 @njit(cache=CACHE)
+def delayed_command_response(previous, command, start, peak, delay_s, period_s, tau_s):
+    """The first-order torque loop over one period whose new command arrives late.
+
+    From ``start`` (8,) N m, the loop follows the saturated ``previous`` command for
+    ``delay_s`` s, then the saturated ``command`` for the rest of the period
+    ``period_s`` s (time constant ``tau_s`` s).  Closed form, piece by piece:
+    ``x(t) = u + (x0 - u) exp(-t / tau)`` and its integral
+    ``u t + (x0 - u) tau (1 - exp(-t / tau))``.
+
+    Returns
+    -------
+    (mean, end) : (8,) N m each, the loop's mean over the period (the impulse on the
+        rotor divided by the period) and its state at the period's end.  With
+        ``delay_s = 0`` these are :func:`torque_loop_response` with the factors
+        tau / h (1 - exp(-h / tau)) and exp(-h / tau).
+    """
+    u1 = saturated_torque(previous, peak)
+    u2 = saturated_torque(command, peak)
+    e1 = np.exp(-delay_s / tau_s)
+    rest = period_s - delay_s
+    e2 = np.exp(-rest / tau_s)
+    at_switch = u1 + (start - u1) * e1
+    integral = (u1 * delay_s + (start - u1) * (tau_s * (1.0 - e1))
+                + u2 * rest + (at_switch - u2) * (tau_s * (1.0 - e2)))
+    return integral / period_s, u2 + (at_switch - u2) * e2
+
+
+@njit(cache=CACHE)
 def encoder_counts(rotor_angle, rad_per_count):
     """Whole encoder counts of rotor angles ``rotor_angle`` (rad), as floats."""
     return np.rint(rotor_angle / rad_per_count)
