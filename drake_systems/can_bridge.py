@@ -4,6 +4,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from wdpr_hil.can.host_link import LINK_STATUS_FIELDS, RigLinkError
+from wdpr_hil.model.pose_estimation import speed_at_sample
 
 _FRESH = LINK_STATUS_FIELDS.index("fresh")
 _COUNTER = LINK_STATUS_FIELDS.index("feedback_counter")
@@ -129,8 +130,7 @@ class CanBridge(LeafSystem):
         the rig ran several periods between two exchanges).
         """
         spacing = (fb.counter - int(old.value(self._status_index)[_COUNTER])) % 256 or 1
-        previous = old.value(self._velocity_index)
-        return fb.velocity_rad_s + (0.5 / spacing) * (fb.velocity_rad_s - previous)
+        return speed_at_sample(fb.velocity_rad_s, old.value(self._velocity_index), spacing)
 
     def _exchange_with_rig(self, context, discrete_state):
         tau = self.motor_torque_command_input.Eval(context)

@@ -1,4 +1,4 @@
-"""PoseSensor: the vision measurement of pose and pose rate."""
+"""PoseSensor: the vision measurement of pose and pose rate (and the ideal one)."""
 
 import dataclasses
 
@@ -6,12 +6,16 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Multiplexer
 
+from drake_systems.vision_filter import vision_tracking_filter
+
 
 def sensor_is_ideal(sensor_config):
-    """Whether the rig's ``sensor`` section asks for no noise and no latency."""
+    """Whether the rig's ``sensor`` section gives the true pose and rate as they are:
+    ``ideal`` mode without latency, or a ``vision`` mode with neither noise nor latency
+    (the tracking filter aside)."""
     c = sensor_config
-    return (c.position_noise_m == 0 and c.attitude_noise_rad == 0
-            and int(c.latency_periods) == 0)
+    noiseless = c.mode == "ideal" or (c.position_noise_m == 0 and c.attitude_noise_rad == 0)
+    return noiseless and int(c.latency_periods) == 0
 
 
 class PoseSensor(LeafSystem):
@@ -93,21 +97,37 @@ class PoseSensorPorts:
 
     pose_input: object            # (6,) m, rad
     pose_rate_input: object       # (6,) m/s, rad/s
-    measured_state_output: object  # (12,) [X; X_dot] as measured
+    measured_state_output: object  # (12,) [X; X_dot] as the controller gets it
 
 
-def add_pose_sensor(builder, sensor_config, period_s, name="pose_sensor"):
-    """Add the pose sensor of ``sensor_config`` (a rig's ``sensor`` section).
+def add_pose_sensor(builder, sensor_config, period_s, initial_pose=None, name="pose_sensor"):
+    """Add the ``ideal`` or ``vision`` pose sensor of ``sensor_config`` (a rig's
+    ``sensor`` section; the ``encoders`` mode is
+    :class:`drake_systems.encoder_pose_sensor.EncoderPoseSensor`).
 
-    An ideal sensor (no noise, no latency) only stacks pose and pose rate: a C++
-    ``Multiplexer`` does that with no Python call in the loop.  Otherwise
-    :class:`PoseSensor`.  Returns :class:`PoseSensorPorts`.
+    The true pose and rate without noise or latency only stack: a C++ ``Multiplexer``
+    does that with no Python call in the loop.  Otherwise :class:`PoseSensor` (in
+    ``ideal`` mode with the noise left out).  In ``vision`` mode the measurement goes
+    through the tracking filter (:func:`drake_systems.vision_filter.vision_tracking_filter`,
+    at the rig's ``vision_filter_bandwidth_rad_s``, starting at ``initial_pose``) before
+    the controller: a controller fed by vision filters it by design.
+    Returns :class:`PoseSensorPorts`.
     """
-    if sensor_is_ideal(sensor_config):
+    config = sensor_config
+    if config.mode == "ideal":
+        config = dataclasses.replace(config, position_noise_m=0.0, attitude_noise_rad=0.0)
+    if sensor_is_ideal(config):
         mux = builder.AddNamedSystem(name, Multiplexer([6, 6]))
         # Drake names the mux's ports u0, u1 (inputs) and y0 (output)
-        return PoseSensorPorts(mux.GetInputPort("u0"), mux.GetInputPort("u1"),
-                               mux.GetOutputPort("y0"))
-    sensor = builder.AddNamedSystem(name, PoseSensor(sensor_config, period_s))
-    return PoseSensorPorts(sensor.pose_input, sensor.pose_rate_input,
-                           sensor.measured_state_output)
+        ports = PoseSensorPorts(mux.GetInputPort("u0"), mux.GetInputPort("u1"),
+                                mux.GetOutputPort("y0"))
+    else:
+        sensor = builder.AddNamedSystem(name, PoseSensor(config, period_s))
+        ports = PoseSensorPorts(sensor.pose_input, sensor.pose_rate_input,
+                                sensor.measured_state_output)
+    if config.mode != "vision":
+        return ports
+    tracker = builder.AddNamedSystem(f"{name}_filter", vision_tracking_filter(
+        config.vision_filter_bandwidth_rad_s, period_s, initial_pose))
+    builder.Connect(ports.measured_state_output, tracker.get_input_port())
+    return dataclasses.replace(ports, measured_state_output=tracker.get_output_port())

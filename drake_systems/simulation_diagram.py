@@ -8,12 +8,14 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_systems.cable_plant import CablePlant
 from drake_systems.controller import build_controller_subsystem
+from drake_systems.encoder_pose_sensor import EncoderPoseSensor
 from drake_systems.motor_drives import MotorDrives
 from drake_systems.pose_sensor import add_pose_sensor
 from drake_systems.signal_logger import add_signal_logger
 from drake_systems.trajectory_source import DesiredTrajectorySource
 from wdpr_hil.log.block_layout import BlockLayout
 from wdpr_hil.model.kinematics import wire_jacobian
+from wdpr_hil.model.pose_estimation import EncoderPoseEstimator
 from wdpr_hil.model.tension_distribution import distribute_tensions
 
 
@@ -85,6 +87,34 @@ def add_drives_and_plant(builder, rig, initial_tensions, wire_model="elastic",
     return drives, plant
 
 
+def add_measurement(builder, rig, gains, plant_rig, plant, drives, controller,
+                    wire_model="elastic"):
+    """Add the pose measurement of ``plant_rig.sensor`` (its ``mode``) and connect it
+    from the plant (``ideal``, ``vision``) or from the drives' encoders and the
+    controller's commanded tensions (``encoders``, with the estimator of the
+    controller's ``rig``: the harness knows the nominal rig, not the drawn plant).
+    Against the ``bilateral_rigid`` wire model the estimator's wires do not stretch
+    either (axial stiffness infinite: the lengths are the rest lengths), so that the
+    paper's idealised plant is measured without a stretch model it does not have.
+    Returns the port of the measured state the controller gets."""
+    sensor_config = plant_rig.sensor
+    if sensor_config.mode == "encoders":
+        model_rig = rig if wire_model == "elastic" else dataclasses.replace(
+            rig, wire_EA_N=np.inf)
+        estimator = EncoderPoseEstimator.for_rig(model_rig, home_tensions(rig, gains))
+        sensor = builder.AddNamedSystem("pose_sensor", EncoderPoseSensor(
+            rig, estimator, rig.home_pose, sensor_config.latency_periods))
+        builder.Connect(drives.motor_angle_output, sensor.motor_angle_input)
+        builder.Connect(drives.motor_velocity_output, sensor.motor_velocity_input)
+        builder.Connect(controller.GetOutputPort("commanded_tension"),
+                        sensor.commanded_tension_input)
+        return sensor.measured_state_output
+    sensor = add_pose_sensor(builder, sensor_config, plant_rig.period_s, rig.home_pose)
+    builder.Connect(plant.pose_output, sensor.pose_input)
+    builder.Connect(plant.pose_rate_output, sensor.pose_rate_input)
+    return sensor.measured_state_output
+
+
 def _require_same_mechanism(rig, plant_rig):
     """Refuse a plant rig with another geometry, transmission or control period than the
     controller's rig: those are not uncertain parameters but another machine."""
@@ -106,7 +136,8 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
     friction or sensor noise differ from the nominal ones the controller knows
     (robustness campaigns).  Both must share the geometry and the control period.
     ``external_wrench`` (6,) N, N m is the aerodynamic load on the plant and
-    ``period_jitter`` jitters its control periods.
+    ``period_jitter`` delays the drives' commands.  The pose measurement is
+    ``plant_rig.sensor.mode``'s (:func:`add_measurement`).
 
     Signal groups (``SimulationDiagram.signals``): desired_state, measured_state,
     pose, pose_rate, twist, wire_lengths, tensions, motor_angle_true,
@@ -124,18 +155,17 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
         builder, rig, gains, trajectory, home_tensions(rig, gains), jacobian_table)
     drives, plant = add_drives_and_plant(builder, plant_rig, home_tensions(plant_rig, gains),
                                          wire_model, external_wrench, period_jitter)
-    sensor = add_pose_sensor(builder, plant_rig.sensor, plant_rig.period_s)
+    measured_state = add_measurement(builder, rig, gains, plant_rig, plant, drives,
+                                     controller, wire_model)
 
     builder.Connect(controller.GetOutputPort("motor_torque_command"),
                     drives.torque_command_input)
     builder.Connect(drives.motor_velocity_output, controller.GetInputPort("motor_velocity"))
-    builder.Connect(plant.pose_output, sensor.pose_input)
-    builder.Connect(plant.pose_rate_output, sensor.pose_rate_input)
-    builder.Connect(sensor.measured_state_output, controller.GetInputPort("measured_state"))
+    builder.Connect(measured_state, controller.GetInputPort("measured_state"))
 
     ports = {
         "desired_state": desired_state,
-        "measured_state": sensor.measured_state_output,
+        "measured_state": measured_state,
         "pose": plant.pose_output,
         "pose_rate": plant.pose_rate_output,
         "twist": plant.twist_output,

@@ -115,14 +115,26 @@ preflight:
   max_jacobian_condition_number: 50.0
 
 sensor:
-  # Position noise of the vision measurement, m (ideal by default).
+  # What measures the pose, one of ideal / vision / encoders (encoders: the rig has no vision
+  # system on its link; the HIL bridge solves the pose from the 8 encoder counts, and so does
+  # the simulation; see docs/model.md, "Pose measurement").
+  mode: encoders
+  # Position noise of the vision measurement, m (vision mode only; 0: no noise).
   position_noise_m: 0.0
-  # Attitude noise of the vision measurement, rad (ideal by default).
+  # Attitude noise of the vision measurement, rad (vision mode only; 0: no noise).
   attitude_noise_rad: 0.0
-  # Latency of the pose measurement, control periods (ideal by default).
+  # Latency of the pose measurement, control periods (any mode; 0: the estimate of the counts
+  # at the sample, as the HIL bridge gives it).
   latency_periods: 0
-  # Seed of the measurement noise.
+  # Seed of the vision measurement noise.
   seed: 0
+  # Bandwidth of the vision tracking filter, rad/s (vision mode; estimate: at 100 rad/s the
+  # alpha-beta filter turns the campaign's largest vision noise, 10 um and 20 urad, into
+  # 0.16 mm/s and 0.32 mrad/s of rate noise (raw differences over 1 ms: 14 mm/s, 28 mrad/s),
+  # about a tenth of motor #1's 0.1 rad/s bound at the drums; its lag under the pitch test's
+  # 0.52 rad/s^2 is 4.7e-5 rad (0.0027 deg, 5 % of the pitch bound); below the ~210 rad/s
+  # drive-and-wire mode).
+  vision_filter_bandwidth_rad_s: 100.0
 
 can:
   # CAN database of the IMAC-style torque-mode protocol, relative to this file.

@@ -114,16 +114,28 @@ class ControlConfig:
     pose_residual_max_m: float = 0.0
 
 
+# What the controller's pose measurement is (SensorConfig.mode): the true pose and rate,
+# a vision system's, or the drive encoders' forward kinematics (what the HIL bridge does).
+SENSOR_MODES = ("ideal", "vision", "encoders")
+
+
 @dataclasses.dataclass
 class SensorConfig:
-    # Standard deviation of position noise of the pose measurement, m.
+    # What measures the pose in a simulation: "ideal" (the true pose and rate), "vision"
+    # (noisy pose, rate as its difference, through the tracking filter) or "encoders"
+    # (forward kinematics of the 8 encoder counts, as the HIL bridge measures).
+    mode: str = ""
+    # Standard deviation of position noise of the vision measurement, m (vision mode).
     position_noise_m: float = 0.0
-    # Standard deviation of attitude noise of the pose measurement, rad.
+    # Standard deviation of attitude noise of the vision measurement, rad (vision mode).
     attitude_noise_rad: float = 0.0
-    # Latency of the pose measurement, whole control periods.
+    # Latency of the pose measurement, whole control periods (every mode).
     latency_periods: int = 0
-    # Seed of the noise generator.
+    # Seed of the noise generator (vision mode).
     seed: int = 0
+    # Bandwidth of the vision tracking filter (both poles of each axis's alpha-beta filter
+    # at exp(-bandwidth * period)), rad/s (vision mode).
+    vision_filter_bandwidth_rad_s: float = 0.0
 
 
 @dataclasses.dataclass
@@ -170,7 +182,7 @@ class RigConfig:
     preflight: PreflightConfig = dataclasses.field(default_factory=PreflightConfig)
     # Sampling of the loop.
     control: ControlConfig = dataclasses.field(default_factory=ControlConfig)
-    # Pose measurement (vision system).
+    # Pose measurement (ideal, vision system or encoders).
     sensor: SensorConfig = dataclasses.field(default_factory=SensorConfig)
     # The CAN link to the motion controller (HIL runs).
     can: CanConfig = dataclasses.field(default_factory=CanConfig)
@@ -297,6 +309,7 @@ def load_rig(path) -> Rig:
             ("sensor.attitude_noise_rad", cfg.sensor.attitude_noise_rad),
             ("sensor.latency_periods", cfg.sensor.latency_periods)]:
         pos[field] = require_positive(path, field, value, allow_zero=True)
+    _validated_sensor(path, cfg.sensor, c.period_s)
     if w.tension_min_N >= w.tension_max_N:
         raise ConfigError(path, "wires.tension_min_N", "must be below wires.tension_max_N")
     if w.length_min_m >= w.length_max_m:
@@ -348,6 +361,21 @@ def load_rig(path) -> Rig:
                period_s=pos["control.period_s"], plant_substeps=int(c.plant_substeps),
                pose_residual_max_m=pos["control.pose_residual_max_m"],
                preflight=cfg.preflight, sensor=cfg.sensor, can=cfg.can, dbc_path=dbc_path, config=cfg)
+
+
+def _validated_sensor(path, sensor, period_s):
+    """Check the ``sensor`` section's mode and the vision filter's bandwidth."""
+    if sensor.mode not in SENSOR_MODES:
+        raise ConfigError(path, "sensor.mode",
+                          f"must be one of {SENSOR_MODES}, got {sensor.mode!r}")
+    bandwidth = require_positive(path, "sensor.vision_filter_bandwidth_rad_s",
+                                 sensor.vision_filter_bandwidth_rad_s)
+    # both filter poles at exp(-bandwidth h): above the sampling's Nyquist rate the
+    # filter is no longer a smoother of the period's samples
+    if bandwidth * period_s >= np.pi:
+        raise ConfigError(path, "sensor.vision_filter_bandwidth_rad_s",
+                          f"{bandwidth:g} rad/s is at or above the control period's Nyquist "
+                          f"rate pi / period = {np.pi / period_s:g} rad/s")
 
 
 CAN_VARIANTS = ("fd", "classic")

@@ -422,6 +422,27 @@ def pose_rate_from_wire_rates(X, L_dot, p_PA, p_WB):
                              p_PA, p_WB)
 
 
+def speed_at_sample(velocity_rad_s, previous_velocity_rad_s, spacing=1):
+    """The drives' speeds (n,) rad/s at the sample instant, from their count-difference
+    speeds.
+
+    A drive's speed is the count difference over its last period, the mean speed over
+    that period: half a period older than the counts.  Extrapolate linearly from the
+    previous speeds used, ``spacing`` drive periods older (1 normally; more after
+    periods without feedback on a rig link):
+    ``v + (0.5 / spacing) (v - v_previous)``.  The CAN bridge and the simulation's
+    encoder sensor both call this, so both hand the estimator the same speeds.
+
+    Parameters
+    ----------
+    velocity_rad_s : (n,) the latest count-difference speeds, rad/s
+    previous_velocity_rad_s : (n,) the speeds ``spacing`` periods before, rad/s
+    spacing : int, drive periods between the two (>= 1)
+    """
+    v = np.asarray(velocity_rad_s, dtype=float)
+    return v + (0.5 / spacing) * (v - previous_velocity_rad_s)
+
+
 def home_rest_lengths(rig, home_tensions):
     """Rest lengths (8,) m at zero encoder counts, as CablePlant sets them.
 
