@@ -110,7 +110,7 @@ def test_plant_for_perturbs_the_plant_only(campaign, rig):
     assert_allclose(np.diag(v.plant_rig.inertia_P_kg_m2), p["inertia_diag_kg_m2"], rtol=0)
     assert v.plant_rig.coulomb_N_m == p["coulomb_friction_N_m"]
     assert v.plant_rig.C0 == p["viscous_friction_N_m_s_per_rad"]
-    assert v.plant_rig.sensor.position_noise_m == p["position_noise_m"]
+    assert v.plant_rig.sensor.mode == p["sensor_mode"] == "encoders"
     assert v.plant_rig.sensor.seed == p["noise_seed"]
     assert v.period_jitter == PeriodJitter(std_s=p["period_jitter_s"], seed=p["jitter_seed"])
     assert p["jitter_seed"] != p["noise_seed"]     # independent noise and jitter
@@ -129,46 +129,37 @@ def test_unphysical_draws_are_refused_by_name(campaign, rig, name, value):
         plant_for(rig, p)
 
 
-def test_period_jitter_offsets_are_reproducible_bounded_and_start_on_time():
-    period = 1e-3
-    jitter = PeriodJitter(std_s=2e-3, seed=7)     # far above the period: clipping shows
-    offsets = np.array([jitter.offset(k, period) for k in range(1, 400)])
-    assert np.all(np.abs(offsets) <= period / 2) and np.any(np.abs(offsets) == period / 2)
-    assert_allclose(offsets, [jitter.offset(k, period) for k in range(1, 400)], rtol=0)
-    assert jitter.offset(0, period) == 0.0
-    assert PeriodJitter().offset(5, period) == 0.0 and not PeriodJitter().active
-    with pytest.raises(ValueError):
-        PeriodJitter(std_s=-1.0)
+def test_vision_noise_applies_in_vision_mode_only(campaign, rig, tmp_path):
+    """The shipped campaign measures with the encoders: its vision noise is drawn (every
+    stream stays where it is) but neither applied nor recorded; in vision mode the same
+    run draws the same numbers and applies them."""
+    assert campaign.config.sensor_mode == "encoders"
+    vision = load_campaign(campaign_variant(tmp_path, {"sensor_mode: encoders":
+                                                       "sensor_mode: vision"}))
+    for k in range(4):
+        p, pv = draw_parameters(campaign, rig, k), draw_parameters(vision, rig, k)
+        assert p["sensor_mode"] == "encoders" and pv["sensor_mode"] == "vision"
+        assert "position_noise_m" not in p and "attitude_noise_rad" not in p
+        assert {n: v for n, v in pv.items() if n not in ("position_noise_m",
+                "attitude_noise_rad", "sensor_mode")} == {
+            n: v for n, v in p.items() if n != "sensor_mode"}
+        assert 0.0 <= pv["position_noise_m"] <= 1e-5
+        plant, plant_v = plant_for(rig, p).plant_rig, plant_for(rig, pv).plant_rig
+        assert plant.sensor.mode == "encoders"
+        assert plant.sensor.position_noise_m == 0.0 and plant.sensor.attitude_noise_rad == 0.0
+        assert plant_v.sensor.mode == "vision"
+        assert plant_v.sensor.position_noise_m == pv["position_noise_m"]
+        assert plant_v.sensor.attitude_noise_rad == pv["attitude_noise_rad"]
+    assert "position_noise_m" not in campaign.distributions()
+    assert vision.distributions()["position_noise_m"] == "Uniform(min=0.0, max=1e-05)"
+    assert campaign.distributions()["sensor_mode"] == "encoders"
 
 
-def test_jitter_stretches_the_mechanism_periods_without_accumulating(rig):
-    """The mechanism runs h + j_{k+1} - j_k per period.  A platform falling freely on
-    slack wires gains g times the elapsed time in speed (exactly, in the integrator),
-    so its speed after n periods measures the mechanism's time: n h + j_n, the
-    nominal time plus the last offset only.  Zero jitter changes nothing."""
-    from pydrake.systems.analysis import Simulator
-    from drake_systems.cable_plant import CablePlant
-
-    # rest lengths ~2 cm longer than the wires at home: slack for the 50-ms fall (1.2 cm)
-    slack_tension = np.full(8, -1000.0)
-
-    def fall_speed(jitter, steps):
-        plant = CablePlant(rig, slack_tension, "elastic", None, jitter)
-        sim = Simulator(plant)
-        ctx = sim.get_mutable_context()
-        plant.motor_torque_input.FixValue(ctx, np.zeros(8))
-        sim.AdvanceTo(steps * rig.period_s)
-        assert np.all(plant.tensions_output.Eval(ctx) == 0.0)     # still slack
-        return plant.pose_rate_output.Eval(ctx)[2]
-
-    steps = 50
-    nominal = fall_speed(None, steps)
-    assert_allclose(nominal, rig.gravity_W[2] * steps * rig.period_s, rtol=1e-12)
-    assert fall_speed(PeriodJitter(std_s=0.0, seed=3), steps) == nominal
-    jitter = PeriodJitter(std_s=2e-4, seed=3)
-    elapsed = steps * rig.period_s + jitter.offset(steps, rig.period_s)
-    assert abs(elapsed - steps * rig.period_s) > 1e-5
-    assert_allclose(fall_speed(jitter, steps), rig.gravity_W[2] * elapsed, rtol=1e-12)
+def test_an_unknown_sensor_mode_is_refused_by_name(tmp_path):
+    path = campaign_variant(tmp_path, {"sensor_mode: encoders": "sensor_mode: laser"})
+    with pytest.raises(ConfigError, match="sensor_mode") as err:
+        load_campaign(path)
+    assert str(path) in str(err.value) and "encoders" in str(err.value)
 
 
 def test_the_plant_rig_drives_the_plant_and_the_nominal_rig_the_controller(campaign, rig):

@@ -2,6 +2,10 @@
 # (Drake schema: !Uniform {min, max}, !Gaussian {mean, stddev}, !UniformDiscrete {values},
 # !Deterministic {value}, or a plain number). Scale factors multiply the rig file's value.
 name: wind_tunnel_8w_uncertainty
+# What measures the drawn plant's pose: encoders (the rig's 8 encoders through the HIL bridge's
+# forward kinematics, what the rig measures), vision (the noise below, through the tracking
+# filter) or ideal.
+sensor_mode: encoders
 # Seed of the draws; run k draws from (seed, k) alone (wdpr-hil campaign --seed overrides).
 seed: 20261215
 # Model mass, 1 (estimate: the 1.028 kg of Section 5 weighed, +-3 % for balsa moisture and paint).
@@ -24,9 +28,11 @@ aero_wrench_W:
   - 0.0
   - !Gaussian {mean: 0.0, stddev: 0.01}
   - 0.0
-# Position noise of the vision measurement, m (estimate: up to 10 um, a good motion-capture system).
+# Position noise of the vision measurement, m (estimate: up to 10 um, a good motion-capture system;
+# vision mode only: drawn in every mode, applied and recorded only in vision mode).
 position_noise_m: !Uniform {min: 0.0, max: 1.0e-5}
-# Attitude noise of the vision measurement, rad (estimate: up to 20 urad).
+# Attitude noise of the vision measurement, rad (estimate: up to 20 urad; vision mode only).
 attitude_noise_rad: !Uniform {min: 0.0, max: 2.0e-5}
-# Jitter of the control loop's sample instants, s (estimate: up to 20 us, an RT-Linux or IMAC interrupt).
+# Host jitter: the scale of each torque command's late arrival at the drives (half-normal, clipped
+# to half a period), s (estimate: up to 20 us, an RT-Linux or IMAC interrupt).
 period_jitter_s: !Uniform {min: 0.0, max: 2.0e-5}

@@ -10,7 +10,10 @@ its own, seeded from (S, k, the parameter's place in the file) alone, so any run
 any order (``wdpr-hil simulate --campaign FILE --campaign-seed S --campaign-run K``).
 
 Only the plant is perturbed: the controller keeps the nominal rig it was
-designed for, as on the real rig whose true parameters nobody knows.
+designed for, as on the real rig whose true parameters nobody knows.  The drawn
+plant measures its pose as the file's ``sensor_mode`` says (``encoders`` by
+default, what the HIL bridge measures); the vision noise distributions apply in
+``vision`` mode only.
 """
 
 import dataclasses
@@ -23,7 +26,7 @@ from pydrake.common.schema import Deterministic, Gaussian, Sample, Uniform, Unif
 
 from wdpr_hil.config.loading import ConfigError, load_typed
 from wdpr_hil.model.period_jitter import PeriodJitter
-from wdpr_hil.config.rig import file_sha256
+from wdpr_hil.config.rig import SENSOR_MODES, file_sha256
 
 # A scalar drawn from a distribution, as Drake's schema::DistributionVariant.
 DistributionVariant = typing.Union[float, Deterministic, Gaussian, Uniform, UniformDiscrete]
@@ -33,6 +36,8 @@ DistributionVariant = typing.Union[float, Deterministic, Gaussian, Uniform, Unif
 class CampaignConfig:
     # Name of the campaign.
     name: str = ""
+    # What measures the drawn plant's pose: ideal, vision or encoders (the rig's sensor modes).
+    sensor_mode: str = "encoders"
     # Seed of the draws: run k draws from a generator seeded from (seed, k) (--seed overrides).
     seed: int = 0
     # Factor on the model's mass, 1 (1: the rig file's mass).
@@ -48,11 +53,11 @@ class CampaignConfig:
     # Aerodynamic wrench on the model, [f; m about P] in W, per component, N and N m.
     aero_wrench_W: list[DistributionVariant] = dataclasses.field(
         default_factory=lambda: [0.0] * 6)
-    # Standard deviation of the position noise of the pose measurement, m.
+    # Standard deviation of the position noise of the vision measurement, m (vision mode).
     position_noise_m: DistributionVariant = 0.0
-    # Standard deviation of the attitude noise of the pose measurement, rad.
+    # Standard deviation of the attitude noise of the vision measurement, rad (vision mode).
     attitude_noise_rad: DistributionVariant = 0.0
-    # Standard deviation of the jitter of the control loop's sample instants, s.
+    # Scale (RMS before clipping) of the host's command delay, s (half-normal, <= period / 2).
     period_jitter_s: DistributionVariant = 0.0
 
 
@@ -60,6 +65,8 @@ class CampaignConfig:
 _SCALE_FIELDS = ("mass_scale", "inertia_scale", "wire_stiffness_scale",
                  "coulomb_friction_scale", "viscous_friction_scale")
 _NOISE_FIELDS = ("position_noise_m", "attitude_noise_rad", "period_jitter_s")
+# The noise fields that only a vision sensor has.
+_VISION_FIELDS = ("position_noise_m", "attitude_noise_rad")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,10 +81,12 @@ class Campaign:
 
     def distributions(self):
         """{parameter: text of its declared distribution}, for reports."""
-        out = {}
+        out = {"sensor_mode": self.config.sensor_mode}
         for f in dataclasses.fields(CampaignConfig):
-            if f.name in ("name", "seed"):
+            if f.name in ("name", "seed", "sensor_mode"):
                 continue
+            if f.name in _VISION_FIELDS and self.config.sensor_mode != "vision":
+                continue   # drawn for the streams' sake, not applied
             value = getattr(self.config, f.name)
             out[f.name] = (f"[{', '.join(describe(v) for v in value)}]"
                            if isinstance(value, list) else describe(value))
@@ -132,6 +141,9 @@ def load_campaign(path) -> Campaign:
     """Load and validate a campaign file; errors name file and field."""
     path = Path(path)
     c = load_typed(path, CampaignConfig)
+    if c.sensor_mode not in SENSOR_MODES:
+        raise ConfigError(path, "sensor_mode",
+                          f"must be one of {SENSOR_MODES}, got {c.sensor_mode!r}")
     for field in _SCALE_FIELDS:
         _check_distribution(path, field, getattr(c, field), 0.0, strict=True)
     for field in _NOISE_FIELDS:
@@ -176,11 +188,13 @@ def draw_parameters(campaign, rig, index, seed=None):
     dict
         ``mass_kg``, ``inertia_diag_kg_m2`` (3), ``wire_axial_stiffness_N``,
         ``coulomb_friction_N_m``, ``viscous_friction_N_m_s_per_rad``,
-        ``aero_wrench_W`` (6, N and N m), ``position_noise_m``,
-        ``attitude_noise_rad``, ``period_jitter_s``, and the seeds of the sensor
-        noise and of the jitter (``noise_seed``, ``jitter_seed``: separate streams, so
-        the two are independent).  Values are drawn even when unphysical;
-        :func:`plant_for` refuses those.
+        ``aero_wrench_W`` (6, N and N m), ``sensor_mode``, in ``vision`` mode only
+        ``position_noise_m`` and ``attitude_noise_rad`` (other modes draw them too, so
+        that every stream stays where it is, but the plant has no vision noise and the
+        record none), ``period_jitter_s``, and the seeds of the sensor noise and of the
+        jitter (``noise_seed``, ``jitter_seed``: separate streams, so the two are
+        independent).  Values are drawn even when unphysical; :func:`plant_for`
+        refuses those.
     """
     c = campaign.config
     seed = campaign.seed if seed is None else seed
@@ -195,6 +209,8 @@ def draw_parameters(campaign, rig, index, seed=None):
     scale = {f: draw(getattr(c, f)) for f in _SCALE_FIELDS}
     aero = [draw(d) for d in c.aero_wrench_W]
     noise = {f: draw(getattr(c, f)) for f in _NOISE_FIELDS}
+    if c.sensor_mode != "vision":
+        noise = {f: v for f, v in noise.items() if f not in _VISION_FIELDS}
     return {
         "mass_kg": rig.mass_kg * scale["mass_scale"],
         "inertia_diag_kg_m2": [float(v) for v in
@@ -203,6 +219,7 @@ def draw_parameters(campaign, rig, index, seed=None):
         "coulomb_friction_N_m": rig.coulomb_N_m * scale["coulomb_friction_scale"],
         "viscous_friction_N_m_s_per_rad": rig.C0 * scale["viscous_friction_scale"],
         "aero_wrench_W": aero,
+        "sensor_mode": c.sensor_mode,
         **noise,
         "noise_seed": run_seed(seed, index, next(streams)),
         "jitter_seed": run_seed(seed, index, next(streams)),
@@ -216,11 +233,12 @@ class PlantVariation:
     Attributes
     ----------
     plant_rig : wdpr_hil.config.rig.Rig
-        The rig with the drawn masses, stiffness, friction and sensor noise.
+        The rig with the drawn masses, stiffness, friction, sensor mode and (vision
+        mode) sensor noise.
     external_wrench : numpy.ndarray
         (6,) aerodynamic wrench on the platform, N and N m, about P in W.
     period_jitter : PeriodJitter
-        Jitter of the control loop's sample instants.
+        Arrival delays of the host's commands at the drives.
     """
 
     plant_rig: object
@@ -243,10 +261,12 @@ def plant_for(rig, parameters):
     if not min(p["inertia_diag_kg_m2"]) > 0:
         raise InvalidDraw(f"drawn inertia_diag_kg_m2 = {p['inertia_diag_kg_m2']} is not > 0")
     for name in ("coulomb_friction_N_m", "viscous_friction_N_m_s_per_rad", *_NOISE_FIELDS):
-        if not p[name] >= 0:
+        if name in p and not p[name] >= 0:
             raise InvalidDraw(f"drawn {name} = {p[name]:g} is not >= 0")
-    sensor = dataclasses.replace(rig.sensor, position_noise_m=p["position_noise_m"],
-                                 attitude_noise_rad=p["attitude_noise_rad"],
+    # a plant without a vision sensor has no vision noise (the rig file's is not drawn)
+    sensor = dataclasses.replace(rig.sensor, mode=p["sensor_mode"],
+                                 position_noise_m=p.get("position_noise_m", 0.0),
+                                 attitude_noise_rad=p.get("attitude_noise_rad", 0.0),
                                  seed=p["noise_seed"])
     plant_rig = dataclasses.replace(
         rig, mass_kg=p["mass_kg"], inertia_P_kg_m2=np.diag(p["inertia_diag_kg_m2"]),
