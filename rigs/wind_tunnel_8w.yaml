@@ -128,13 +128,12 @@ sensor:
   latency_periods: 0
   # Seed of the vision measurement noise.
   seed: 0
-  # Bandwidth of the vision tracking filter, rad/s (vision mode; estimate: at 100 rad/s the
-  # alpha-beta filter turns the campaign's largest vision noise, 10 um and 20 urad, into
-  # 0.16 mm/s and 0.32 mrad/s of rate noise (raw differences over 1 ms: 14 mm/s, 28 mrad/s),
-  # about a tenth of motor #1's 0.1 rad/s bound at the drums; its lag under the pitch test's
-  # 0.52 rad/s^2 is 4.7e-5 rad (0.0027 deg, 5 % of the pitch bound); below the ~210 rad/s
-  # drive-and-wire mode).
-  vision_filter_bandwidth_rad_s: 100.0
+  # Bandwidth of the vision tracking filter, rad/s (vision mode; estimate: at 300 rad/s the
+  # alpha-beta filter turns the campaign's largest vision noise, 10 um and 20 urad, into 0.81 mm/s
+  # and 1.6 mrad/s of rate noise instead of the raw differences' 14 mm/s and 28 mrad/s, and lags
+  # the pitch test's 0.52 rad/s^2 by 4e-6 rad and 3.2e-3 rad/s; 100 rad/s has a fifth of the noise but
+  # its 0.010 rad/s of rate lag nearly trebles the pitch error (docs/model.md, "Pose measurement")).
+  vision_filter_bandwidth_rad_s: 300.0
 
 can:
   # CAN database of the IMAC-style torque-mode protocol, relative to this file.

@@ -105,25 +105,28 @@ def test_signal_logger_take_hands_over_and_forgets(rig, gains, pitch):
 
 
 def test_ideal_sensor_is_a_multiplexer_equal_to_the_python_sensor(rig, rng):
-    assert sensor_is_ideal(rig.sensor)
-    noisy = dataclasses.replace(rig.sensor, position_noise_m=1e-5)
+    ideal = dataclasses.replace(rig.sensor, mode="ideal")
+    assert sensor_is_ideal(ideal)
+    # the ideal mode ignores the vision noise fields
+    assert sensor_is_ideal(dataclasses.replace(ideal, position_noise_m=1e-5))
+    noisy = dataclasses.replace(rig.sensor, mode="vision", position_noise_m=1e-5)
     assert not sensor_is_ideal(noisy)
-    assert not sensor_is_ideal(dataclasses.replace(rig.sensor, latency_periods=1))
-    for config, kind in ((rig.sensor, "Multiplexer"), (noisy, "PoseSensor")):
+    assert not sensor_is_ideal(dataclasses.replace(ideal, latency_periods=1))
+    for config, kind in ((ideal, "Multiplexer"), (noisy, "PoseSensor")):
         builder = DiagramBuilder()
-        ports = add_pose_sensor(builder, config, rig.period_s)
+        ports = add_pose_sensor(builder, config, rig.period_s, rig.home_pose)
         system = builder.GetMutableSystems()[0]
         assert type(system).__name__.startswith(kind)
         assert system.get_name() == "pose_sensor"
     builder = DiagramBuilder()
     pose, rate = rng.normal(size=6), rng.normal(size=6)
-    ports = add_pose_sensor(builder, rig.sensor, rig.period_s)
+    ports = add_pose_sensor(builder, ideal, rig.period_s)
     for port, value in ((ports.pose_input, pose), (ports.pose_rate_input, rate)):
         builder.Connect(builder.AddSystem(ConstantVectorSource(value)).get_output_port(), port)
     builder.ExportOutput(ports.measured_state_output, "measured_state")
     diagram = builder.Build()
     mux_out = diagram.GetOutputPort("measured_state").Eval(diagram.CreateDefaultContext())
-    python = PoseSensor(rig.sensor, rig.period_s)
+    python = PoseSensor(ideal, rig.period_s)
     context = python.CreateDefaultContext()
     python.pose_input.FixValue(context, pose)
     python.pose_rate_input.FixValue(context, rate)

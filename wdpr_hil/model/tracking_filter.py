@@ -20,8 +20,10 @@ Steady-state noise of the updated estimates for white measurement noise sigma
     var(x) / sigma^2 = (2 alpha^2 + 2 beta - 3 alpha beta) / (alpha (4 - 2 alpha - beta))
     var(v) / sigma^2 = 2 beta^2 / (h^2 alpha (4 - 2 alpha - beta))
 
-It tracks a constant rate without bias and lags a constant acceleration a by
-``a h^2 (1 - alpha) / beta`` in pose (zero in rate).
+It tracks a constant rate without bias; a constant acceleration a it lags by
+``a h^2 (1 - alpha) / beta`` in pose and ``a h (alpha - beta / 2) / beta`` in rate.
+The bandwidth trades the rate noise against these lags (docs/model.md, "Pose
+measurement", has the rig's choice and a sweep of it in the pitch test).
 """
 
 import numpy as np
@@ -54,6 +56,11 @@ def difference_rate_noise_ratio(period_s):
 def acceleration_lag(alpha, beta, period_s):
     """Pose lag per unit constant acceleration, s^2: h^2 (1 - alpha) / beta."""
     return period_s ** 2 * (1.0 - alpha) / beta
+
+
+def rate_acceleration_lag(alpha, beta, period_s):
+    """Rate lag per unit constant acceleration, s: h (alpha - beta / 2) / beta."""
+    return period_s * (alpha - 0.5 * beta) / beta
 
 
 def filter_matrices(bandwidth_rad_s, period_s, n=6):
