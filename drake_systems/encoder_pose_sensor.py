@@ -23,8 +23,11 @@ class EncoderPoseSensor(LeafSystem):
     what the harness knows of the rig (the nominal rig's geometry, stiffness and
     home tensions), not the simulated plant's drawn ones.
 
-    A pose the 8 lengths do not fit (RMS residual above ``pose_residual_max_m``, or
-    no convergence) raises ``RuntimeError``, where the bridge stops a HIL run.
+    Where the bridge stops a HIL run because the 8 lengths fit no pose (a slack or
+    broken wire: RMS residual above ``control.pose_residual_max_m``), the sensor
+    hands on its least-squares estimate: a simulation is judged on the true pose, and
+    its divergence check ends a run whose wires went slack as diverged, with the bound
+    it left (the estimate itself is then as wrong as the slack wire makes it).
 
     ``latency_periods`` > 0 delays the estimate by whole periods more (the first ones
     read the estimate at rest before the run).
@@ -53,11 +56,9 @@ class EncoderPoseSensor(LeafSystem):
         super().__init__()
         self._estimator = estimator
         self._counts_per_rad = rig.encoder_counts_per_rev / (2.0 * np.pi)
-        self._residual_max = rig.pose_residual_max_m
-        X0, Xd0, residual, iterations = estimator.estimate(
-            np.zeros(8), np.zeros(8), np.asarray(initial_pose, float),
-            estimator.reference_tensions.copy())
-        self._check_pose_solution(0.0, residual, iterations)
+        X0, Xd0, _, _ = estimator.estimate(np.zeros(8), np.zeros(8),
+                                           np.asarray(initial_pose, float),
+                                           estimator.reference_tensions.copy())
         state0 = np.concatenate([X0, Xd0])
         # estimates, oldest first: [k - latency, ..., k]; the output is the oldest
         self._estimate_indices = [self.DeclareDiscreteState(state0)
@@ -71,24 +72,14 @@ class EncoderPoseSensor(LeafSystem):
         h = rig.period_s
         self.DeclarePeriodicDiscreteUpdateEvent(h, 0.5 * h, self._estimate_pose)
 
-    def _check_pose_solution(self, t, residual, iterations):
-        converged = iterations < self._estimator.max_iterations
-        if converged and residual <= self._residual_max:
-            return
-        why = (f"residual {residual * 1e3:.3f} mm > {self._residual_max * 1e3:g} mm"
-               if converged else f"no convergence in {iterations} iterations")
-        raise RuntimeError(f"the encoder wire lengths fit no pose at t = {t:.3f} s "
-                           f"(forward kinematics {why})")
-
     def _estimate_pose(self, context, discrete_state):
         old = context.get_discrete_state()
         newest = old.value(self._estimate_indices[-1])
         counts = np.rint(self.motor_angle_input.Eval(context) * self._counts_per_rad)
         velocity = self.motor_velocity_input.Eval(context)
-        X, Xd, residual, iterations = self._estimator.estimate(
+        X, Xd, _, _ = self._estimator.estimate(
             counts, speed_at_sample(velocity, old.value(self._velocity_index)), newest[:6],
             self.commanded_tension_input.Eval(context))
-        self._check_pose_solution(context.get_time(), residual, iterations)
         for older, newer in zip(self._estimate_indices, self._estimate_indices[1:]):
             discrete_state.set_value(older, old.value(newer))
         discrete_state.set_value(self._estimate_indices[-1], np.concatenate([X, Xd]))
