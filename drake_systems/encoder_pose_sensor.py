@@ -3,7 +3,6 @@
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from wdpr_hil.model.pose_estimation import speed_at_sample
 
 
 class EncoderPoseSensor(LeafSystem):
@@ -18,7 +17,8 @@ class EncoderPoseSensor(LeafSystem):
     estimate (kept in the Context), wire stretch compensated with the controller's
     commanded tensions, and the pose rate from the wire-length rates with the
     drives' speeds extrapolated to the sample instant
-    (:func:`wdpr_hil.model.pose_estimation.speed_at_sample`).  The controller at
+    (:func:`wdpr_hil.model.pose_estimation.speed_at_sample`), all in one compiled call
+    (``EncoderPoseEstimator.state_from_encoder_angles``).  The controller at
     sample k thus gets the estimate of the counts at t_k.  The estimator knows only
     what the harness knows of the rig (the nominal rig's geometry, stiffness and
     home tensions), not the simulated plant's drawn ones.
@@ -55,7 +55,6 @@ class EncoderPoseSensor(LeafSystem):
     def __init__(self, rig, estimator, initial_pose, latency_periods=0):
         super().__init__()
         self._estimator = estimator
-        self._counts_per_rad = rig.encoder_counts_per_rev / (2.0 * np.pi)
         X0, Xd0, _, _ = estimator.estimate(np.zeros(8), np.zeros(8),
                                            np.asarray(initial_pose, float),
                                            estimator.reference_tensions.copy())
@@ -74,13 +73,12 @@ class EncoderPoseSensor(LeafSystem):
 
     def _estimate_pose(self, context, discrete_state):
         old = context.get_discrete_state()
-        newest = old.value(self._estimate_indices[-1])
-        counts = np.rint(self.motor_angle_input.Eval(context) * self._counts_per_rad)
         velocity = self.motor_velocity_input.Eval(context)
-        X, Xd, _, _ = self._estimator.estimate(
-            counts, speed_at_sample(velocity, old.value(self._velocity_index)), newest[:6],
+        state = self._estimator.state_from_encoder_angles(
+            self.motor_angle_input.Eval(context), velocity, old.value(self._velocity_index),
+            old.value(self._estimate_indices[-1])[:6],
             self.commanded_tension_input.Eval(context))
         for older, newer in zip(self._estimate_indices, self._estimate_indices[1:]):
             discrete_state.set_value(older, old.value(newer))
-        discrete_state.set_value(self._estimate_indices[-1], np.concatenate([X, Xd]))
+        discrete_state.set_value(self._estimate_indices[-1], state)
         discrete_state.set_value(self._velocity_index, velocity)

@@ -363,6 +363,28 @@ def _estimate_kernel(counts, velocity_rad_s, X_last, tensions, counts_per_rev, m
     return X, X_dot, residual, iterations
 
 
+@numba.njit(cache=CACHE, error_model="numpy")
+def _state_from_angles_kernel(angles, counts_per_rad, velocity, previous_velocity, X_last,
+                              tensions, counts_per_rev, mu, L_rest0, extra_length, EA, p_PA,
+                              p_WB, max_iterations, tolerance):
+    """[X; X_dot] (12,) from encoder angles and speeds one drive period apart (see
+    EncoderPoseEstimator.state_from_encoder_angles): whole counts, the speeds at the
+    sample (speed_at_sample with spacing 1, the same operations), the estimate."""
+    n = angles.shape[0]
+    counts = np.empty(n)
+    speed = np.empty(n)
+    for i in range(n):
+        counts[i] = np.rint(angles[i] * counts_per_rad)
+        speed[i] = velocity[i] + 0.5 * (velocity[i] - previous_velocity[i])
+    X, X_dot, _, _ = _estimate_kernel(counts, speed, X_last, tensions, counts_per_rev, mu,
+                                      L_rest0, extra_length, EA, p_PA, p_WB, max_iterations,
+                                      tolerance)
+    state = np.empty(12)
+    state[:6] = X
+    state[6:] = X_dot
+    return state
+
+
 # ------------------------------------------------------------ public wrappers
 
 def _as_tensions(tensions, n):
@@ -543,3 +565,25 @@ class EncoderPoseEstimator:
             self.counts_per_rev, self.mu, self.L_rest0, self.extra_length, self.EA,
             self.p_PA, self.p_WB, self.max_iterations, self.tolerance)
         return X, X_dot, float(residual), int(iterations)
+
+    def state_from_encoder_angles(self, angles_rad, velocity_rad_s, previous_velocity_rad_s,
+                                  X_last, tensions):
+        """[X; X_dot] (12,) from the drives' encoder angles and speeds, in one compiled
+        call: what :meth:`estimate` gives for the counts ``angles_rad`` stand for and the
+        speeds :func:`speed_at_sample` extrapolates (spacing 1), operation for operation
+        (the simulation's encoder sensor calls this each period; the CAN bridge, whose
+        link hands it counts, the two separately).
+
+        Parameters
+        ----------
+        angles_rad : (8,) encoder angles, whole counts times the resolution, rad
+        velocity_rad_s : (8,) the drives' count-difference speeds, rad/s
+        previous_velocity_rad_s : (8,) the same one drive period before, rad/s
+        X_last : (6,) warm start, the last pose estimate (m, rad)
+        tensions : (8,) elastic wire tensions, N
+        """
+        return _state_from_angles_kernel(
+            angles_rad, self.counts_per_rev / (2.0 * np.pi), velocity_rad_s,
+            previous_velocity_rad_s, X_last, tensions, self.counts_per_rev, self.mu,
+            self.L_rest0, self.extra_length, self.EA, self.p_PA, self.p_WB,
+            self.max_iterations, self.tolerance)
