@@ -3,8 +3,10 @@
 # the gains follow from the rig's physics (rotor inertia, wire stiffness, encoder, friction).
 name: sampled_loop
 # Phase margin of each drive's joint-speed loop, deg.  The loop is the rotor inertia M0 behind
-# the loop delay 1.5 h + tau_i (sample, hold, torque loop); 40 deg leaves a gain margin of 1.8.
-joint_speed_phase_margin_deg: 40.0
+# the loop delay 2 h + tau_i (speed by count difference, computation and hold, torque loop);
+# 60 deg leaves a gain margin of 3: with the pose measured from the same encoders the pose
+# loop closes around the same rotors, and 40 deg rang in simulation (0.11 rad/s on motor #1).
+joint_speed_phase_margin_deg: 60.0
 # Bandwidth of the pose error dynamics vartheta = kappa + Gamma as a fraction of the lowest
 # rotor-against-wire mode sqrt(k mu^2 / M0), 1 (a decade below the mode the rigid model ignores).
 error_bandwidth_fraction_of_drive_mode: 0.1

@@ -46,8 +46,8 @@ viscous_correction_max_N_m_s_per_rad: 0.005
 friction_slip_speed_rad_s: 0.017976337358034857
 # Drive-mode damping, N m s/rad: none (the joint-speed loop damps the mode).
 drive_damping_N_m_s_per_rad: 0.0
-# Joint-speed gain, N m s/rad: M0 (pi/2 - 40 deg) / (1.5 h + tau_i).
-joint_speed_gain_N_m_s_per_rad: 0.036799110734820194
+# Joint-speed gain, N m s/rad: M0 (pi/2 - 60 deg) / (2 h + tau_i).
+joint_speed_gain_N_m_s_per_rad: 0.01696847883883376
 # Observer on.
 observer_enabled: true
 # Unconditionally stable discretisation.

@@ -46,9 +46,10 @@ def _print_margins(m, out):
       f"{s['phase_margin_deg']:.3g} deg, gain margin {s['gain_margin']:.3g}, delay margin "
       f"{s['delay_margin_s'] * 1e3:.3g} ms (loop delay {s['loop_delay_s'] * 1e3:.3g} ms)")
     if not m["joint_speed_crossover_above_drive_mode"]:
-        p(f"WARNING: the joint-speed crossover {s['crossover_rad_s']:.4g} rad/s is not 2x above "
-          f"the drive mode {m['drive_mode_rad_s']:.4g} rad/s: at this period the rule does not "
-          "hold and the loop is not expected to be stable (shorten the period)")
+        p(f"note: the joint-speed crossover {s['crossover_rad_s']:.4g} rad/s is not 2x above "
+          f"the drive mode {m['drive_mode_rad_s']:.4g} rad/s, where the rule's model (the "
+          "rotor alone) holds; simulate before trusting it (stable at 1 ms on the shipped "
+          "rig and its variants, unstable at 2 ms)")
     p(f"pose error dynamics vartheta {m['vartheta_per_s']:.4g} 1/s "
       f"({m['drive_mode_over_vartheta']:.3g} x below the drive mode); -K_P s1 at "
       f"{m['sliding_bandwidth_rad_s']:.4g} rad/s")

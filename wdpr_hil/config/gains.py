@@ -1,6 +1,7 @@
 """Gain sets of the observer and controller: schema of ``rigs/gains/*.yaml``."""
 
 import dataclasses
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +63,12 @@ class GainsConfig:
     observer_enabled: bool = True
     # Discretisation of the observer: "forward_euler" or "backward_euler".
     observer_discretisation: str = "backward_euler"
+
+    # Gain files written before these fields load without them (their defaults switch
+    # each term off: the law as it was).
+    OPTIONAL_FIELDS: typing.ClassVar = ("identify_viscous_friction",
+                                        "viscous_correction_max_N_m_s_per_rad",
+                                        "joint_speed_gain_N_m_s_per_rad")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -130,11 +130,16 @@ def _check_keys(path, raw, schema, prefix):
                           "distribution of a variant field)")
     hints = typing.get_type_hints(schema)
     names = [f.name for f in dataclasses.fields(schema)]
+    # fields added after files of the schema were in use: a file written before them
+    # loads with their defaults (each schema says why its default is the old behaviour)
+    optional = getattr(schema, "OPTIONAL_FIELDS", ())
     for key in raw:
         if key not in names:
             raise ConfigError(path, prefix + str(key), "unknown field (not in the schema)")
     for name in names:
         if name not in raw:
+            if name in optional:
+                continue
             raise ConfigError(path, prefix + name, "missing")
         sub = hints[name]
         if dataclasses.is_dataclass(sub):
@@ -164,8 +169,9 @@ def load_typed(path, schema):
         raise ConfigError(path, "<file>", f"not valid YAML: {err}") from None
     _check_keys(path, raw, schema, "")
     try:
+        # every field that is not optional was checked to be present above
         return yaml_load_typed(schema=schema, filename=str(path),
-                               allow_schema_with_no_yaml=False)
+                               allow_schema_with_no_yaml=True)
     except (RuntimeError, TypeError, ValueError, AssertionError) as err:
         raise ConfigError(path, "<value>", f"wrong type: {err}") from None
 

@@ -8,6 +8,7 @@ returns a :class:`Rig` whose arrays are ready for the numeric kernels.
 
 
 import dataclasses
+import typing
 import hashlib
 from pathlib import Path
 
@@ -124,7 +125,7 @@ class SensorConfig:
     # What measures the pose in a simulation: "ideal" (the true pose and rate), "vision"
     # (noisy pose, rate as its difference, through the tracking filter) or "encoders"
     # (forward kinematics of the 8 encoder counts, as the HIL bridge measures).
-    mode: str = ""
+    mode: str = "encoders"
     # Standard deviation of position noise of the vision measurement, m (vision mode).
     position_noise_m: float = 0.0
     # Standard deviation of attitude noise of the vision measurement, rad (vision mode).
@@ -136,6 +137,10 @@ class SensorConfig:
     # Bandwidth of the vision tracking filter (both poles of each axis's alpha-beta filter
     # at exp(-bandwidth * period)), rad/s (vision mode).
     vision_filter_bandwidth_rad_s: float = 0.0
+
+    # Rig files written before these fields load with encoders (what the rig measures)
+    # and no vision filter (it is only read, and required, in vision mode).
+    OPTIONAL_FIELDS: typing.ClassVar = ("mode", "vision_filter_bandwidth_rad_s")
 
 
 @dataclasses.dataclass
@@ -368,6 +373,8 @@ def _validated_sensor(path, sensor, period_s):
     if sensor.mode not in SENSOR_MODES:
         raise ConfigError(path, "sensor.mode",
                           f"must be one of {SENSOR_MODES}, got {sensor.mode!r}")
+    if sensor.mode != "vision" and sensor.vision_filter_bandwidth_rad_s == 0:
+        return  # no filter: only vision mode has one
     bandwidth = require_positive(path, "sensor.vision_filter_bandwidth_rad_s",
                                  sensor.vision_filter_bandwidth_rad_s)
     # both filter poles at exp(-bandwidth h): above the sampling's Nyquist rate the

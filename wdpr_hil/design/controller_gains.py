@@ -4,16 +4,20 @@ The procedure (docs/controller_design.md, "design-gains") goes from the rig's ph
 to the gains, with the ratios and margins of a design-targets file
 (:mod:`wdpr_hil.config.design_targets`):
 
-1. Loop delay of a drive, s: tau_d = 1.5 h + tau_i (the torque computed from the
-   sample at t_k acts from t_k + h on, held for h: one period and a half on average,
+1. Loop delay of a drive, s: tau_d = 2 h + tau_i (the torque computed from the
+   sample at t_k acts from t_k + h on, held for h: one period and a half on average;
+   the drive's speed is a count difference over the last period, half a period old;
    plus the drive's torque-loop lag tau_i).
 2. Joint-speed gain, N m s/rad: above the rotor-against-wire mode a drive is the rotor
    inertia M0 alone, so the speed loop is K_v / (M0 s) e^(-s tau_d), whose crossover
    w_c = K_v / M0 has the phase margin pi/2 - w_c tau_d:  K_v = M0 (pi/2 - PM) / tau_d.
    That holds only while w_c clears the rotor-against-wire mode (by 2x, checked and
-   reported): at 1 ms, 526 rad/s against the shipped rig's 195 rad/s; at 2 ms the
-   crossover (276 rad/s) falls onto the mode and the loop is unstable in simulation,
-   so design-gains warns and the 2-ms and 5-ms sets stay hand-set.
+   reported): at 1 ms, 242 rad/s against the shipped rig's 195 rad/s is not 2x above
+   it, which design-gains reports; the simulations of tests/test_design_gains.py show
+   the loop stable there with the 60-deg margin of the targets (40 deg rang with the
+   encoder-measured pose, whose rate comes from the same drive speeds).  At 2 ms
+   (126 rad/s) the 1-ms rule was unstable in simulation, so the 2-ms and 5-ms sets
+   stay hand-set.
 3. Lowest rotor-against-wire mode, rad/s: w_d = sqrt(k_min mu^2 / M0), k_min the
    stiffest-free (smallest) wire stiffness EA / (L + l_drum) at home.  The pose error
    dynamics vartheta = kappa + Gamma are a fraction of it; -K_P s1 acts at a multiple
@@ -60,8 +64,9 @@ class DesignedGains:
 
 
 def loop_delay_s(rig, period_s):
-    """Mean delay from a sample to the torque acting on the rotor, s: 1.5 h + tau_i."""
-    return 1.5 * period_s + rig.torque_tau_s
+    """Mean delay from the rotor's speed to the torque that answers it, s: 2 h + tau_i
+    (count-difference speed h / 2, computation and hold 1.5 h, torque loop tau_i)."""
+    return 2.0 * period_s + rig.torque_tau_s
 
 
 def lowest_drive_mode_rad_s(rig):
@@ -183,7 +188,7 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
         ("drive_damping_N_m_s_per_rad", 0.0,
          "Drive-mode damping, N m s/rad: none (the joint-speed loop damps the mode)"),
         ("joint_speed_gain_N_m_s_per_rad", float(K_v), f"Joint-speed gain, N m s/rad: "
-         f"M0 (pi/2 - {t.joint_speed_phase_margin_deg:g} deg) / (1.5 h + tau_i)"),
+         f"M0 (pi/2 - {t.joint_speed_phase_margin_deg:g} deg) / (2 h + tau_i)"),
         ("observer_enabled", True, "Observer on"),
         ("observer_discretisation", "backward_euler", "Unconditionally stable discretisation"),
     ]
@@ -192,7 +197,7 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
         "period_s": h, "drive_mode_rad_s": w_d, "vartheta_per_s": vartheta,
         "sliding_bandwidth_rad_s": w_s, "observer_bandwidth_max_rad_s": w_obs,
         "joint_speed_loop": speed_loop,
-        # the rule assumes the rotor alone above the mode: the crossover must clear it
+        # the rule assumes the rotor alone above the mode: reported whether the crossover clears it
         "joint_speed_crossover_above_drive_mode": speed_loop["crossover_rad_s"] >= 2.0 * w_d,
         "drive_mode_over_vartheta": w_d / vartheta,
         "eta_measured": eta["eta"], "eta_design": eta_design,
