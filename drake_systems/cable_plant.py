@@ -3,14 +3,13 @@
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from wdpr_hil.config.rig import WIRE_MODELS
 from wdpr_hil.model.kinematics import cable_lengths, euler_rate_matrix
 from wdpr_hil.model.period_jitter import PeriodJitter
 from wdpr_hil.model.plant_dynamics import (E_P, E_Q, E_SIZE, ELASTIC_OUTPUTS, R_SIZE, R_X,
                                            R_XD, elastic_outputs, elastic_step,
                                            rigid_accelerations, rigid_step, rigid_tensions,
                                            rpy_to_quat)
-
-WIRE_MODELS = ("elastic", "bilateral_rigid")
 
 
 def wire_stretch_for_tension(rig, L_geo, T):

@@ -60,6 +60,10 @@ drives:
   max_speed_rad_s: 314.0
 
 wires:
+  # Wire model of the simulated plant unless a command names one (elastic: unilateral elastic
+  # wires that go slack; bilateral_rigid: the paper's rigid wires that can push, see
+  # paper_assumptions.yaml).
+  model: elastic
   # E*A of one wire, N (estimate: 0.8 mm Dyneema, E ~ 80 GPa, A = 0.5 mm^2 -> 4e4 N;
   # gives k = EA / L of about 5e4 N/m at the 0.81 m mean free length at home).
   axial_stiffness_N: 4.0e4

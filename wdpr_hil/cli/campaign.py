@@ -27,8 +27,9 @@ def add_campaign_arguments(parser):
                         help="campaign seed (default: the campaign file's)")
     parser.add_argument("--duration", type=positive_float, default=None,
                         help="simulated seconds of each run (default: the trajectory's)")
-    parser.add_argument("--wire-model", default="elastic",
-                        choices=["elastic", "bilateral_rigid"], help="plant wire model")
+    parser.add_argument("--wire-model", default=None,
+                        choices=["elastic", "bilateral_rigid"],
+                        help="plant wire model (default: the rig file's wires.model)")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="run on the existing Dask cluster of this scheduler "
@@ -65,6 +66,8 @@ def campaign_main(args):
     campaign = load_campaign(args.campaign)
     seed = campaign.seed if args.seed is None else args.seed
     duration = trajectory.duration_s if args.duration is None else args.duration
+    if args.wire_model is None:   # the rig's own, spelled out in the reproducing commands
+        args.wire_model = rig.wire_model
     # a campaign is simulations: it runs whatever the verdict, recorded in campaign.json
     preflight = check_before_run(rig, gains, trajectory, duration)
     inputs = CampaignInputs(rig=rig, gains=gains, trajectory=trajectory, acceptance=acceptance,

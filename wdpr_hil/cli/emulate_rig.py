@@ -39,8 +39,9 @@ def add_emulate_rig_arguments(parser):
                         help="paced (wall clock, default) or lockstep (one period per command)")
     parser.add_argument("--period", type=positive_float, default=None,
                         help="control period override, s (default: the rig's)")
-    parser.add_argument("--wire-model", default="elastic",
-                        choices=["elastic", "bilateral_rigid"])
+    parser.add_argument("--wire-model", default=None,
+                        choices=["elastic", "bilateral_rigid"],
+                        help="mechanism wire model (default: the rig file's wires.model)")
     parser.add_argument("--log", default="rig_emulator.mcap", help="MCAP log of the emulator")
     parser.add_argument("--once", action="store_true",
                         help="exit when the host's session ends (disable, or a fault and "
@@ -65,7 +66,7 @@ def emulate_rig_main(args):
     from wdpr_hil.runs.rig_emulator import run_emulator
     rig = with_period(load_rig(args.rig), args.period)
     run_emulator(rig, load_gains(args.gains), args.can_interface, args.can_channel,
-                 args.mode, args.log, args.wire_model, once=args.once,
+                 args.mode, args.log, args.wire_model or rig.wire_model, once=args.once,
                  idle_exit_s=args.idle_exit, realtime_priority=args.realtime_priority,
                  serve_remote=args.serve_remote)
     return 0

@@ -21,9 +21,10 @@ def add_run_arguments(parser, trajectory_default=None):
     add_input_arguments(parser, trajectory_default=trajectory_default)
     parser.add_argument("--duration", type=positive_float, default=None,
                         help="simulated seconds (default: the trajectory's duration_s)")
-    parser.add_argument("--wire-model", default="elastic",
+    parser.add_argument("--wire-model", default=None,
                         choices=["elastic", "bilateral_rigid"],
-                        help="plant wire model (default: elastic, unilateral)")
+                        help="plant wire model (default: the rig file's wires.model; the "
+                             "shipped rig's is elastic, unilateral)")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.add_argument("--progress-every", type=positive_float, default=1.0,
@@ -193,6 +194,8 @@ def run_simulation_command(args, target="sim"):
     trajectory = load_trajectory(args.trajectory)
     acceptance = load_acceptance(args.acceptance)
     duration = args.duration if args.duration is not None else trajectory.duration_s
+    if args.wire_model is None:   # the rig's own, spelled out in the reproducing command
+        args.wire_model = rig.wire_model
     plant, campaign_run = plant_of_run(args, rig, target)
     if target == "hil" and not (args.can_interface and args.can_channel):
         raise ValueError("--target hil needs --can-interface and --can-channel")

@@ -18,6 +18,8 @@ from wdpr_hil.config.loading import (ConfigError, load_typed, require_positive,
 from wdpr_hil.model.kinematics import jacobian_from_geometry, wire_geometry
 
 NUM_WIRES = 8
+# The plant's wire models: unilateral elastic wires, or the paper's rigid wires that push too.
+WIRE_MODELS = ("elastic", "bilateral_rigid")
 
 
 @dataclasses.dataclass
@@ -66,6 +68,9 @@ class DriveConfig:
 
 @dataclasses.dataclass
 class WireConfig:
+    # Wire model of the simulated plant when a command names none: "elastic" (unilateral,
+    # elastic) or "bilateral_rigid" (the paper's rigid wires, which can push).
+    model: str = "elastic"
     # Axial stiffness E*A of one wire, N (wire stiffness k_i = EA / free length).
     axial_stiffness_N: float = 0.0
     # Wire length from the pulley to the drum, added to the free length, m.
@@ -198,6 +203,7 @@ class Rig:
     torque_tau_s: float
     encoder_counts_per_rev: int
     max_speed_rad_s: float
+    wire_model: str             # the plant's default wire model, one of WIRE_MODELS
     wire_EA_N: float
     wire_extra_length_m: float
     wire_damping_N_s_m: float
@@ -297,6 +303,8 @@ def load_rig(path) -> Rig:
             ("sensor.attitude_noise_rad", cfg.sensor.attitude_noise_rad),
             ("sensor.latency_periods", cfg.sensor.latency_periods)]:
         pos[field] = require_positive(path, field, value, allow_zero=True)
+    if w.model not in WIRE_MODELS:
+        raise ConfigError(path, "wires.model", f"must be one of {WIRE_MODELS}, got {w.model!r}")
     if w.tension_min_N >= w.tension_max_N:
         raise ConfigError(path, "wires.tension_min_N", "must be below wires.tension_max_N")
     if w.length_min_m >= w.length_max_m:
@@ -337,7 +345,7 @@ def load_rig(path) -> Rig:
                torque_tau_s=pos["drives.torque_loop_time_constant_s"],
                encoder_counts_per_rev=int(d.encoder_counts_per_rev),
                max_speed_rad_s=pos["drives.max_speed_rad_s"],
-               wire_EA_N=pos["wires.axial_stiffness_N"],
+               wire_model=w.model, wire_EA_N=pos["wires.axial_stiffness_N"],
                wire_extra_length_m=pos["wires.pulley_to_drum_length_m"],
                wire_damping_N_s_m=pos["wires.damping_N_s_per_m"],
                tension_min_N=pos["wires.tension_min_N"],
