@@ -13,6 +13,12 @@ motor1_velocity_error_max_rad_s: 0.1
 # pitch error, deg, and motor #1 velocity error, rad/s. (The torque's is the rig's rated torque.)
 paper_pitch_error_max_deg: 0.05
 paper_motor1_velocity_error_max_rad_s: 0.1
+# Position-rate error bound of the paper's simulation, m/s (Section 5, Fig. 6; none in Section 6).
+paper_position_rate_error_max_m_s: .nan
+# Attitude-rate error bound of the paper's simulation, deg/s (Section 5, Fig. 6; none in Section 6).
+paper_attitude_rate_error_max_deg_s: .nan
+# Disturbance observation error bound of the paper's simulation (Section 5, Fig. 8; none in Section 6).
+paper_disturbance_error_max: .nan
 # Lowest acceptable wire tension, N (no wire goes slack).
 tension_floor_N: 0.0
 # Stop a run as diverged beyond this position error, m.

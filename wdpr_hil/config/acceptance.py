@@ -24,6 +24,13 @@ class AcceptanceConfig:
     paper_pitch_error_max_deg: float = float("nan")
     # The paper's own motor #1 velocity error bound, rad/s (Section 6; .nan: none).
     paper_motor1_velocity_error_max_rad_s: float = float("nan")
+    # The paper's own position-rate error bound, m/s (Section 5, Fig. 6; .nan: none).
+    paper_position_rate_error_max_m_s: float = float("nan")
+    # The paper's own attitude-rate error bound, deg/s (Section 5, Fig. 6; .nan: none).
+    paper_attitude_rate_error_max_deg_s: float = float("nan")
+    # The paper's own disturbance observation error bound, in the units of D (Section 5,
+    # Fig. 8, which gives none; .nan: none).
+    paper_disturbance_error_max: float = float("nan")
     # Position error beyond which a run is stopped as diverged, m.
     divergence_position_error_m: float = 0.05
     # Attitude error beyond which a run is stopped as diverged, rad.
