@@ -68,7 +68,7 @@ def test_a_path_still_works_and_wins_over_a_bundled_name(tmp_path):
     (["simulate", "--trajectory", "no_such_trajectory", "--out", "n"],
      "no_such_trajectory: no such file, nor a bundled trajectory (bundled: pitch_sine"),
     (["pitch-test", "--rig", "no_such_rig", "--out", "n"],
-     "nor a bundled rig (bundled: wind_tunnel_8w"),
+     "nor a bundled rig (bundled: paper_assumptions, wind_tunnel_8w"),
     (["pitch-test", "--period", "0", "--out", "n"], "argument --period: must be a number > 0"),
     (["campaign", "--trajectory", "pitch_sine", "--samples", "0", "--out", "n"],
      "argument --samples: must be an integer >= 1, got 0"),

@@ -19,6 +19,11 @@ DEFAULT_GAINS = "designed_sampled"               # LMI-designed, sampled at 1 kH
 DEFAULT_ACCEPTANCE = "paper_section6"            # the paper's Section 6 bounds
 PITCH_TRAJECTORY = "pitch_sine"                  # the single-DOF pitch test
 DEFAULT_CAMPAIGN = "wind_tunnel_8w_uncertainty"  # the rig's uncertain parameters
+# `wdpr-hil paper-simulation`: the paper's own simulation (Section 5, Figures 3-11)
+PAPER_RIG = "paper_assumptions"                  # rigid bilateral wires, no Coulomb friction
+PAPER_GAINS = "paper_simulation"                 # (J^T)^+, Table 2 where it runs at 1 kHz
+PAPER_TRAJECTORY = "six_dof_sine"                # eq. (54)
+PAPER_ACCEPTANCE = "paper_section5"              # the bounds of Figures 4, 6 and 8
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 

@@ -14,7 +14,7 @@ import can
 
 from wdpr_hil import defaults
 from wdpr_hil.cli import (bus_load, campaign, check_trajectory, design_observer,
-                          emulate_rig, report, run, tables)
+                          emulate_rig, paper_simulation, report, run, tables)
 from wdpr_hil.cli.exit_codes import (EXIT_BAD_INPUT, EXIT_BUS_OVERLOADED, EXIT_CHECK_FAILED,
                                      EXIT_RIG_LINK)
 from wdpr_hil.errors import (BusOverloadError, ConfigError, JacobianTableError,
@@ -32,6 +32,10 @@ def build_parser():
     run.add_run_arguments(p, trajectory_default=defaults.PITCH_TRAJECTORY)
     run.add_hil_arguments(p)
     p.set_defaults(handler=lambda a: run.run_simulation_command(a, target=a.target))
+    p = sub.add_parser("paper-simulation",
+                       help="the paper's own simulation (Section 5, Figures 3-11) beside the "
+                            "shipped rig on the same trajectory, one page")
+    paper_simulation.add_paper_simulation_arguments(p)
     p = sub.add_parser("emulate-rig", help="the IMAC controller, drives and mechanism, "
                                            "emulated on a CAN bus")
     emulate_rig.add_emulate_rig_arguments(p)

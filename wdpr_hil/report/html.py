@@ -46,9 +46,14 @@ def table(headers, rows, table_id=None, numeric_columns=()):
     return f"<table{ident}>\n{head}<tbody>\n{body}\n</tbody>\n</table>"
 
 
+def png_base64(png):
+    """PNG bytes as the base64 text of an inline ``data:image/png`` source."""
+    return base64.b64encode(png).decode("ascii")
+
+
 def figure(fig):
     """A :class:`wdpr_hil.report.run_figures.ReportFigure` as ``<figure>``, PNG inline."""
-    data = base64.b64encode(fig.png).decode("ascii")
+    data = png_base64(fig.png)
     return (f'<figure id="{escape(fig.slug)}" data-report-figure="{escape(fig.slug)}">\n'
             f'<h3>{escape(fig.title)}</h3>\n'
             f'<img alt="{escape(fig.title)}" src="data:image/png;base64,{data}">\n'

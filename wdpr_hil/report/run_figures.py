@@ -23,12 +23,12 @@ def _pose_kind(record):
     return "encoder pose by forward kinematics" if record.target == "hil" else "plant pose"
 
 
-def settle_shade(ax, record):
+def settle_shade(ax, record, label="not judged"):
     """Grey the start of the run that the criteria do not judge (up to the run's end)."""
     settle = record.summary["settle_s"]
     end = record.summary["simulated_s"]
     if settle > 0:
-        ax.axvspan(0.0, min(settle, end), color="0.9", zorder=0, label="not judged")
+        ax.axvspan(0.0, min(settle, end), color="0.9", zorder=0, label=label)
 
 
 def error_against_bound(whole, judged, record, topic, field, ylabel, bound, unit):
@@ -110,11 +110,13 @@ def pitch_test_figures(record):
 
 
 # --------------------------------------------------------------- simulation (Figs 3-11)
-def six_panels(record, series, units, slug, title, caption):
+def six_panels(record, series, units, slug, title, caption, panel_bounds=None):
     """Six panels, position left and attitude right.
 
     ``series``: (label, topic, 6 fields, 6 scales, line style) per trace set;
-    ``units``: the 6 drawn units.
+    ``units``: the 6 drawn units; ``panel_bounds`` (optional): (6 bounds in the drawn
+    units, label), drawn as dashed +-lines on each panel (labelled on the x and roll
+    panels), with the start the criteria do not judge greyed.
     """
     fig, axes = new_figure(3, 2, height_in=6.5)
     order = [0, 3, 1, 4, 2, 5]  # left column position, right column attitude
@@ -122,6 +124,11 @@ def six_panels(record, series, units, slug, title, caption):
         for label, topic, fields, scales, style in series:
             trace(panel, record, topic, fields[axis], style, scale=scales[axis],
                   label=label if len(series) > 1 and axis == 0 else None)
+        if panel_bounds is not None:
+            values, label = panel_bounds
+            settle_shade(panel, record, "not judged" if axis == 0 else None)
+            bounds(panel, values[axis],
+                   f"{label}: +-{values[axis]:.3g} {units[axis]}" if axis in (0, 3) else None)
         panel.set_ylabel(f"{AXIS_LABELS[AXES[axis]]} ({units[axis]})")
     return finish(slug, title, caption, fig)
 
@@ -139,12 +146,22 @@ def eight_lines(record, topic, unit, slug, title, caption, levels=()):
     return finish(slug, title, caption, fig)
 
 
-def simulation_figures(record):
+POSE_UNITS = ["mm", "mm", "mm", "deg", "deg", "deg"]           # Figures 3 and 4
+RATE_UNITS = ["mm/s", "mm/s", "mm/s", "rad/s", "rad/s", "rad/s"]  # Figures 5 and 6
+D_UNITS = ["N m"] * 3 + ["N m^2"] * 3                           # Figures 7 and 8
+
+
+def simulation_figures(record, panel_bounds=None):
     """The counterparts of the paper's Figures 3-11 (list of ReportFigure); a
-    figure whose signals the log lacks (a rig measures no wire lengths) is left out."""
-    pose_units = ["mm", "mm", "mm", "deg", "deg", "deg"]
-    rate_units = ["mm/s", "mm/s", "mm/s", "rad/s", "rad/s", "rad/s"]
-    d_units = ["N m"] * 3 + ["N m^2"] * 3
+    figure whose signals the log lacks (a rig measures no wire lengths) is left out.
+
+    ``panel_bounds`` (optional) maps the slug of a six-panel figure
+    (``fig04_pose_error``, ``fig06_pose_speed_error``, ``fig08_disturbance_error``) to
+    the bounds :func:`six_panels` draws on it, in the figure's units
+    (:data:`POSE_UNITS`, :data:`RATE_UNITS`, :data:`D_UNITS`).
+    """
+    pose_units, rate_units, d_units = POSE_UNITS, RATE_UNITS, D_UNITS
+    drawn = panel_bounds or {}
     kind = _pose_kind(record)
     figs = [
         six_panels(record, [("desired", "/pose/desired", POSE_FIELDS, MM_DEG, "k--"),
@@ -153,14 +170,15 @@ def simulation_figures(record):
                    f"Desired and actual ({kind}) pose: position in mm, ZYX angles in deg."),
         six_panels(record, [("error", "/pose_error", list(AXES), MM, "-")], pose_units,
                    "fig04_pose_error", "Pose error (paper Figure 4)",
-                   "X - X_d: position in mm, angles in deg."),
+                   "X - X_d: position in mm, angles in deg.",
+                   drawn.get("fig04_pose_error")),
         six_panels(record, [("desired", "/pose_rate/desired", POSE_RATE_FIELDS, MM, "k--"),
                             ("actual", "/pose_rate/actual", POSE_RATE_FIELDS, MM, "-")],
                    rate_units, "fig05_pose_speed", "Pose speed (paper Figure 5)",
                    "Desired and actual X_dot: mm/s and rad/s (ZYX angle rates)."),
         six_panels(record, [("error", "/pose_rate_error", POSE_RATE_FIELDS, MM, "-")],
                    rate_units, "fig06_pose_speed_error", "Pose speed error (paper Figure 6)",
-                   "X_dot - X_d_dot: mm/s and rad/s."),
+                   "X_dot - X_d_dot: mm/s and rad/s.", drawn.get("fig06_pose_speed_error")),
         six_panels(record, [("D (eq. 17, from the pose)", "/disturbance/actual", D_FIELDS, ONE,
                              "k-"),
                             ("D_hat (observer)", "/disturbance/estimate", D_FIELDS, ONE, "-")],
@@ -173,7 +191,8 @@ def simulation_figures(record):
         six_panels(record, [("D - D_hat", "/disturbance/estimation_error", D_FIELDS, ONE,
                              "-")],
                    d_units, "fig08_disturbance_error",
-                   "Disturbance estimation error (paper Figure 8)", "D - D_hat."),
+                   "Disturbance estimation error (paper Figure 8)", "D - D_hat.",
+                   drawn.get("fig08_disturbance_error")),
     ]
     rated = next(c["limit"] for c in record.criteria() if c["id"] == "torque")
     figs.append(eight_lines(record, "/motor/torque_applied", "N m", "fig09_motor_torques",
