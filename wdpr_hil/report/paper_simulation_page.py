@@ -169,6 +169,10 @@ def bounds_rows(records):
     rows.append([f"wire tension min / max from {a.settle_s:g} s (N)", "not stated",
                  *[f"{H.format_value(m.tension_min_judged_N)} / "
                    f"{H.format_value(m.tension_max_judged_N)}" for m in measured]])
+    rows.append(["samples with a wire at or below 0 N (pushing or slack), %", "",
+                 *[H.format_value(100.0 * r.summary["slack_wire_fraction"])
+                   if r.summary.get("slack_wire_fraction") is not None else "n/a"
+                   for r in records]])
     rows.append(["run", "", *[r.summary["stop_reason"] for r in records]])
     rows.append(["pre-flight check of the trajectory", "",
                  *[preflight_text(r.summary.get("preflight")) for r in records]])

@@ -201,12 +201,19 @@ def simulation_figures(record, panel_bounds=None):
                             levels=[(rated, "rated"), (-rated, None)]))
     tension_topic = record.tension_topic()
     t_min, t_max = record.summary["tension_min_limit_N"], record.summary["tension_max_limit_N"]
+    levels = [(t_min, "T_min"), (t_max, "T_max")]
+    tensions = record.columns(tension_topic)[1]
+    tensions = tensions[np.isfinite(tensions)]
+    pushing = tensions.size > 0 and tensions.min() < 0.0   # rigid bilateral wires push
+    if pushing:
+        levels.append((0.0, "0 N"))
     figs.append(eight_lines(
         record, tension_topic, "N", "fig10_wire_tensions", "Wire tension (paper Figure 10)",
         ("Plant wire tensions" if tension_topic == "/wire/tension" else
          "Commanded wire tensions (the rig has no tension sensors)")
-        + f", N; T_min {t_min:g} N and T_max {t_max:g} N.",
-        levels=[(t_min, "T_min"), (t_max, "T_max")]))
+        + f", N; T_min {t_min:g} N and T_max {t_max:g} N"
+        + ("; below 0 N a wire pushes." if pushing else "."),
+        levels=levels))
     if record.has("/wire/length"):
         figs.append(eight_lines(record, "/wire/length", "m", "fig11_wire_lengths",
                                 "Wire length (paper Figure 11)",
