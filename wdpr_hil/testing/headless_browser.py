@@ -87,6 +87,7 @@ class HeadlessChromium:
             if not Path(path).is_file():
                 raise BrowserUnavailable(f"{path} is missing: scripts/install.sh installs "
                                          "Debian's chromium and chromium-driver")
+        self._window = tuple(window)
         self._profile = tempfile.mkdtemp(prefix="wdpr-chromium-")
         options = webdriver.ChromeOptions()
         options.binary_location = chromium
@@ -111,14 +112,14 @@ class HeadlessChromium:
         self._driver.get(Path(page).resolve().as_uri())
         # A window as tall as the page: Chromium only paints what is in the window.
         height = self._driver.execute_script("return document.body.scrollHeight")
-        self._driver.set_window_size(WINDOW[0], height + 100)
+        self._driver.set_window_size(self._window[0], height + 100)
         try:
             if element_id is None:
                 self._driver.save_screenshot(str(png_path))
             else:
                 self._driver.find_element(By.ID, element_id).screenshot(str(png_path))
         finally:
-            self._driver.set_window_size(*WINDOW)
+            self._driver.set_window_size(*self._window)
 
     def close(self):
         self._driver.quit()
