@@ -14,7 +14,7 @@ to the gains, with the ratios and margins of a design-targets file
    That holds only while w_c clears the rotor-against-wire mode (by 2x, checked and
    reported): at 1 ms, 242 rad/s against the shipped rig's 195 rad/s is not 2x above
    it, which design-gains reports; the simulations of tests/test_design_gains.py show
-   the loop stable there with the 60-deg margin of the targets (40 deg rang with the
+   the loop stable there with the 70-deg margin of the targets (40 and 60 deg rang with the
    encoder-measured pose, whose rate comes from the same drive speeds).  At 2 ms
    (126 rad/s) the 1-ms rule was unstable in simulation, so the 2-ms and 5-ms sets
    stay hand-set.
