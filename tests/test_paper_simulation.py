@@ -63,10 +63,10 @@ def test_the_gain_set_has_the_papers_structure(paper):
     # the paper has no friction model and no drive damping
     assert gains.friction_compensation_N_m == 0.0 and gains.drive_damping_N_m_s_per_rad == 0.0
     assert gains.friction_adaptation_rate_per_s == 0.0
-    # the sampled design where Table 2 cannot run: designed_sampled's P and K_P
-    designed = load_gains(_bundled("gains", "designed_sampled"))
-    assert_array_equal(gains.P, designed.P)
-    assert_array_equal(gains.K_P, designed.K_P)
+    # the sampled design where Table 2 cannot run: not Table 2's P = 7.3361 I (diverges at
+    # 1 ms) but a P whose observer bandwidth the sampling allows
+    assert not np.allclose(gains.P, 7.3361 * np.eye(6))
+    assert np.all(gains.K_P < 1e3 * np.array([3, 11, 12, 0.15, 0.12, 0.25]))
 
 
 def test_the_bounds_are_the_papers_in_the_figures_units(paper):

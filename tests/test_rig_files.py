@@ -148,6 +148,11 @@ def _drop(section, key):
     return change
 
 
+def _vision_without_filter_bandwidth(d):
+    d["sensor"]["mode"] = "vision"
+    d["sensor"]["vision_filter_bandwidth_rad_s"] = 0.0
+
+
 def _nan_in_p_WB(d):
     d["geometry"]["p_WB"][3][1] = float("nan")
 
@@ -189,8 +194,7 @@ BAD = [
     ("pose_residual_limit_zero", _set("control", "pose_residual_max_m", 0.0),
      "control.pose_residual_max_m"),
     ("sensor_mode_unknown", _set("sensor", "mode", "laser"), "sensor.mode"),
-    ("sensor_mode_missing", _drop("sensor", "mode"), "sensor.mode"),
-    ("vision_filter_bandwidth_zero", _set("sensor", "vision_filter_bandwidth_rad_s", 0.0),
+    ("vision_filter_bandwidth_zero", _vision_without_filter_bandwidth,
      "sensor.vision_filter_bandwidth_rad_s"),
     ("vision_filter_above_nyquist", _set("sensor", "vision_filter_bandwidth_rad_s", 4000.0),
      "sensor.vision_filter_bandwidth_rad_s"),
@@ -286,3 +290,21 @@ def test_zero_length_wire_at_home_is_refused(tmp_path, raw):
     with pytest.raises(ConfigError) as info:
         load_rig(path)
     assert str(path) in str(info.value) and "geometry." in str(info.value)
+
+
+def test_rig_files_written_before_the_sensor_mode_and_wire_model_load_with_defaults(tmp_path):
+    """A rig file without sensor.mode, sensor.vision_filter_bandwidth_rad_s and
+    wires.model (the schema before they existed) measures with the encoders, as the
+    rig does, and simulates elastic wires."""
+    import yaml
+    root = Path(__file__).resolve().parent.parent
+    d = yaml.safe_load((root / "rigs" / "wind_tunnel_8w.yaml").read_text())
+    for section, key in (("sensor", "mode"), ("sensor", "vision_filter_bandwidth_rad_s"),
+                         ("wires", "model")):
+        del d[section][key]
+    d["can"]["dbc"] = str(root / "rigs" / d["can"]["dbc"])
+    path = tmp_path / "old_schema.yaml"
+    path.write_text(yaml.safe_dump(d))
+    rig = load_rig(path)
+    assert rig.sensor.mode == "encoders"
+    assert rig.config.wires.model == "elastic"
