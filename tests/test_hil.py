@@ -126,8 +126,6 @@ def test_hil_pitch_test_meets_the_simulation_criteria(hil_pitch_run, sim_pitch_r
                  "commanded tension min (N) above floor (rig: no tension sensors)"}
     assert len(hil) == len(sim)
     for name, c in sim.items():
-        if name.startswith("motor #1"):
-            continue  # the simulation core holds this one as a strict xfail (issue 2 note)
         hil_name = hil_names.get(name, name)
         assert c["pass"], f"simulation itself fails {name}"
         assert hil[hil_name]["pass"], f"HIL fails {hil_name}: {hil[hil_name]['value']}"
