@@ -36,6 +36,11 @@ def _tabulated_model_args(rig, jacobian_table):
     return jacobian_table.kernel_args() + _model_args(rig)[2:]
 
 
+def _highpass_factor(corner_rad_s, period_s):
+    """The low-pass step factor 1 - exp(-w h) of a corner w (rad/s) at period h (0: off)."""
+    return 0.0 if corner_rad_s <= 0 else float(-np.expm1(-corner_rad_s * period_s))
+
+
 def _raise_out_of_table(system_name, jacobian_table, X, time):
     """Raise RuntimeError: the measured pose X left the Jacobian table."""
     message = jacobian_table.out_of_range_message(X) or "pose outside the Jacobian table"
@@ -81,9 +86,12 @@ class NonlinearDisturbanceObserver(LeafSystem):
                       else law.OBS_BACKWARD)
         self._identification = (gains.friction_adaptation_rate_per_s,
                                  gains.friction_adaptation_hold_s,
+                                 gains.friction_identification_window_s,
                                  gains.friction_compensation_max_N_m,
                                  gains.viscous_correction_max_N_m_s_per_rad,
-                                 gains.identify_viscous_friction, rig.period_s)
+                                 gains.identify_viscous_friction,
+                                 _highpass_factor(gains.friction_highpass_rad_s, rig.period_s),
+                                 rig.period_s)
         self._enabled = gains.observer_enabled
         initial = np.zeros(law.ID_STATE_SIZE)
         initial[law.ID_PARAMS] = gains.friction_compensation_N_m

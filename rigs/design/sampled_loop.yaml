@@ -28,6 +28,12 @@ tension_reference_over_minimum: 2.0
 friction_identification_rate_over_observer_bandwidth: 0.1
 # Identification pause after a reversal, in observer time constants 1 / bandwidth, 1.
 friction_hold_observer_time_constants: 3.0
+# Corner of the high-pass on the identification's regression over the observer bandwidth, 1
+# (0.5 rad/s: below the motion, so that a slow load that is not friction does not pass).
+friction_highpass_over_observer_bandwidth: 0.017
+# The identification runs this many observer time constants after each reversal's pause, 1
+# (about 1 s: the reversal's step is then in the regression; later drifts are not).
+friction_window_observer_time_constants: 30.0
 # Bound of the identified Coulomb level over the rig file's value, 1 (campaigns draw 0.5-2x).
 friction_max_over_rig: 2.5
 # Bound of the identified viscous correction over the rig file's C0 (either sign), 1.

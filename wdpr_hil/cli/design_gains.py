@@ -63,7 +63,9 @@ def _print_margins(m, out):
     p(f"Y of eq. (50): {'positive definite' if y['positive_definite'] else 'NOT positive definite'}"
       f" (min eig {y['min_eigenvalue']:.4g})")
     p(f"friction identification at {m['friction_identification_rate_per_s']:.3g} 1/s, "
-      f"paused {m['friction_hold_s']:.3g} s after a reversal")
+      f"paused {m['friction_hold_s']:.3g} s after a reversal, then for "
+      f"{m['friction_window_s']:.3g} s on the estimate high-passed at "
+      f"{m['friction_highpass_rad_s']:.3g} rad/s")
 
 
 def design_gains_main(args) -> int:

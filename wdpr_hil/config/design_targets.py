@@ -32,6 +32,10 @@ class DesignTargetsConfig:
     friction_identification_rate_over_observer_bandwidth: float = 0.0
     # Identification pause after a reversal, observer time constants, 1.
     friction_hold_observer_time_constants: float = 0.0
+    # Corner of the identification's high-pass over the observer bandwidth, 1.
+    friction_highpass_over_observer_bandwidth: float = 0.0
+    # Identification window after each reversal's pause, observer time constants, 1.
+    friction_window_observer_time_constants: float = 0.0
     # Bound of the identified Coulomb level over the rig file's value, 1 (>= 1).
     friction_max_over_rig: float = 0.0
     # Bound of the identified viscous correction over the rig file's C0, 1.
@@ -56,6 +60,8 @@ def load_design_targets(path) -> DesignTargetsConfig:
                   "tension_reference_over_minimum",
                   "friction_identification_rate_over_observer_bandwidth",
                   "friction_hold_observer_time_constants", "friction_max_over_rig",
+                  "friction_highpass_over_observer_bandwidth",
+                  "friction_window_observer_time_constants",
                   "viscous_correction_max_over_rig", "slip_speed_counts_per_period"):
         _positive(path, field, getattr(c, field))
     if not 0 < c.joint_speed_phase_margin_deg < 90:

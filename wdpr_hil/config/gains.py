@@ -49,6 +49,10 @@ class GainsConfig:
     identify_viscous_friction: bool = False
     # Bound of the identified viscous correction, N m s/rad (either sign).
     viscous_correction_max_N_m_s_per_rad: float = 0.0
+    # Corner of the high-pass on the identification's regression, rad/s (0: none).
+    friction_highpass_rad_s: float = 0.0
+    # The identification runs this long after each reversal's hold, s (0: all the time).
+    friction_identification_window_s: float = 0.0
     # Identification pauses this long after any drive's reference speed changes sign, s.
     friction_adaptation_hold_s: float = 0.0
     # Upper bound of the adapted friction estimates, N m.
@@ -68,6 +72,8 @@ class GainsConfig:
     # each term off: the law as it was).
     OPTIONAL_FIELDS: typing.ClassVar = ("identify_viscous_friction",
                                         "viscous_correction_max_N_m_s_per_rad",
+                                        "friction_highpass_rad_s",
+                                        "friction_identification_window_s",
                                         "joint_speed_gain_N_m_s_per_rad")
 
 
@@ -95,6 +101,8 @@ class Gains:
     friction_compensation_max_N_m: float
     identify_viscous_friction: bool
     viscous_correction_max_N_m_s_per_rad: float
+    friction_highpass_rad_s: float
+    friction_identification_window_s: float
     friction_slip_speed_rad_s: float
     drive_damping_N_m_s_per_rad: float
     joint_speed_gain_N_m_s_per_rad: float
@@ -141,6 +149,9 @@ def load_gains(path) -> Gains:
                          ("viscous_correction_max_N_m_s_per_rad",
                           c.viscous_correction_max_N_m_s_per_rad),
                          ("joint_speed_gain_N_m_s_per_rad", c.joint_speed_gain_N_m_s_per_rad),
+                         ("friction_highpass_rad_s", c.friction_highpass_rad_s),
+                         ("friction_identification_window_s",
+                          c.friction_identification_window_s),
                          ("eta", c.eta)]:
         if not np.isfinite(value) or value < 0:
             raise ConfigError(path, field, f"must be finite and >= 0, got {value}")
@@ -168,6 +179,8 @@ def load_gains(path) -> Gains:
         friction_compensation_max_N_m=float(c.friction_compensation_max_N_m),
         identify_viscous_friction=bool(c.identify_viscous_friction),
         viscous_correction_max_N_m_s_per_rad=float(c.viscous_correction_max_N_m_s_per_rad),
+        friction_highpass_rad_s=float(c.friction_highpass_rad_s),
+        friction_identification_window_s=float(c.friction_identification_window_s),
         friction_slip_speed_rad_s=float(c.friction_slip_speed_rad_s),
         drive_damping_N_m_s_per_rad=float(c.drive_damping_N_m_s_per_rad),
         joint_speed_gain_N_m_s_per_rad=float(c.joint_speed_gain_N_m_s_per_rad),

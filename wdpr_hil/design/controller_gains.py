@@ -27,8 +27,9 @@ to the gains, with the ratios and margins of a design-targets file
    trajectory.
 4. Friction: the compensation starts from the rig file's Coulomb level; the observer
    identifies the Coulomb level and a viscous correction on line at a fraction of its
-   bandwidth, paused a few of its time constants after a reversal; the compensation
-   fades below a few encoder counts per period.
+   bandwidth, from its high-passed estimate (corner a small fraction of its bandwidth),
+   paused a few of its time constants after a reversal and running for a window of
+   some thirty after it; the compensation fades below a few encoder counts per period.
 5. Pretension: the tension distribution's reference is a multiple of the rig's T_min.
 """
 
@@ -143,6 +144,8 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
     P = np.asarray(obs["P"])
     rate = t.friction_identification_rate_over_observer_bandwidth * w_obs
     hold = t.friction_hold_observer_time_constants / w_obs
+    highpass = t.friction_highpass_over_observer_bandwidth * w_obs
+    window = t.friction_window_observer_time_constants / w_obs
     count_speed = 2.0 * np.pi / (rig.encoder_counts_per_rev * h)
     slip = t.slip_speed_counts_per_period * count_speed
     T_ref = t.tension_reference_over_minimum * rig.tension_min_N
@@ -178,6 +181,12 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
          f"{t.friction_hold_observer_time_constants:g} observer time constants"),
         ("friction_compensation_max_N_m", float(t.friction_max_over_rig * rig.coulomb_N_m),
          f"Bound of the Coulomb level, N m: {t.friction_max_over_rig:g} x the rig file's"),
+        ("friction_highpass_rad_s", float(highpass), f"High-pass of the identification's "
+         f"regression, rad/s: {t.friction_highpass_over_observer_bandwidth:g} x the observer "
+         "bandwidth"),
+        ("friction_identification_window_s", float(window), f"Identification window after "
+         f"each reversal's pause, s: {t.friction_window_observer_time_constants:g} observer "
+         "time constants"),
         ("identify_viscous_friction", True, "Identify a viscous correction too"),
         ("viscous_correction_max_N_m_s_per_rad",
          float(t.viscous_correction_max_over_rig * rig.C0),
@@ -204,6 +213,7 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
         "lmi": check_lmi(P, Pi, eta_design),
         "observer": sampled_observer_radii(samples["A"], P, h),
         "friction_identification_rate_per_s": rate, "friction_hold_s": hold,
+        "friction_highpass_rad_s": highpass, "friction_window_s": window,
     }
     return DesignedGains(fields=fields, margins=margins)
 

@@ -78,9 +78,11 @@ MAP_PINV, MAP_TENSION = 0, 1
 NUM_DRIVES = 8
 # Layout of the friction identification's state (see friction_identification_update):
 # [0:2] parameters, [2:14] filtered regressor (6 x 2, row-major), [14:20] filtered
-# compensation, [20:28] signs of the reference speeds, [28] time since a reversal, s.
+# compensation, [20:28] signs of the reference speeds, [28] time since a reversal, s,
+# [29:35] low-passed regression target, [35:47] low-passed filtered regressor.
 ID_PARAMS, ID_PSI, ID_ZETA, ID_SIGNS, ID_SINCE = 0, 2, 14, 20, 28
-ID_STATE_SIZE = 29
+ID_SLOW_Y, ID_SLOW_PSI = 29, 35
+ID_STATE_SIZE = 47
 OBS_FORWARD, OBS_BACKWARD = 0, 1
 
 
@@ -242,8 +244,8 @@ def observer_update(A, B, J, z, Xd, tau, weight_wrench, mu, P, h, discretisation
 
 
 @njit(cache=CACHE)
-def friction_identification_update(state, Phi, J, D_hat, regressor, rate, hold,
-                                   coulomb_max, viscous_max, identify_viscous, h):
+def friction_identification_update(state, Phi, J, D_hat, regressor, rate, hold, window,
+                                   coulomb_max, viscous_max, identify_viscous, highpass, h):
     """One sample of the on-line friction identification; returns the next state.
 
     The controller adds theta_hat[0] tanh(th_r_dot / slip) + theta_hat[1]
@@ -271,8 +273,18 @@ def friction_identification_update(state, Phi, J, D_hat, regressor, rate, hold,
     (``REGRESSOR_FLOOR`` ||J||_F^2) stops it where it does not.  After any
     drive's reference speed changes sign the drive sticks for a few periods
     and tanh(...) is not its friction's direction, so the step pauses for
-    ``hold`` s (the filters keep running).  ``identify_viscous`` False keeps
+    ``hold`` s (the filters keep running), and with ``window`` > 0 it runs only for
+    ``window`` s after that (the start of the motion counts as a reversal), so that
+    what drifts between two reversals does not move the estimate.  ``identify_viscous`` False keeps
     theta_hat[1] at its initial value and steps theta_hat[0] alone.
+
+    ``highpass`` in [0, 1): when > 0, y and psi are high-passed before the step
+    (x - lowpass(x), lowpass x_{k+1} = x_k + highpass (x_k' - x_k), i.e. a corner
+    at -ln(1 - highpass) / h rad/s).  A slow disturbance that is not friction
+    (an aerodynamic load, a mass or inertia error) lies along the regressor between
+    two reversals and would be taken for friction; high-passed, the regression sees
+    what changes at the start and at each reversal, where the friction's direction
+    flips and the rest does not.
 
     ``state`` (ID_STATE_SIZE,) is laid out as the ``ID_*`` offsets say;
     ``Phi`` (6, 6) and ``D_hat`` (6,) N m are the observer's of this sample,
@@ -291,15 +303,25 @@ def friction_identification_update(state, Phi, J, D_hat, regressor, rate, hold,
     else:
         nxt[ID_SINCE] = state[ID_SINCE] + h
     nxt[ID_SIGNS:ID_SINCE] = signs
+    y = D_hat + zeta
+    regression = psi.copy()
+    if highpass > 0.0:
+        slow_y = state[ID_SLOW_Y:ID_SLOW_PSI].copy()
+        slow_psi = state[ID_SLOW_PSI:ID_STATE_SIZE].copy().reshape((6, 2))
+        nxt[ID_SLOW_Y:ID_SLOW_PSI] = slow_y + highpass * (y - slow_y)
+        nxt[ID_SLOW_PSI:ID_STATE_SIZE] = (slow_psi + highpass * (psi - slow_psi)).ravel()
+        y = y - slow_y
+        regression = psi - slow_psi
     updated = theta.copy()
-    if rate > 0.0 and nxt[ID_SINCE] >= hold:
-        residual = D_hat + zeta - psi @ theta
+    since = nxt[ID_SINCE]
+    if rate > 0.0 and since >= hold and (window <= 0.0 or since < hold + window):
+        residual = y - regression @ theta
         floor = REGRESSOR_FLOOR * np.sum(J * J)
         if identify_viscous:
-            N = psi.T @ psi + floor * np.eye(2)
-            updated += h * rate * np.linalg.solve(N, psi.T @ residual)
+            N = regression.T @ regression + floor * np.eye(2)
+            updated += h * rate * np.linalg.solve(N, regression.T @ residual)
         else:
-            column = np.ascontiguousarray(psi[:, 0])
+            column = np.ascontiguousarray(regression[:, 0])
             updated[0] += h * rate * (column @ residual) / (column @ column + floor)
         updated[0] = min(coulomb_max, max(0.0, updated[0]))
         updated[1] = min(viscous_max, max(-viscous_max, updated[1]))
