@@ -66,9 +66,10 @@ import numpy as np
 from numba import njit
 
 from wdpr_hil.model.jacobian_tables import jacobian_table_lookup
-from wdpr_hil.model.kinematics import CACHE, pose_rate_matrix_dot
-from wdpr_hil.model.nominal_model import (jacobian_and_rate, model_matrices,
-                                    model_matrices_from_jacobian, platform_mass_matrix)
+from wdpr_hil.model.kinematics import CACHE
+from wdpr_hil.model.nominal_model import (drive_reference_motion, jacobian_and_rate,
+                                    model_matrices, model_matrices_from_jacobian,
+                                    platform_mass_matrix)
 from wdpr_hil.model.tension_distribution import distribute_tensions
 
 SWITCH_SGN, SWITCH_BOUNDARY = 0, 1
@@ -122,10 +123,7 @@ def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_ha
         F = A @ Xr_dd + B @ Xr_d - mu * weight_wrench + F_fb
         tau = -JT_pinv @ F
         return tau, tau.copy(), s1, tau / mu, True, friction_comp.copy(), reversal_state.copy()
-    JG = J @ G
-    Gd = pose_rate_matrix_dot(X, Xd)
-    th_r_d = -(JG @ Xr_d) / mu
-    th_r_dd = -(JG @ Xr_dd + (Jd @ G + J @ Gd) @ Xr_d) / mu
+    JG, th_r_d, th_r_dd = drive_reference_motion(J, Jd, G, X, Xd, Xr_d, Xr_dd, mu)
     M = platform_mass_matrix(mass, I_P, X)
     wrench = M @ Xr_dd - weight_wrench + F_fb / mu
     T, feasible = distribute_tensions(J, wrench, T_ref, T_min, T_max)

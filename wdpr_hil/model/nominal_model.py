@@ -49,8 +49,9 @@ from numba import njit
 
 from wdpr_hil.model.kinematics import (CACHE, cross3, euler_rate_matrix_dot_into,
                                  euler_rate_matrix_into, jacobian_from_geometry_into,
-                                 matvec3, pose_rate_matrix, rotation_zyx_into,
-                                 wire_geometry_into, wire_jacobian_dot_into)
+                                 matvec3, pose_rate_matrix, pose_rate_matrix_dot,
+                                 rotation_zyx_into, wire_geometry_into,
+                                 wire_jacobian_dot_into)
 
 
 @njit(cache=CACHE)
@@ -225,6 +226,42 @@ def model_matrices_from_jacobian(J, Jd, mass, I_P, M0, C0, mu, X, Xd):
     rotation_zyx_into(X[3:], R)
     A, B, G = model_matrices_given_rotation(J, Jd, R, mass, I_P, M0, C0, mu, X, Xd)
     return A, B, J, G
+
+
+@njit(cache=CACHE)
+def drive_reference_motion(J, Jd, G, X, Xd, Xr_d, Xr_dd, mu):
+    """The motor speeds and accelerations of a reference pose motion (rigid wires).
+
+    With theta_m_dot = -(1/mu) J G X_dot (the drives' side of eq. 3):
+
+        th_r_dot = -(1/mu) J G X_r_dot
+        th_r_ddot = -(1/mu) (J G X_r_ddot + (J_dot G + J G_dot) X_r_dot)
+
+    the time derivative taken along the measured motion (J_dot, G_dot along X_dot).
+    The drive-side half of the torque map ``tau = mu T + M0 th_r_ddot + C0 th_r_dot``
+    that the backstepping law (X_r: its reference motion) and the computed-torque
+    law (X_r_dot = X_dot, X_r_ddot = its commanded acceleration) share.
+
+    Parameters
+    ----------
+    J, Jd : (8, 6) twist Jacobian (1, m) and its rate along Xd (1/s, m/s)
+    G : (6, 6) pose-rate matrix at X (:func:`pose_rate_matrix`)
+    X, Xd : (6,) measured pose (m, rad) and pose rate (m/s, rad/s)
+    Xr_d, Xr_dd : (6,) reference pose rate (m/s, rad/s) and acceleration
+        (m/s^2, rad/s^2)
+    mu : transmission, m/rad
+
+    Returns
+    -------
+    JG : (8, 6) J G, wire-length rate per pose rate (m per pose unit)
+    th_r_d : (8,) reference motor speeds, rad/s (positive reels in)
+    th_r_dd : (8,) reference motor accelerations, rad/s^2
+    """
+    JG = J @ G
+    Gd = pose_rate_matrix_dot(X, Xd)
+    th_r_d = -(JG @ Xr_d) / mu
+    th_r_dd = -(JG @ Xr_dd + (Jd @ G + J @ Gd) @ Xr_d) / mu
+    return JG, th_r_d, th_r_dd
 
 
 def gravity_term(rig):
