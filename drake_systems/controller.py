@@ -1,4 +1,6 @@
-"""BacksteppingSmcController and NonlinearDisturbanceObserver, and their Diagram.
+"""BacksteppingSmcController and NonlinearDisturbanceObserver, and their Diagram
+(which takes the computed-torque baseline of :mod:`drake_systems.computed_torque` in
+place of the backstepping law when the gain set says so).
 
 Both systems take an optional offline Jacobian table
 (:class:`wdpr_hil.model.jacobian_tables.JacobianTable`, as the paper precomputes J
@@ -12,34 +14,12 @@ default) they compute exactly what they computed before tables existed.
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
+from drake_systems.computed_torque import ComputedTorqueController
+from drake_systems.controller_model import (FEASIBLE as _FEASIBLE, INFEASIBLE as _INFEASIBLE,
+                                            model_args as _model_args,
+                                            raise_out_of_table as _raise_out_of_table,
+                                            tabulated_model_args as _tabulated_model_args)
 from wdpr_hil.model import control_law as law
-from wdpr_hil.model.jacobian_tables import JacobianTableError
-
-
-# The tension_feasible signal's two values (set_value copies them).
-_FEASIBLE, _INFEASIBLE = np.ones(1), np.zeros(1)
-
-
-def _model_args(rig):
-    return (rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2, rig.weight_wrench,
-            rig.M0, rig.C0, rig.mu)
-
-
-def _tabulated_model_args(rig, jacobian_table):
-    """The table's kernel arguments followed by the model without the geometry
-    (what the tabulated kernels take in place of ``_model_args``)."""
-    if jacobian_table.rig_sha256 != rig.sha256:
-        raise JacobianTableError(
-            f"the Jacobian table was built for rig '{jacobian_table.rig_name}' (sha256 "
-            f"{jacobian_table.rig_sha256}, file {jacobian_table.rig_path}), not for rig "
-            f"'{rig.name}' (sha256 {rig.sha256}, file {rig.path})")
-    return jacobian_table.kernel_args() + _model_args(rig)[2:]
-
-
-def _raise_out_of_table(system_name, jacobian_table, X, time):
-    """Raise RuntimeError: the measured pose X left the Jacobian table."""
-    message = jacobian_table.out_of_range_message(X) or "pose outside the Jacobian table"
-    raise RuntimeError(f"{system_name} at t = {time:.6g} s: {message}")
 
 
 class NonlinearDisturbanceObserver(LeafSystem):
@@ -196,6 +176,13 @@ class BacksteppingSmcController(LeafSystem):
 def build_controller_subsystem(rig, gains, initial_tensions, jacobian_table=None):
     """Observer + controller as one Diagram, the unit that simulation and HIL share.
 
+    The controller is the gain set's ``controller``: the backstepping law
+    (:class:`BacksteppingSmcController`, named ``backstepping_smc``) or the
+    computed-torque baseline (:class:`drake_systems.computed_torque.ComputedTorqueController`,
+    named ``computed_torque``), which have the same ports.  The observer runs in both
+    (its estimate stays zero with ``observer_enabled: false``); the computed-torque law
+    does not use it.
+
     ``jacobian_table`` (optional, a JacobianTable of ``rig``): both systems take
     J, J_dot and (J^T)^+ from it; a measured pose outside the table raises
     RuntimeError naming the coordinate during the simulation.
@@ -206,9 +193,10 @@ def build_controller_subsystem(rig, gains, initial_tensions, jacobian_table=None
     friction_estimate (8).
     """
     builder = DiagramBuilder()
+    law_system = (ComputedTorqueController if gains.controller == "computed_torque"
+                  else BacksteppingSmcController)
     controller = builder.AddNamedSystem(
-        "backstepping_smc",
-        BacksteppingSmcController(rig, gains, initial_tensions, jacobian_table))
+        gains.controller, law_system(rig, gains, initial_tensions, jacobian_table))
     observer = builder.AddNamedSystem("disturbance_observer",
                                       NonlinearDisturbanceObserver(rig, gains, jacobian_table))
     builder.Connect(observer.disturbance_estimate_output,

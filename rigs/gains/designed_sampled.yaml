@@ -1,6 +1,12 @@
 # Gain set designed for the sampled controller (1 kHz) against the elastic, unilateral plant.
 # Rationale per field in docs/controller_design.md.
 name: designed_sampled
+# Control law: the backstepping sliding-mode law of eq. (40)-(48) ("computed_torque": the CTC baseline).
+controller: backstepping_smc
+# Computed-torque position gain diagonal K_p, 1/s^2 (used by controller computed_torque only: none here).
+ctc_K_p: []
+# Computed-torque velocity gain diagonal K_d, 1/s (used by controller computed_torque only: none here).
+ctc_K_d: []
 # Gamma, 1/s.
 Gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
 # kappa, 1/s.

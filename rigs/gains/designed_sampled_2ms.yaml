@@ -9,6 +9,12 @@
 # which a paced run whose feedback now and then misses a period needs.  Rationale of the
 # other fields in docs/controller_design.md.
 name: designed_sampled_2ms
+# Control law: the backstepping sliding-mode law of eq. (40)-(48) ("computed_torque": the CTC baseline).
+controller: backstepping_smc
+# Computed-torque position gain diagonal K_p, 1/s^2 (used by controller computed_torque only: none here).
+ctc_K_p: []
+# Computed-torque velocity gain diagonal K_d, 1/s (used by controller computed_torque only: none here).
+ctc_K_d: []
 # Gamma, 1/s.
 Gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
 # kappa, 1/s.

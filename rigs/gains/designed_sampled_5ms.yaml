@@ -4,6 +4,12 @@
 # loop diverges at 4 ms and beyond (pitch test in simulation, measured), at 0.01 it holds
 # to 5 ms and diverges at 10 ms.  Rationale of the other fields in docs/controller_design.md.
 name: designed_sampled_5ms
+# Control law: the backstepping sliding-mode law of eq. (40)-(48) ("computed_torque": the CTC baseline).
+controller: backstepping_smc
+# Computed-torque position gain diagonal K_p, 1/s^2 (used by controller computed_torque only: none here).
+ctc_K_p: []
+# Computed-torque velocity gain diagonal K_d, 1/s (used by controller computed_torque only: none here).
+ctc_K_d: []
 # Gamma, 1/s.
 Gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
 # kappa, 1/s.

@@ -1,6 +1,12 @@
 # The paper's Table 2 gain set, exactly as printed, with the paper's law structure:
 # eq. (48) as printed (no K_P term in the law), sgn() switching, tau = (J^T)^+ (...).
 name: paper_table2
+# Control law: the backstepping sliding-mode law of eq. (40)-(48) ("computed_torque": the CTC baseline).
+controller: backstepping_smc
+# Computed-torque position gain diagonal K_p, 1/s^2 (used by controller computed_torque only: none here).
+ctc_K_p: []
+# Computed-torque velocity gain diagonal K_d, 1/s (used by controller computed_torque only: none here).
+ctc_K_d: []
 # Gamma, 1/s (Table 2: 15 I).
 Gamma: [15.0, 15.0, 15.0, 15.0, 15.0, 15.0]
 # kappa, 1/s (Table 2: 5 I).

@@ -10,12 +10,23 @@ from wdpr_hil.config.loading import ConfigError, load_typed, require_shape
 SWITCHING_KINDS = ("sgn", "boundary_layer")
 TORQUE_MAPS = ("pseudo_inverse", "tension_distribution")
 DISCRETISATIONS = ("forward_euler", "backward_euler")
+CONTROLLERS = ("backstepping_smc", "computed_torque")
+# The drive-side additions of the backstepping law that the computed-torque baseline
+# does not have (it is the textbook law): a computed_torque gain set must leave them 0.
+DRIVE_SIDE_ADDITIONS = ("friction_compensation_N_m", "friction_adaptation_rate_per_s",
+                        "drive_damping_N_m_s_per_rad")
 
 
 @dataclasses.dataclass
 class GainsConfig:
     # Name of the gain set.
     name: str = ""
+    # Control law: "backstepping_smc" (eq. 40-48) or "computed_torque" (the CTC baseline).
+    controller: str = "backstepping_smc"
+    # Diagonal of the computed-torque law's position gain K_p, 1/s^2 (computed_torque).
+    ctc_K_p: list[float] = dataclasses.field(default_factory=list)
+    # Diagonal of the computed-torque law's velocity gain K_d, 1/s (computed_torque).
+    ctc_K_d: list[float] = dataclasses.field(default_factory=list)
     # Gamma: diagonal of the sliding surface s = e_dot + Gamma e (eq. 40), 1/s.
     Gamma: list[float] = dataclasses.field(default_factory=list)
     # kappa: diagonal of s1 = kappa z1 + z2 (eq. 43), 1/s.
@@ -64,6 +75,9 @@ class Gains:
 
     path: str
     name: str
+    controller: str
+    ctc_K_p: np.ndarray
+    ctc_K_d: np.ndarray
     Gamma: np.ndarray
     kappa: np.ndarray
     chi: np.ndarray
@@ -105,6 +119,26 @@ def _positive_vector(path, field, value):
     return arr
 
 
+def _computed_torque_gains(path, c, controller):
+    """(K_p, K_d) of the computed-torque law: positive diagonals, required with
+    ``controller: computed_torque`` (empty arrays for a backstepping set that has none).
+    The computed-torque baseline keeps the backstepping set's tension distribution and
+    none of its drive-side additions."""
+    if controller == "computed_torque":
+        if c.torque_map != "tension_distribution":
+            raise ConfigError(path, "torque_map", "controller computed_torque resolves its "
+                              f"wrench with tension_distribution, got {c.torque_map!r}")
+        for field in DRIVE_SIDE_ADDITIONS:
+            if getattr(c, field) != 0:
+                raise ConfigError(path, field, "must be 0 with controller computed_torque "
+                                  "(the textbook baseline has no drive-side additions), got "
+                                  f"{getattr(c, field)}")
+    elif not (c.ctc_K_p or c.ctc_K_d):
+        return np.zeros(0), np.zeros(0)
+    return (_positive_vector(path, "ctc_K_p", c.ctc_K_p),
+            _positive_vector(path, "ctc_K_d", c.ctc_K_d))
+
+
 def load_gains(path) -> Gains:
     """Load and validate a gain file; errors name the file and the field."""
     path = Path(path)
@@ -130,8 +164,10 @@ def load_gains(path) -> Gains:
                           "must be >= friction_compensation_N_m")
     if not c.friction_slip_speed_rad_s > 0:
         raise ConfigError(path, "friction_slip_speed_rad_s", "must be > 0")
+    controller = _choice(path, "controller", c.controller, CONTROLLERS)
+    ctc_K_p, ctc_K_d = _computed_torque_gains(path, c, controller)
     return Gains(
-        path=str(path), name=c.name,
+        path=str(path), name=c.name, controller=controller, ctc_K_p=ctc_K_p, ctc_K_d=ctc_K_d,
         Gamma=_positive_vector(path, "Gamma", c.Gamma),
         kappa=_positive_vector(path, "kappa", c.kappa),
         chi=chi, eta=float(c.eta), P=P,
@@ -153,3 +189,25 @@ def load_gains(path) -> Gains:
         observer_discretisation=_choice(path, "observer_discretisation",
                                         c.observer_discretisation, DISCRETISATIONS),
         config=c)
+
+
+def observer_ablation_pairs(gain_sets):
+    """The pairs of gain sets that differ only in the observer: (with, without).
+
+    Parameters
+    ----------
+    gain_sets : dict
+        {name: Gains}, in the order the pairs are listed.
+
+    Returns
+    -------
+    list of (str, str)
+        (name of a set with ``observer_enabled: true``, name of a set equal to it in
+        every field but ``name`` and ``observer_enabled``, which has it false): what a
+        campaign compares to say whether the observer helps.
+    """
+    def law(gains):
+        return dataclasses.replace(gains.config, name="", observer_enabled=True)
+    on = [(n, g) for n, g in gain_sets.items() if g.observer_enabled]
+    off = [(n, g) for n, g in gain_sets.items() if not g.observer_enabled]
+    return [(a, b) for a, ga in on for b, gb in off if law(ga) == law(gb)]

@@ -100,7 +100,8 @@ def identity_rows(record):
         rig_hash += " (attached rig file: " + ("matches" if matches else "DIFFERS") + ")"
     return [("run kind", record.kind), ("target", _target_text(record)),
             ("rig file", s["rig"]), ("rig file SHA-256", rig_hash),
-            ("gains", f"{s['gains']} (torque map: {s.get('torque_map')})"),
+            ("gains", f"{s['gains']} (controller: {s.get('controller', 'backstepping_smc')}, "
+                      f"torque map: {s.get('torque_map')})"),
             ("trajectory", s["trajectory"]), ("acceptance", m.get("acceptance", "")),
             ("wire model", s.get("wire_model")),
             ("control period", f"{1e3 * s['control_period_s']:g} ms"),

@@ -73,7 +73,8 @@ def signal_groups(result, rig):
         ("/disturbance/estimation_error", D_FIELDS, "D - D_hat",
          D_true - s["disturbance_estimate"]),
         ("/controller/sliding_surface", [f"s1_{i + 1}" for i in range(6)],
-         "s1 = e_dot + (kappa + Gamma) e", s["sliding_surface"]),
+         "s1 = e_dot + (kappa + Gamma) e (backstepping_smc); e_dot + K_d^-1 K_p e "
+         "(computed_torque)", s["sliding_surface"]),
         ("/controller/tension_feasible", ["feasible"],
          "1 when the tension distribution stayed in [T_min, T_max]", s["tension_feasible"]),
         ("/controller/friction_estimate", per_motor("N_m"),

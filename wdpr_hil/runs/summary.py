@@ -288,7 +288,8 @@ class SummaryAccumulator:
         return {
             "rig": rig.path, "rig_sha256": rig.sha256, "gains": gains.path,
             "trajectory": trajectory.path, "target": target, "wire_model": wire_model,
-            "torque_map": gains.torque_map, "duration_s": float(duration_s),
+            "controller": gains.controller, "torque_map": gains.torque_map,
+            "duration_s": float(duration_s),
             "simulated_s": result.simulated_s, "control_period_s": rig.period_s,
             "settle_s": acceptance.settle_s,
             **figures,

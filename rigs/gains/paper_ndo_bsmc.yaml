@@ -1,0 +1,60 @@
+# The paper's structure, for the ablation campaign (docs/controller_design.md, "Ablation"):
+# the nonlinear disturbance observer of eq. (25) and the backstepping sliding-mode law of
+# eq. (40)-(48), with the sampled design of designed_sampled.yaml for P, Gamma, kappa,
+# K_P, the boundary layer and the tension distribution, and WITHOUT its drive-side
+# additions: no friction compensation, no friction identification, no drive-mode damping.
+# Regenerate from designed_sampled when that set changes (same fields, same values but
+# the drive-side ones).
+name: paper_ndo_bsmc
+# Control law: the backstepping sliding-mode law of eq. (40)-(48).
+controller: backstepping_smc
+# Computed-torque position gain diagonal K_p, 1/s^2 (used by controller computed_torque only: none here).
+ctc_K_p: []
+# Computed-torque velocity gain diagonal K_d, 1/s (used by controller computed_torque only: none here).
+ctc_K_d: []
+# Gamma, 1/s.
+Gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+# kappa, 1/s.
+kappa: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+# chi, N m (boundary-layer switching).
+chi: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+# eta, bound on ||A_dot||, N m s (measured along the trajectory by design-observer).
+eta: 0.0016199055745372234
+# P, observer matrix, written by design-observer.
+P:
+  - [0.5474930311574147, 0.0, -0.008569575009658284, 0.0, 0.0011269658080005716, 0.0]
+  - [0.0, 0.5033162999568636, 0.0, -0.0009402853037281245, 0.0, -0.01329517568924743]
+  - [-0.008569575009658284, 0.0, 1.5245858603884774, 0.0, 0.109640897419545, 0.0]
+  - [0.0, -0.0009402853037281245, 0.0, 0.0027280899143537272, 0.0, 0.00048207405397331744]
+  - [0.0011269658080005716, 0.0, 0.109640897419545, 0.0, 0.021471163396881456, 0.0]
+  - [0.0, -0.01329517568924743, 0.0, 0.00048207405397331744, 0.0, 0.006965968385403471]
+# Pi, observer convergence matrix diagonal.
+Pi: [0.05, 0.07, 0.09, 0.08, 0.10, 0.15]
+# K_P, sliding feedback, N m s per pose unit (about 60 rad/s on A's diagonal at home).
+K_P: [1.4, 1.2, 3.1, 0.01, 0.06, 0.045]
+# Use -K_P s1 in the law.
+sliding_feedback_in_law: true
+# Boundary-layer switching.
+switching: boundary_layer
+# Boundary-layer width, pose units/s.
+boundary_layer_width: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
+# Null-space tension distribution.
+torque_map: tension_distribution
+# Reference tension of the distribution, N.
+tension_reference_N: 10.0
+# No friction compensation, N m (the paper's law has none: a drive-side addition of designed_sampled).
+friction_compensation_N_m: 0.0
+# No friction identification, 1/s (a drive-side addition of designed_sampled).
+friction_adaptation_rate_per_s: 0.0
+# Pause of the identification after a reversal, s (unused: no identification; designed_sampled's value).
+friction_adaptation_hold_s: 0.1
+# Upper bound of the friction estimates, N m (0: no compensation).
+friction_compensation_max_N_m: 0.0
+# Friction compensation's fade-out speed, rad/s (unused: no compensation; designed_sampled's value).
+friction_slip_speed_rad_s: 0.02
+# No drive-mode damping, N m s/rad (the paper's law has none: a drive-side addition of designed_sampled).
+drive_damping_N_m_s_per_rad: 0.0
+# The disturbance observer of eq. (25) on: D_hat enters eq. (48).
+observer_enabled: true
+# Unconditionally stable discretisation.
+observer_discretisation: backward_euler
