@@ -143,7 +143,7 @@ def test_runs_table_has_a_row_per_run_and_every_column(report):
         reader = csv.DictReader(f)
         rows = list(reader)
     idents = ["completed"] + list(LIMITS)
-    assert reader.fieldnames == (["index", "status", "pass", "stop_reason"]
+    assert reader.fieldnames == (["index", "gains", "status", "pass", "stop_reason"]
                                  + PLANT_PREFLIGHT_COLUMNS + flat_names(runs)
                                  + [c for i in idents for c in (i, f"{i}_pass")]
                                  + ["simulated_s", "wall_time_s", "worker", "reproduce"])

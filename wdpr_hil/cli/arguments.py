@@ -79,16 +79,26 @@ def fraction(text):
 
 
 def add_input_arguments(parser, *, trajectory_default=None, gains_help="gain file",
-                        acceptance=True):
+                        acceptance=True, repeat_gains=False):
     """``--rig``, ``--gains``, ``--trajectory`` (and ``--acceptance``): bundled names or paths.
 
-    ``trajectory_default`` None makes ``--trajectory`` required.
+    ``trajectory_default`` None makes ``--trajectory`` required.  With
+    ``repeat_gains``, ``--gains`` may be given several times: ``args.gains`` is then
+    the list of the files given, or None when none was (the caller takes
+    :data:`wdpr_hil.defaults.DEFAULT_GAINS`, see :func:`gain_files`).
     """
     bundled = "a bundled name or a path"
     parser.add_argument("--rig", type=input_file("rig"), default=defaults.DEFAULT_RIG,
                         help=f"rig file ({bundled}; default {defaults.DEFAULT_RIG})")
-    parser.add_argument("--gains", type=input_file("gains"), default=defaults.DEFAULT_GAINS,
-                        help=f"{gains_help} ({bundled}; default {defaults.DEFAULT_GAINS})")
+    if repeat_gains:
+        parser.add_argument("--gains", type=input_file("gains"), action="append",
+                            default=None,
+                            help=f"{gains_help} ({bundled}; repeat it to run several over "
+                                 f"the same draws; default {defaults.DEFAULT_GAINS})")
+    else:
+        parser.add_argument("--gains", type=input_file("gains"),
+                            default=defaults.DEFAULT_GAINS,
+                            help=f"{gains_help} ({bundled}; default {defaults.DEFAULT_GAINS})")
     parser.add_argument("--trajectory", type=input_file("trajectory"),
                         default=trajectory_default, required=trajectory_default is None,
                         help=f"trajectory file ({bundled}"
@@ -99,3 +109,9 @@ def add_input_arguments(parser, *, trajectory_default=None, gains_help="gain fil
                             default=defaults.DEFAULT_ACCEPTANCE,
                             help=f"pass/fail criteria file ({bundled}; default "
                                  f"{defaults.DEFAULT_ACCEPTANCE})")
+
+
+def gain_files(args):
+    """The gain files of a command whose ``--gains`` repeats (``repeat_gains``): the
+    ones given, in order, or the default gain set's alone."""
+    return args.gains or [input_file("gains")(defaults.DEFAULT_GAINS)]

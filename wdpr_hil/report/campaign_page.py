@@ -55,10 +55,12 @@ PASS_COLOUR, FAIL_COLOUR = "tab:green", "tab:red"
 # are shown beside them, every other key after them, by its name.
 IDENTITY_KEYS = [("name", "campaign"), ("campaign_file", "campaign file"), ("seed", "seed"),
                  ("samples", "samples"), ("rig", "rig file"), ("gains", "gains"),
+                 ("gain_sets", "gain sets"), ("observer_pairs", "observer pairs (with / without)"),
                  ("trajectory", "trajectory"), ("acceptance", "acceptance"),
                  ("duration_s", "duration of a run (s)"), ("wire_model", "wire model"),
                  ("preflight", "pre-flight check"), ("scheduler", "Dask scheduler"),
-                 ("command", "command"), ("started_utc", "started (UTC)")]
+                 ("command", "command"), ("started_utc", "started (UTC)"),
+                 ("compared_in", "compared with the other gain sets")]
 
 
 # ---------------------------------------------------------------------------- run records
@@ -125,11 +127,12 @@ PLANT_PREFLIGHT_COLUMNS = (("plant_preflight_pass", "pass"),
 
 
 def runs_table_header(runs):
-    """The CSV columns: index, status, pass, stop_reason, the drawn plant's pre-flight
+    """The CSV columns: index, gains (the run's gain set), status, pass, stop_reason,
+    the drawn plant's pre-flight
     check (:data:`PLANT_PREFLIGHT_COLUMNS`), the parameters, ``<id>`` and ``<id>_pass``
     of every criterion, simulated_s, wall_time_s, worker, reproduce."""
     criteria = [col for ident in criterion_ids(runs) for col in (ident, f"{ident}_pass")]
-    header = (["index", "status", "pass", "stop_reason"]
+    header = (["index", "gains", "status", "pass", "stop_reason"]
               + [column for column, _ in PLANT_PREFLIGHT_COLUMNS] + parameter_names(runs)
               + criteria + ["simulated_s", "wall_time_s", "worker", "reproduce"])
     clashes = sorted({c for c in header if header.count(c) > 1})
@@ -140,7 +143,7 @@ def runs_table_header(runs):
 
 def runs_table_row(run):
     """{column: value} of one run record (see :func:`runs_table_header`)."""
-    row = {key: run.get(key) for key in ("index", "status", "pass", "stop_reason",
+    row = {key: run.get(key) for key in ("index", "gains", "status", "pass", "stop_reason",
                                          "simulated_s", "wall_time_s", "worker", "reproduce")}
     check = run.get("plant_preflight") or {}
     for column, key in PLANT_PREFLIGHT_COLUMNS:
@@ -153,7 +156,8 @@ def runs_table_row(run):
 
 
 def write_runs_table(runs, path):
-    """Write the table of every run, one row per run in index order.
+    """Write the table of every run, one row per run in index order (runs of several
+    gain sets: by index, then in the order given).
 
     Parameters
     ----------
@@ -435,14 +439,31 @@ def identity_value(campaign, key, finished):
     """The identity-table cell of campaign ``key`` (``finished``: how many runs finished)."""
     value = campaign[key]
     sha, _ = file_sha(campaign, key)
+    sets = len(campaign.get("gain_sets") or [])
+    if key == "samples" and sets > 1:
+        return f"{value} plants asked, each flown by the {sets} gain sets; {finished} runs finished"
     if key == "samples":
         return f"{value} asked, {finished} finished"
     if key == "command":
         return ("html", f'<code id="campaign-command">{H.escape(value)}</code>')
+    if isinstance(value, list) and isinstance(sha, list):   # several gain sets
+        return "; ".join(f"{H.format_value(v)} (SHA-256 {h})" for v, h in zip(value, sha))
     if sha is not None:
         return f"{H.format_value(value)} (SHA-256 {sha})"
     if isinstance(value, dict):
-        return "; ".join(f"{k}: {H.format_value(v)}" for k, v in value.items())
+        return "; ".join(f"{k}: {mapping_text(v)}" for k, v in value.items())
+    if isinstance(value, list):
+        return "; ".join(mapping_text(v) for v in value)
+    return H.format_value(value)
+
+
+def mapping_text(value):
+    """``k: v, k: v`` of a dict (one level), ``a / b`` of a list, else the value as a
+    table shows it."""
+    if isinstance(value, dict):
+        return ", ".join(f"{k}: {H.format_value(v)}" for k, v in value.items())
+    if isinstance(value, list):
+        return " / ".join(H.format_value(v) for v in value)
     return H.format_value(value)
 
 

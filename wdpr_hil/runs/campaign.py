@@ -11,6 +11,14 @@ missing ones.  The table (``runs.csv``) and the summary page
 (``index.html``) are made from the records on disk at the end, and also when
 the campaign is interrupted.
 
+Several gain sets
+-----------------
+A campaign may run several gain sets (or controllers) over the same draws: run k
+of every gain set flies the plant drawn for (seed, k), so the sets are compared
+plant by plant.  With one gain set the folder is as above; with several, the
+records of gain set NAME go to ``DIR/NAME/runs/run_NNNNN.json`` (see
+:func:`gain_set_folder`), and every record names its gain set (``gains``).
+
 Scheduling is Dask's: a ``distributed.LocalCluster`` of one single-threaded
 worker process per core, started and stopped by the driver, or an existing
 cluster named by its scheduler address.
@@ -61,6 +69,9 @@ class CampaignInputs:
     reproduce_prefix : str
         The ``wdpr-hil simulate ...`` command reproducing a run, without
         ``--campaign-run K --out NEW_DIR``.
+    gain_set : str
+        The gain set's name, which its records carry (``gains``) and, in a campaign
+        of several gain sets, names its folder (see :func:`gain_set_name`).
     """
 
     rig: object
@@ -71,6 +82,49 @@ class CampaignInputs:
     duration_s: float
     wire_model: str
     reproduce_prefix: str
+    gain_set: str
+
+
+# Folder names a gain set cannot have in a campaign of several (they are the campaign's own).
+RESERVED_GAIN_SET_NAMES = (RUNS_FOLDER, "figures")
+_NAME_CHARACTERS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.")
+
+
+def gain_set_name(gains):
+    """The name of a loaded gain set in a campaign: its ``name`` field, or its file's
+    stem when the field is empty."""
+    return gains.name or Path(gains.path).stem
+
+
+def check_gain_set_names(names):
+    """Refuse gain set names that cannot share one campaign folder (a campaign of one
+    gain set names no folder after it: any name will do).
+
+    Raises
+    ------
+    CampaignError
+        With several names: one used twice, one that is not a plain folder name
+        (letters, digits, ``_ - .``, not starting with a dot) or one of
+        :data:`RESERVED_GAIN_SET_NAMES`.
+    """
+    if len(names) < 2:
+        return
+    for name in names:
+        if (not name or name.startswith(".") or not set(name) <= _NAME_CHARACTERS
+                or name in RESERVED_GAIN_SET_NAMES):
+            raise CampaignError(f"gain set name {name!r} cannot name a campaign folder: use "
+                                "letters, digits, '_', '-' and '.', not "
+                                f"{' or '.join(RESERVED_GAIN_SET_NAMES)}")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise CampaignError(f"gain set {', '.join(twice)} given twice: each --gains of a "
+                            "campaign must name another gain set (its file's name field)")
+
+
+def gain_set_folder(out_dir, gain_set, several):
+    """The folder of a gain set's records (``runs/``): the campaign's own folder when it
+    runs one gain set (as campaigns always did), ``out_dir/<gain_set>`` with several."""
+    return Path(out_dir) / gain_set if several else Path(out_dir)
 
 
 def _worker_name():
@@ -94,7 +148,8 @@ def _status(result, duration_s):
 def crashed_record(inputs, index, parameters, worker):
     """The record of run ``index`` before it ran: crashed, with no criteria; a run that
     gets further fills it in."""
-    return {"index": int(index), "seed": inputs.seed, "status": "crashed", "pass": False,
+    return {"index": int(index), "gains": inputs.gain_set, "seed": inputs.seed,
+            "status": "crashed", "pass": False,
             "stop_reason": "", "parameters": parameters, "criteria": [], "figures": {},
             "plant_preflight": None, "simulated_s": 0.0, "wall_time_s": 0.0, "worker": worker,
             "reproduce": f"{inputs.reproduce_prefix} --campaign-run {int(index)} "
@@ -140,7 +195,7 @@ def run_member(inputs, index, parameters):
     Returns
     -------
     dict
-        The run record (see ``docs/campaigns.md``): index, seed, status, pass,
+        The run record (see ``docs/campaigns.md``): index, gains, seed, status, pass,
         stop_reason, parameters, criteria, figures, plant_preflight, simulated_s,
         wall_time_s, worker, reproduce, error.
     """
@@ -212,9 +267,11 @@ def read_records(out_dir):
     return records
 
 
-def prepare_folder(out_dir, identity, resume):
+def prepare_folder(out_dir, identity, resume, gain_sets=None):
     """Check ``out_dir`` against the campaign's ``identity`` (campaign.json) and return
-    the finished records to keep ({index: record}).
+    the finished records to keep: ({gain set: {index: record}}, previous campaign.json
+    or None).  ``gain_sets`` (default: one, named ``""``) are the names of the
+    campaign's gain sets, whose records are in :func:`gain_set_folder`.
 
     Raises
     ------
@@ -222,11 +279,12 @@ def prepare_folder(out_dir, identity, resume):
         When ``out_dir`` holds another campaign, or holds this one without ``--resume``.
     """
     out = Path(out_dir)
+    gain_sets = list(gain_sets or [""])
     known = out / CAMPAIGN_FILE
     if not known.exists():
         if resume:
             raise CampaignError(f"--resume: {known} does not exist; nothing to continue")
-        return {}, None
+        return {name: {} for name in gain_sets}, None
     try:
         previous = json.loads(known.read_text())
     except ValueError as err:
@@ -240,7 +298,9 @@ def prepare_folder(out_dir, identity, resume):
             raise CampaignError(
                 f"--resume: {known} was made with {key} = {previous.get(key)!r}, this command "
                 f"has {identity.get(key)!r}; a campaign continues only with the same inputs")
-    kept = {k: r for k, r in read_records(out).items() if not r.get("retry_on_resume")}
+    several = len(gain_sets) > 1
+    kept = {name: {k: r for k, r in read_records(gain_set_folder(out, name, several)).items()
+                   if not r.get("retry_on_resume")} for name in gain_sets}
     return kept, previous
 
 
@@ -288,14 +348,16 @@ def _cluster_client(scheduler, workers, connect_timeout_s):
     return Client(cluster), f"local Dask cluster, {n} worker processes", cluster
 
 
-def _progress(done, total, record, started, stream):
-    """One line per finished run: its outcome, the count and the time left."""
+def _progress(done, total, record, started, stream, several=False):
+    """One line per finished run: its outcome (and gain set, with ``several``), the count
+    and the time left."""
     if stream is None:
         return
     elapsed = time.perf_counter() - started
     rate = elapsed / done if done else float("nan")
     verdict = "PASS" if record["pass"] else "FAIL"
-    stream.write(f"  run {record['index']:5d}: {record['status']:9s} {verdict}  "
+    which = f" {record['gains']}" if several else ""
+    stream.write(f"  run {record['index']:5d}{which}: {record['status']:9s} {verdict}  "
                  f"({done}/{total}, {elapsed:6.0f} s, about {rate * (total - done):5.0f} s "
                  "left)\n")
     stream.flush()
@@ -305,11 +367,15 @@ def run_campaign(inputs, campaign, samples, out_dir, identity, scheduler=None, w
                  resume=False, progress=sys.stderr, connect_timeout_s=30.0):
     """Run the campaign's missing runs on Dask, writing each record as it arrives.
 
-    The parameters are drawn here, on the driver, and sent with each task.
+    The parameters are drawn here, on the driver, once per run index, and sent with each
+    task: every gain set flies the same plants.  The tasks go in index order, each index
+    with every gain set, so an interrupted campaign holds the same plants for each.
 
     Parameters
     ----------
-    inputs : CampaignInputs
+    inputs : CampaignInputs, or a sequence of them
+        One per gain set (same rig, trajectory, acceptance, seed, duration and wire
+        model; distinct ``gain_set`` names, see :func:`check_gain_set_names`).
     campaign : wdpr_hil.config.campaign.Campaign
         The distributions (drawn with the seed ``inputs.seed``).
     samples : int
@@ -331,12 +397,18 @@ def run_campaign(inputs, campaign, samples, out_dir, identity, scheduler=None, w
 
     Returns
     -------
-    (records, interrupted) : ({index: record}, bool)
+    (records, interrupted) : ({gain set: {index: record}}, bool)
         Every finished record on disk, and whether Ctrl-C stopped the campaign.
     """
-    records, previous = prepare_folder(out_dir, identity, resume)
-    todo = [k for k in range(samples) if k not in records]
-    drawn = {k: draw_parameters(campaign, inputs.rig, k, inputs.seed) for k in todo}
+    sets = [inputs] if isinstance(inputs, CampaignInputs) else list(inputs)
+    names = [i.gain_set for i in sets]
+    check_gain_set_names(names)
+    several = len(sets) > 1
+    records, previous = prepare_folder(out_dir, identity, resume, names)
+    todo = [(i, k) for k in range(samples) for i in sets if k not in records[i.gain_set]]
+    first = sets[0]
+    drawn = {k: draw_parameters(campaign, first.rig, k, first.seed)
+             for k in sorted({k for _, k in todo})}
     now = datetime.now(timezone.utc).isoformat(timespec="seconds")
     identity = dict(identity, started_utc=now)
     if previous is not None:
@@ -358,23 +430,28 @@ def run_campaign(inputs, campaign, samples, out_dir, identity, scheduler=None, w
             described = "nothing to run"
         write_json_atomically(Path(out_dir) / CAMPAIGN_FILE, identity)
         if progress is not None:
-            progress.write(f"wdpr-hil: campaign {campaign.name}: {len(todo)} of {samples} "
-                           f"runs to do ({len(records)} finished before), {described}\n")
+            asked = samples * len(sets)
+            finished = sum(len(r) for r in records.values())
+            what = f" ({len(sets)} gain sets x {samples} plants)" if several else ""
+            progress.write(f"wdpr-hil: campaign {campaign.name}: {len(todo)} of {asked} "
+                           f"runs to do{what} ({finished} finished before), {described}\n")
         if todo:
             from distributed import as_completed
-            shared = client.scatter(inputs, broadcast=True)
+            shared = {i.gain_set: client.scatter(i, broadcast=True) for i in sets}
             tag = uuid.uuid4().hex     # keys unique to this driver, on any shared scheduler
-            futures = {client.submit(run_member, shared, k, drawn[k],
-                                     key=f"wdpr-run-{k}-{tag}", pure=False): k for k in todo}
+            futures = {client.submit(run_member, shared[i.gain_set], k, drawn[k],
+                                     key=_task_key(i.gain_set, k, tag, several),
+                                     pure=False): (i, k) for i, k in todo}
             started = time.perf_counter()
             for done, future in enumerate(as_completed(futures), start=1):
-                k = futures[future]
+                i, k = futures[future]
                 try:
                     record = future.result()
                 except Exception as err:  # noqa: BLE001 - a lost task is recorded, not fatal
-                    record = lost_run_record(inputs, k, drawn[k], err)
-                write_json_atomically(run_path(out_dir, k), record)
-                _progress(done, len(todo), record, started, progress)
+                    record = lost_run_record(i, k, drawn[k], err)
+                write_json_atomically(
+                    run_path(gain_set_folder(out_dir, i.gain_set, several), k), record)
+                _progress(done, len(todo), record, started, progress, several)
     except KeyboardInterrupt:
         interrupted = True
         if client is not None and futures:
@@ -384,4 +461,12 @@ def run_campaign(inputs, campaign, samples, out_dir, identity, scheduler=None, w
             client.close()
         if cluster is not None:
             cluster.close()
-    return read_records(out_dir), interrupted
+    # a record written before records named their gain set belongs to its folder's
+    return {name: {k: dict(r, gains=r.get("gains") or name)
+                   for k, r in read_records(gain_set_folder(out_dir, name, several)).items()}
+            for name in names}, interrupted
+
+
+def _task_key(gain_set, index, tag, several):
+    """The Dask key of a run's task (as before with one gain set)."""
+    return f"wdpr-run-{gain_set}-{index}-{tag}" if several else f"wdpr-run-{index}-{tag}"
