@@ -1,9 +1,12 @@
 """The page of a campaign of several gain sets, from synthetic run records.
 
-Three gain sets on six plants (0-5): ``with`` (the observer on) passes plants 0-3,
-``without`` (the same set, observer off) passes 0-1 and has a larger pitch error,
-``baseline`` (computed torque) passes none; ``without`` has no record of plant 5 (an
-interrupted campaign), so the pairs with it are judged on plants 0-4.
+Three gain sets on twelve plants (0-11): ``with`` (the observer on) passes plants 0-3,
+``without`` (the same set, observer off) passes 0-1, has a larger pitch error on every
+plant and fails the motor #1 speed from plant 2 on, ``baseline`` (computed torque)
+passes none; ``without`` has no record of plant 11 (an interrupted campaign), so the
+pairs with it are judged on plants 0-10.  The passes split 2 against 0 (sign test
+p = 0.5: no verdict), so the criteria decide: pitch error better on 11 of 11 plants
+(p = 0.001), motor #1 better on 9 (p = 0.004, two ties), torque tied everywhere.
 """
 
 import csv
@@ -18,7 +21,7 @@ from wdpr_hil.report.campaign_comparison import (build_comparison_report, compar
                                                  gain_set_campaign, observer_answer,
                                                  paired_comparison, write_campaign_pages)
 
-PLANTS = 6
+PLANTS = 12
 SETS = ("with", "without", "baseline")
 META = dict(CAMPAIGN, samples=PLANTS,
             gains=[f"rigs/gains/{n}.yaml" for n in SETS],
@@ -60,45 +63,67 @@ def written(tmp_path_factory):
     return out, read_page(index)
 
 
-def test_paired_comparison_counts_and_medians():
+def test_paired_comparison_counts_medians_and_sign_tests():
     runs = make_runs()
     a = [r for r in runs if r["gains"] == "with"]
     b = [r for r in runs if r["gains"] == "without"]
     c = paired_comparison(a, b)
-    assert c["plants"] == [0, 1, 2, 3, 4]                 # plant 5: without has none
+    common = list(range(PLANTS - 1))
+    assert c["plants"] == common                           # plant 11: without has none
     assert (c["pass_a"], c["pass_b"], c["both"], c["only_a"], c["only_b"]) == (4, 2, 2, 2, 0)
-    with_p = np.array([pitch("with", k) for k in range(5)])
-    without_p = np.array([pitch("without", k) for k in range(5)])
+    assert_allclose(c["pass_p"], 0.5, rtol=1e-12)          # 2 of 2 at 1/2 each, two-sided
+    with_p = np.array([pitch("with", k) for k in common])
+    without_p = np.array([pitch("without", k) for k in common])
     p = c["criteria"]["pitch_error"]
     assert_allclose([p["median_a"], p["median_b"], p["median_difference"]],
                     [np.median(with_p), np.median(without_p), np.median(with_p - without_p)],
                     rtol=1e-12)
-    assert p["a_better"] == 5 and p["n"] == 5
-    assert c["criteria"]["torque"]["a_better"] == 0        # equal values: not better
+    assert (p["a_better"], p["b_better"], p["n"]) == (11, 0, 11)
+    assert_allclose(p["p"], 2 * 0.5 ** 11, rtol=1e-12)     # exact binomial, two-sided
+    assert p["verdict"] == "better"
+    motor = c["criteria"]["motor1_velocity_error"]
+    assert (motor["a_better"], motor["b_better"], motor["verdict"]) == (9, 0, "better")
+    torque = c["criteria"]["torque"]
+    assert (torque["a_better"], torque["b_better"]) == (0, 0)   # equal values: ties
+    assert torque["p"] == 1.0 and torque["verdict"] == "no clear difference"
     assert c["headline"] == ["pitch_error", "motor1_velocity_error", "torque"]  # paper limits
-    assert c["a_better"] is True
+    assert c["verdict"] == "better"
 
 
-def test_equal_pass_counts_are_decided_by_the_paired_medians():
-    """Both pass no plant: the set whose headline medians are lower on most criteria is
-    better; one lower on one criterion of three is not."""
-    def failing(name, pitch_value, motor_value):
-        return [dict(run_record(k, "completed", {"pitch_error": pitch_value + k,
-                                                 "motor1_velocity_error": motor_value},
-                                np.random.default_rng(k)), gains=name) for k in range(3)]
-    a = failing("a", 1.0, 0.5)
-    b = failing("b", 2.0, 0.6)
-    c = paired_comparison(a, b)
-    assert c["pass_a"] == c["pass_b"] == 0 and c["a_better"] is True
-    text = observer_answer(a + b, c, "a", "b")
-    assert text.startswith("Does the observer help? Not in the pass rate, but it lowers "
-                           "the errors: on the same 3 plants, 0 pass with it (a) and 0 "
-                           "without it (b)")
-    worse_motor = failing("b", 2.0, 0.4)
-    c = paired_comparison(a, worse_motor)
-    assert c["a_better"] is False              # pitch lower, motor higher, torque equal
-    assert observer_answer(a + worse_motor, c, "a", "b").startswith(
-        "Does the observer help? No: ")
+def failing(name, plants, pitch_value, motor_value):
+    """Runs of ``plants`` that all fail: pitch error pitch_value + k, motor #1 speed
+    error motor_value, torque the nominal one."""
+    return [dict(run_record(k, "completed", {"pitch_error": pitch_value + k,
+                                             "motor1_velocity_error": motor_value},
+                            np.random.default_rng(k)), gains=name) for k in range(plants)]
+
+
+def test_without_a_pass_rate_verdict_the_significant_criteria_decide():
+    """Both pass no plant: lower pitch and motor errors on all ten plants is better; a
+    lower pitch error against a higher motor error is no clear difference, and so is
+    any split of three plants (p >= 0.25)."""
+    a = failing("a", 10, 1.0, 0.5)
+    c = paired_comparison(a, failing("b", 10, 2.0, 0.6))
+    assert c["pass_a"] == c["pass_b"] == 0 and c["pass_p"] == 1.0
+    assert c["verdict"] == "better"
+    text = observer_answer(a, c, "a", "b")
+    assert text.startswith("Does the observer help? Yes: on the same 10 plants, 0 pass "
+                           "with it (a) and 0 without it (b); 0 pass only with it, 0 only "
+                           "without it (sign test p = 1); pitch error max (deg): median "
+                           "5.5 with the observer against 6.5 without it, lower with the "
+                           "observer on 10 of 10 plants (better, p = 0.002)")
+    c = paired_comparison(a, failing("b", 10, 2.0, 0.4))
+    assert c["criteria"]["motor1_velocity_error"]["verdict"] == "worse"
+    assert c["verdict"] == "no clear difference"
+    assert observer_answer(a, c, "a", "b").startswith(
+        "Does the observer help? No clear difference: ")
+    c = paired_comparison(failing("a", 3, 1.0, 0.5), failing("b", 3, 2.0, 0.6))
+    assert {v["verdict"] for v in c["criteria"].values()} == {"no clear difference"}
+    assert c["verdict"] == "no clear difference"
+    worse = paired_comparison(failing("b", 10, 2.0, 0.6), a)
+    assert worse["verdict"] == "worse"
+    assert observer_answer(a, worse, "b", "a").startswith(
+        "Does the observer help? No, it makes things worse: ")
 
 
 def test_pairs_are_the_observer_pair_and_each_set_against_the_baseline():
@@ -111,29 +136,32 @@ def test_gain_sets_table_and_answers(written):
     _, page = written
     rows = {row[0]: row for row in page.tables["gain-sets"][1:]}
     assert list(rows) == list(SETS)
-    assert rows["with"][1:6] == ["backstepping_smc", "on", "6 of 6", "4", "66.7 %"]
-    assert rows["without"][3:6] == ["5 of 6", "2", "40.0 %"]
-    assert rows["baseline"][1:5] == ["computed_torque", "off", "6 of 6", "0"]
+    assert rows["with"][1:6] == ["backstepping_smc", "on", "12 of 12", "4", "33.3 %"]
+    assert rows["without"][3:6] == ["11 of 12", "2", "18.2 %"]
+    assert rows["baseline"][1:5] == ["computed_torque", "off", "12 of 12", "0"]
     assert page.texts["missing-runs"].endswith("without: 1")
     answer = page.texts["observer-answer-0"]
-    assert answer.startswith("Does the observer help? Yes: on the same 5 plants, 4 pass "
+    assert answer.startswith("Does the observer help? Yes: on the same 11 plants, 4 pass "
                              "with it (with) and 2 without it (without); 2 pass only with "
-                             "it, 0 only without it; median pitch error max (deg) 0.04 with "
-                             "the observer against 0.055 without it (lower with the observer "
-                             "on 5 of 5 plants)")
+                             "it, 0 only without it (sign test p = 0.5); pitch error max "
+                             "(deg): median 0.07 with the observer against 0.1 without it, "
+                             "lower with the observer on 11 of 11 plants (better, p = "
+                             "0.00098)")
     assert page.texts["baseline-answer-1"].startswith(
-        "with is better than the computed-torque baseline baseline: on the same 6 plants 4 "
-        "pass with with and 0 with baseline")
+        "with is better than the computed-torque baseline baseline: on the same 12 plants 4 "
+        "pass with with and 0 with baseline; 4 pass only with with, 0 only with baseline "
+        "(sign test p = 0.12)")
     paired = page.tables["paired-0"]
     assert paired[0][2:4] == ["median, with", "median, without"]
+    assert paired[1][5:] == ["11 of 11", "0 of 11", "0.00098", "better"]
 
 
 def test_criteria_side_by_side_match_numpy(written):
     runs = make_runs()
     _, page = written
     rates = {row[1]: row[2:] for row in page.tables["criteria-pass-rates"][1:]}
-    assert rates["pitch_error"] == ["4 / 6 (66.7 %)", "2 / 5 (40.0 %)", "0 / 6 (0.0 %)"]
-    assert rates["motor1_velocity_error"][1] == "2 / 5 (40.0 %)"
+    assert rates["pitch_error"] == ["4 / 12 (33.3 %)", "2 / 11 (18.2 %)", "0 / 12 (0.0 %)"]
+    assert rates["motor1_velocity_error"][1] == "2 / 11 (18.2 %)"
     stats = {(row[0], row[1]): row[2:6] for row in page.tables["criteria-distributions"][1:]}
     for name in SETS:
         values = np.array([pitch(name, r["index"]) for r in runs if r["gains"] == name])
@@ -160,7 +188,7 @@ def test_each_set_gets_its_own_page_and_the_table_all_runs(written):
     with open(out / "runs.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(int(r["index"]), r["gains"]) for r in rows] == [
-        (k, n) for k in range(PLANTS) for n in SETS if not (n == "without" and k == 5)]
+        (k, n) for k in range(PLANTS) for n in SETS if not (n == "without" and k == PLANTS - 1)]
     for k, name in enumerate(SETS):
         own = read_page(out / name / "index.html")
         identity = own.table_dict("identity")

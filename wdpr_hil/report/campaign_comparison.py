@@ -19,17 +19,21 @@ Paired verdict
 --------------
 Set A against set B, over the plants (run indices) both finished: the plants each
 passes; then, per criterion, the medians of both over the plants where both have a
-finite value, the median of the paired difference A - B, and on how many plants A is
-better (lower, or higher for the floors of
-:data:`wdpr_hil.report.campaign_page.FLOOR_CRITERIA`).  A is called better when it
-passes more plants; at equal pass counts, when most of the headline criteria (those
-with a limit of the paper's, else every numeric one) have a better median of the
-paired difference; else not better.
+finite value, the median of the paired difference A - B, and on how many plants each
+is better (lower, or higher for the floors of
+:data:`wdpr_hil.report.campaign_page.FLOOR_CRITERIA`).  Two-sided exact sign tests at
+:data:`SIGNIFICANCE` (ties left out) decide: first on the plants only one of them
+passes; when that split is not significant, each headline criterion (those with a limit
+of the paper's, else every numeric one) is better, worse or not clearly different by
+its own test, and A is better when more of them are better than worse, worse when more
+are worse, else not clearly different.  (A median alone would call a 34-of-64 split an
+improvement.)
 """
 
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import binomtest
 
 from wdpr_hil.report import html as H
 from wdpr_hil.report.campaign_page import (FLOOR_CRITERIA, WIDE_SPREAD, criteria_by_id,
@@ -45,6 +49,8 @@ from wdpr_hil.report.run_page import write_page
 BOX_COLUMNS = 3       # panels per row of the box plots
 BOX_ROW_IN = 3.0      # height of a row of box-plot panels, in
 STATISTICS = ("min", "median", "p90", "max")
+SIGNIFICANCE = 0.05   # level of the two-sided sign tests of the paired verdicts
+UNDECIDED = "no clear difference"
 # The keys of campaign.json that describe all gain sets together: a set's own page
 # gets its own gains, gains_sha256 and preflight instead.
 SHARED_ONLY_KEYS = ("gain_sets", "observer_pairs")
@@ -111,6 +117,22 @@ def headline_criteria(runs):
     return paper or numeric
 
 
+def sign_test(wins, losses):
+    """Two-sided exact sign test of ``wins`` against ``losses`` (ties left out): the
+    probability of a split at least this uneven if either side were as likely to win;
+    1.0 with no plant that differs."""
+    n = wins + losses
+    return float(binomtest(wins, n, 0.5).pvalue) if n else 1.0
+
+
+def verdict(wins, losses):
+    """``better``, ``worse`` or ``no clear difference`` by :func:`sign_test` at
+    :data:`SIGNIFICANCE`."""
+    if sign_test(wins, losses) >= SIGNIFICANCE:
+        return UNDECIDED
+    return "better" if wins > losses else "worse"
+
+
 def paired_comparison(runs_a, runs_b):
     """Set A against set B on the plants both finished (see the module docstring).
 
@@ -118,9 +140,11 @@ def paired_comparison(runs_a, runs_b):
     -------
     dict
         ``plants`` (indices both finished), ``pass_a``, ``pass_b``, ``both``,
-        ``only_a``, ``only_b`` (plant counts), ``criteria``: {id: {"n", "median_a",
-        "median_b", "median_difference", "a_better"}} of the numeric criteria, and
-        ``a_better`` (bool, the verdict).
+        ``only_a``, ``only_b`` (plant counts), ``pass_p`` (sign test of only_a against
+        only_b), ``criteria``: {id: {"n", "median_a", "median_b", "median_difference",
+        "a_better", "b_better", "p", "verdict"}} of the numeric criteria, ``headline``
+        (the criteria the verdict weighs) and ``verdict`` (``better``, ``worse`` or
+        ``no clear difference``: A against B).
     """
     common = {r["index"] for r in runs_a} & {r["index"] for r in runs_b}
     a = [r for r in runs_a if r["index"] in common]
@@ -130,35 +154,55 @@ def paired_comparison(runs_a, runs_b):
     per = {}
     for ident in numeric_criteria(a + b):
         va, vb = paired_values(a, b, ident)
+        wins = int(sum(better(ident, x, y) for x, y in zip(va, vb)))
+        losses = int(sum(better(ident, y, x) for x, y in zip(va, vb)))
         per[ident] = {
             "n": len(va),
             "median_a": float(np.median(va)) if len(va) else float("nan"),
             "median_b": float(np.median(vb)) if len(vb) else float("nan"),
             "median_difference": float(np.median(va - vb)) if len(va) else float("nan"),
-            "a_better": int(sum(better(ident, x, y) for x, y in zip(va, vb)))}
+            "a_better": wins, "b_better": losses, "p": sign_test(wins, losses),
+            "verdict": verdict(wins, losses)}
     headline = [i for i in headline_criteria(a + b) if per.get(i, {}).get("n")]
-    improved = sum(better(i, per[i]["median_difference"], 0.0) for i in headline)
-    if len(passed_a) != len(passed_b):
-        verdict = len(passed_a) > len(passed_b)
-    else:
-        verdict = bool(headline) and improved > len(headline) / 2
+    only_a, only_b = len(passed_a - passed_b), len(passed_b - passed_a)
+    overall = verdict(only_a, only_b)
+    if overall == UNDECIDED:
+        ups = sum(per[i]["verdict"] == "better" for i in headline)
+        downs = sum(per[i]["verdict"] == "worse" for i in headline)
+        overall = UNDECIDED if ups == downs else ("better" if ups > downs else "worse")
     return {"plants": sorted(common), "pass_a": len(passed_a), "pass_b": len(passed_b),
-            "both": len(passed_a & passed_b), "only_a": len(passed_a - passed_b),
-            "only_b": len(passed_b - passed_a), "criteria": per, "headline": headline,
-            "a_better": verdict}
+            "both": len(passed_a & passed_b), "only_a": only_a, "only_b": only_b,
+            "pass_p": sign_test(only_a, only_b), "criteria": per, "headline": headline,
+            "verdict": overall}
 
 
-def medians_text(runs, comparison, with_a, with_b):
-    """``median <criterion> x <with_a> against y <with_b> (lower <with_a> on k of n
-    plants)`` for the headline criteria, joined (``with_a``: e.g. "with the observer")."""
+def criteria_text(runs, comparison, with_a, with_b):
+    """Per headline criterion: ``<name>: median x <with_a> against y <with_b>, lower
+    <with_a> on k of n plants (better, sign test p = ...)``, joined with ``; ``."""
     parts = []
     for ident in comparison["headline"]:
         c = comparison["criteria"][ident]
         word = "higher" if ident in FLOOR_CRITERIA else "lower"
-        parts.append(f"median {criterion_label(runs, ident)} {H.format_value(c['median_a'])} "
-                     f"{with_a} against {H.format_value(c['median_b'])} {with_b} ({word} "
-                     f"{with_a} on {c['a_better']} of {c['n']} plants)")
+        parts.append(f"{criterion_label(runs, ident)}: median {H.format_value(c['median_a'])} "
+                     f"{with_a} against {H.format_value(c['median_b'])} {with_b}, {word} "
+                     f"{with_a} on {c['a_better']} of {c['n']} plants ({c['verdict']}, "
+                     f"p = {c['p']:.2g})")
     return "; ".join(parts)
+
+
+def pass_text(comparison, with_a, with_b, name_a=None, name_b=None):
+    """``k pass <with_a> (<name_a>) and m <with_b> (<name_b>); i pass only <with_a>, j only
+    <with_b> (sign test p = ...)``."""
+    c = comparison
+    a = f" ({name_a})" if name_a else ""
+    b = f" ({name_b})" if name_b else ""
+    return (f"{c['pass_a']} pass {with_a}{a} and {c['pass_b']} {with_b}{b}; {c['only_a']} "
+            f"pass only {with_a}, {c['only_b']} only {with_b} (sign test p = "
+            f"{c['pass_p']:.2g})")
+
+
+OBSERVER_HEADS = {"better": "Yes", "worse": "No, it makes things worse",
+                  UNDECIDED: "No clear difference"}
 
 
 def observer_answer(runs, comparison, with_observer, without):
@@ -168,16 +212,9 @@ def observer_answer(runs, comparison, with_observer, without):
     if not n:
         return (f"Does the observer help? Not known yet: no plant has been flown both with "
                 f"{with_observer} and with {without}.")
-    if c["pass_a"] != c["pass_b"]:
-        head = "Yes" if c["a_better"] else "No, it makes things worse"
-    elif c["a_better"]:
-        head = "Not in the pass rate, but it lowers the errors"
-    else:
-        head = "No"
-    return (f"Does the observer help? {head}: on the same {n} plants, {c['pass_a']} pass "
-            f"with it ({with_observer}) and {c['pass_b']} without it ({without}); "
-            f"{c['only_a']} pass only with it, {c['only_b']} only without it; "
-            + medians_text(runs, c, "with the observer", "without it") + ".")
+    return (f"Does the observer help? {OBSERVER_HEADS[c['verdict']]}: on the same {n} "
+            f"plants, " + pass_text(c, "with it", "without it", with_observer, without)
+            + "; " + criteria_text(runs, c, "with the observer", "without it") + ".")
 
 
 def baseline_answer(runs, comparison, name, baseline):
@@ -186,11 +223,11 @@ def baseline_answer(runs, comparison, name, baseline):
     n = len(c["plants"])
     if not n:
         return f"{name} against the baseline {baseline}: no plant flown by both yet."
-    word = "better than" if c["a_better"] else "not better than"
+    word = {"better": "better than", "worse": "worse than",
+            UNDECIDED: "not clearly different from"}[c["verdict"]]
     return (f"{name} is {word} the computed-torque baseline {baseline}: on the same {n} "
-            f"plants {c['pass_a']} pass with {name} and {c['pass_b']} with {baseline} "
-            f"({c['only_a']} only with {name}, {c['only_b']} only with {baseline}); "
-            + medians_text(runs, c, f"with {name}", f"with {baseline}") + ".")
+            f"plants " + pass_text(c, f"with {name}", f"with {baseline}") + "; "
+            + criteria_text(runs, c, f"with {name}", f"with {baseline}") + ".")
 
 
 def comparison_pairs(campaign, names):
@@ -332,11 +369,13 @@ def paired_table(runs, comparison, a, b, table_id):
     """The paired figures of A against B, one row per numeric criterion."""
     rows = [[criterion_label(runs, ident), c["n"], H.format_value(c["median_a"]),
              H.format_value(c["median_b"]), H.format_value(c["median_difference"]),
-             f"{c['a_better']} of {c['n']}"]
+             f"{c['a_better']} of {c['n']}", f"{c['b_better']} of {c['n']}",
+             f"{c['p']:.2g}", c["verdict"]]
             for ident, c in comparison["criteria"].items()]
     return H.table(["criterion", "plants", f"median, {a}", f"median, {b}",
-                    f"median of {a} - {b}", f"{a} better"], rows, table_id=table_id,
-                   numeric_columns=(1, 2, 3, 4, 5))
+                    f"median of {a} - {b}", f"{a} better", f"{b} better", "sign test p",
+                    f"{a} against {b}"], rows, table_id=table_id,
+                   numeric_columns=(1, 2, 3, 4, 5, 6, 7))
 
 
 def paired_section(campaign, by_set, runs):
@@ -351,13 +390,15 @@ def paired_section(campaign, by_set, runs):
         text = (observer_answer(runs, comparison, a, b) if kind == "observer"
                 else baseline_answer(runs, comparison, a, b))
         ident = f"{kind}-answer-{k}"
-        parts += [f'<p class="verdict {"pass" if comparison["a_better"] else "fail"}" '
+        parts += [f'<p class="verdict {"pass" if comparison["verdict"] == "better" else "fail"}" '
                   f'id="{ident}">{H.escape(text)}</p>',
                   paired_table(runs, comparison, a, b, f"paired-{k}")]
-    parts.append("<p>Rule: a gain set is better when it passes more of the plants both "
-                 "flew; at equal pass counts, when most of the paper's criteria have a "
-                 "better median of the paired difference (lower; higher for the tension "
-                 "floor).</p>")
+    parts.append("<p>Rule: on the plants only one of the two passes, a two-sided sign "
+                 f"test at {SIGNIFICANCE:g} decides the pass rate; when it does not, each of "
+                 "the paper's criteria (pitch error, motor #1 speed error, torque) is better, "
+                 "worse or not clearly different by the same test over the plants where one "
+                 "set's value is lower (higher for the tension floor), and the set is better "
+                 "when more of them are better than worse.</p>")
     return H.section("Paired comparisons", *parts, section_id="paired-section")
 
 
