@@ -14,6 +14,7 @@ from pydrake.systems.framework import LeafSystem
 from drake_systems.controller_model import (FEASIBLE, INFEASIBLE, model_args,
                                             raise_out_of_table, tabulated_model_args)
 from wdpr_hil.model import computed_torque as ctc
+from wdpr_hil.model import control_law as law
 
 
 class ComputedTorqueController(LeafSystem):
@@ -28,7 +29,10 @@ class ComputedTorqueController(LeafSystem):
     measured_state : (12,) [X; X_dot]
     disturbance_estimate : (6,) D_hat, N m; not used by the law (the baseline has no
         observer), declared so the controller Diagram connects either law alike
-    motor_velocity : (8,) measured drive speeds, rad/s; not used (no drive-mode damping)
+    motor_velocity : (8,) measured drive speeds, rad/s; not used (no drive-mode damping,
+        no joint-speed feedback)
+    friction_parameters : (2,) the observer's identified friction; not used (no
+        friction compensation)
 
     Output ports
     ------------
@@ -39,6 +43,8 @@ class ComputedTorqueController(LeafSystem):
     commanded_tension : (8,) tensions the law asks for, N
     tension_feasible : (1,) 1.0 when the tension distribution stayed in bounds
     friction_estimate : (8,) zeros, N m (no friction compensation)
+    friction_regressor : (16,) zeros (no compensation: nothing for the observer's
+        friction identification to learn from)
 
     ``jacobian_table`` (optional): take J and J_dot from this table of ``rig``.
     """
@@ -56,11 +62,13 @@ class ComputedTorqueController(LeafSystem):
         self._s_index = self.DeclareDiscreteState(np.zeros(6))
         self._tension_index = self.DeclareDiscreteState(T0)
         self._feasible_index = self.DeclareDiscreteState(np.ones(1))
-        self._friction_index = self.DeclareDiscreteState(np.zeros(8))
+        self._friction_index = self.DeclareDiscreteState(np.zeros(law.NUM_DRIVES))
+        self._regressor_index = self.DeclareDiscreteState(np.zeros(2 * law.NUM_DRIVES))
         self.desired_state_input = self.DeclareVectorInputPort("desired_state", 18)
         self.measured_state_input = self.DeclareVectorInputPort("measured_state", 12)
         self.disturbance_estimate_input = self.DeclareVectorInputPort("disturbance_estimate", 6)
         self.motor_velocity_input = self.DeclareVectorInputPort("motor_velocity", 8)
+        self.friction_parameters_input = self.DeclareVectorInputPort("friction_parameters", 2)
         self.motor_torque_command_output = self.DeclareStateOutputPort(
             "motor_torque_command", self._torque_index)
         self.model_torque_output = self.DeclareStateOutputPort("model_torque",
@@ -73,6 +81,8 @@ class ComputedTorqueController(LeafSystem):
                                                                    self._feasible_index)
         self.friction_estimate_output = self.DeclareStateOutputPort("friction_estimate",
                                                                     self._friction_index)
+        self.friction_regressor_output = self.DeclareStateOutputPort("friction_regressor",
+                                                                     self._regressor_index)
         self.DeclarePeriodicDiscreteUpdateEvent(rig.period_s, 0.0, self._compute_torques)
 
     def _compute_torques(self, context, discrete_state):

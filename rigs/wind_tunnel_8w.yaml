@@ -60,6 +60,10 @@ drives:
   max_speed_rad_s: 314.0
 
 wires:
+  # Wire model of the simulated plant unless a command names one (elastic: unilateral elastic
+  # wires that go slack; bilateral_rigid: the paper's rigid wires that can push, see
+  # paper_assumptions.yaml).
+  model: elastic
   # E*A of one wire, N (estimate: 0.8 mm Dyneema, E ~ 80 GPa, A = 0.5 mm^2 -> 4e4 N;
   # gives k = EA / L of about 5e4 N/m at the 0.81 m mean free length at home).
   axial_stiffness_N: 4.0e4
@@ -115,14 +119,25 @@ preflight:
   max_jacobian_condition_number: 50.0
 
 sensor:
-  # Position noise of the vision measurement, m (ideal by default).
+  # What measures the pose, one of ideal / vision / encoders (encoders: the rig has no vision
+  # system on its link; the HIL bridge solves the pose from the 8 encoder counts, and so does
+  # the simulation; see docs/model.md, "Pose measurement").
+  mode: encoders
+  # Position noise of the vision measurement, m (vision mode only; 0: no noise).
   position_noise_m: 0.0
-  # Attitude noise of the vision measurement, rad (ideal by default).
+  # Attitude noise of the vision measurement, rad (vision mode only; 0: no noise).
   attitude_noise_rad: 0.0
-  # Latency of the pose measurement, control periods (ideal by default).
+  # Latency of the pose measurement, control periods (any mode; 0: the estimate of the counts
+  # at the sample, as the HIL bridge gives it).
   latency_periods: 0
-  # Seed of the measurement noise.
+  # Seed of the vision measurement noise.
   seed: 0
+  # Bandwidth of the vision tracking filter, rad/s (vision mode; estimate: at 300 rad/s the
+  # alpha-beta filter turns the campaign's largest vision noise, 10 um and 20 urad, into 0.81 mm/s
+  # and 1.6 mrad/s of rate noise instead of the raw differences' 14 mm/s and 28 mrad/s, and lags
+  # the pitch test's 0.52 rad/s^2 by 4e-6 rad and 3.2e-3 rad/s; 100 rad/s has a fifth of the noise but
+  # its 0.010 rad/s of rate lag nearly trebles the pitch error (docs/model.md, "Pose measurement")).
+  vision_filter_bandwidth_rad_s: 300.0
 
 can:
   # CAN database of the IMAC-style torque-mode protocol, relative to this file.

@@ -14,11 +14,13 @@ Tolerances and what they rest on
 * Closed loop on the model's own assumptions (rigid bilateral wires, no Coulomb
   friction, ideal sensor), 1.5 s of the pitch test: after the 0.25-s start (the
   trajectory starts at 0.52 rad/s from rest: 0.31 deg) the pitch error stays at
-  0.0028 deg and the position error at 2e-6 m (the one period of computation latency
+  0.0029 deg and the position error at 2e-6 m (the one period of computation latency
   against the feedforward); asserted 0.01 deg and 1e-5 m.
 """
 
 import dataclasses
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +33,7 @@ from drake_systems.computed_torque import ComputedTorqueController
 from drake_systems.controller import BacksteppingSmcController, build_controller_subsystem
 from drake_systems.simulation_diagram import home_tensions
 from wdpr_hil.config.acceptance import load_acceptance
-from wdpr_hil.config.gains import load_gains, observer_ablation_pairs
+from wdpr_hil.config.gains import DRIVE_SIDE_ADDITIONS, load_gains, observer_ablation_pairs
 from wdpr_hil.config.trajectory import load_trajectory
 from wdpr_hil.errors import ConfigError
 from wdpr_hil.model import computed_torque as ctc
@@ -209,7 +211,8 @@ def test_tabulated_kernel_matches_the_geometric_one(rig, gains):
 def test_tracks_on_the_models_own_assumptions(rig, gains):
     """Rigid bilateral wires, no Coulomb friction, ideal sensor: the model is exact but
     for the sampling, and the PD's error dies out; the observer, off, stays at zero."""
-    plant = dataclasses.replace(rig, coulomb_N_m=0.0)
+    plant = dataclasses.replace(rig, coulomb_N_m=0.0,
+                                sensor=dataclasses.replace(rig.sensor, mode="ideal"))
     result = run_simulation(plant, gains, load_trajectory(PITCH_PATH), 1.5,
                             load_acceptance(ACCEPTANCE_PATH), "bilateral_rigid", progress=None)
     assert result.stop_reason == "completed"
@@ -238,11 +241,15 @@ def edited(tmp_path, path, old, new):
     ("ctc_K_d: [80.0, 80.0, 80.0, 80.0, 80.0, 80.0]", "ctc_K_d: [80.0, 80.0, 0.0, 80.0, 80.0, 80.0]",
      "ctc_K_d"),
     ("ctc_K_p: [1200.0, 1200.0, 1200.0, 1200.0, 1200.0, 1200.0]", "ctc_K_p: []", "ctc_K_p"),
-    ("torque_map: tension_distribution", "torque_map: pseudo_inverse", "torque_map"),
+    ('torque_map: "tension_distribution"', "torque_map: pseudo_inverse", "torque_map"),
     ("drive_damping_N_m_s_per_rad: 0.0", "drive_damping_N_m_s_per_rad: 0.025",
      "drive_damping_N_m_s_per_rad"),
     ("friction_compensation_N_m: 0.0", "friction_compensation_N_m: 0.005",
      "friction_compensation_N_m"),
+    ("joint_speed_gain_N_m_s_per_rad: 0.0", "joint_speed_gain_N_m_s_per_rad: 0.01",
+     "joint_speed_gain_N_m_s_per_rad"),
+    ("identify_viscous_friction: false", "identify_viscous_friction: true",
+     "identify_viscous_friction"),
 ])
 def test_bad_computed_torque_files_name_the_field(tmp_path, old, new, field):
     path = edited(tmp_path, CTC_PATH, old, new)
@@ -261,18 +268,23 @@ def test_backstepping_files_need_no_computed_torque_gains():
 
 
 def test_the_ablation_sets_differ_as_their_headers_say():
-    """paper_ndo_bsmc is designed_sampled without the drive-side additions;
-    paper_bsmc_no_observer is paper_ndo_bsmc without the observer, and only that."""
+    """paper_ndo_bsmc is designed_sampled with every drive-side addition off;
+    paper_bsmc_no_observer is paper_ndo_bsmc without the observer, and only that; the
+    three are what scripts/ablation_gain_sets.py writes from designed_sampled now (run
+    it again when designed_sampled changes)."""
     sets = {name: load_gains(GAINS / f"{name}.yaml") for name in (
         "paper_ndo_bsmc", "paper_bsmc_no_observer", "computed_torque_pd", "designed_sampled")}
     paper, designed = sets["paper_ndo_bsmc"].config, sets["designed_sampled"].config
     differ = {f.name for f in dataclasses.fields(paper)
               if getattr(paper, f.name) != getattr(designed, f.name)}
-    assert differ == {"name", "friction_compensation_N_m", "friction_adaptation_rate_per_s",
-                      "friction_compensation_max_N_m", "drive_damping_N_m_s_per_rad"}
-    assert (paper.friction_compensation_N_m, paper.friction_adaptation_rate_per_s,
-            paper.drive_damping_N_m_s_per_rad) == (0.0, 0.0, 0.0)
+    bounds = {"friction_compensation_max_N_m", "viscous_correction_max_N_m_s_per_rad"}
+    assert differ - {"name"} <= set(DRIVE_SIDE_ADDITIONS) | bounds
+    for name in DRIVE_SIDE_ADDITIONS + tuple(bounds):
+        assert not getattr(paper, name), name
     assert observer_ablation_pairs(sets) == [("paper_ndo_bsmc", "paper_bsmc_no_observer")]
     ctc_set = sets["computed_torque_pd"]
     assert ctc_set.controller == "computed_torque" and not ctc_set.observer_enabled
     assert ctc_set.tension_reference_N == sets["paper_ndo_bsmc"].tension_reference_N
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "ablation_gain_sets.py"),
+                           "--check"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr

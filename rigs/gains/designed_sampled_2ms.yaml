@@ -1,3 +1,5 @@
+# Hand-set (not written by design-gains: at this period its joint-speed rule puts the
+# crossover onto the drive mode, see docs/controller_design.md); joint-speed feedback off.
 # The designed gain set for a control period of 2 ms (paced HIL on a slow host, e.g. inside
 # user-mode-linux): designed_sampled, its P designed again for 2 ms (`wdpr-hil design-observer
 # --rig <the rig at control.period_s 0.002> --bandwidth-max 30`: the same P and eta, the
@@ -9,12 +11,6 @@
 # which a paced run whose feedback now and then misses a period needs.  Rationale of the
 # other fields in docs/controller_design.md.
 name: designed_sampled_2ms
-# Control law: the backstepping sliding-mode law of eq. (40)-(48) ("computed_torque": the CTC baseline).
-controller: backstepping_smc
-# Computed-torque position gain diagonal K_p, 1/s^2 (used by controller computed_torque only: none here).
-ctc_K_p: []
-# Computed-torque velocity gain diagonal K_d, 1/s (used by controller computed_torque only: none here).
-ctc_K_d: []
 # Gamma, 1/s.
 Gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
 # kappa, 1/s.
@@ -54,6 +50,10 @@ friction_adaptation_rate_per_s: 1.0
 friction_adaptation_hold_s: 0.1
 # Upper bound of the adapted friction estimates, N m (twice the datasheet-based estimate).
 friction_compensation_max_N_m: 0.02
+# Identify a viscous-friction correction too (no: the Coulomb level alone).
+identify_viscous_friction: false
+# Bound of the viscous correction, N m s/rad (unused).
+viscous_correction_max_N_m_s_per_rad: 0.0
 # Friction compensation fades below this speed, rad/s.
 friction_slip_speed_rad_s: 0.02
 # Drive-mode damping, N m s/rad (lowered from 0.025 so that 2 ms holds up to three periods of feedback latency, see the top).
@@ -62,3 +62,5 @@ drive_damping_N_m_s_per_rad: 0.01
 observer_enabled: true
 # Unconditionally stable discretisation.
 observer_discretisation: backward_euler
+# Joint-speed feedback, N m s/rad (none).
+joint_speed_gain_N_m_s_per_rad: 0.0

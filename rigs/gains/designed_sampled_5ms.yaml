@@ -1,15 +1,11 @@
+# Hand-set (not written by design-gains: at this period its joint-speed rule puts the
+# crossover onto the drive mode, see docs/controller_design.md); joint-speed feedback off.
 # The designed gain set for control periods of 2-5 ms (a slow HIL host, e.g. inside
 # user-mode-linux): designed_sampled with the drive-mode damping lowered to 0.01 N m s/rad.
 # That term acts on count-difference motor speeds, which lag half a period: at 0.025 the
 # loop diverges at 4 ms and beyond (pitch test in simulation, measured), at 0.01 it holds
 # to 5 ms and diverges at 10 ms.  Rationale of the other fields in docs/controller_design.md.
 name: designed_sampled_5ms
-# Control law: the backstepping sliding-mode law of eq. (40)-(48) ("computed_torque": the CTC baseline).
-controller: backstepping_smc
-# Computed-torque position gain diagonal K_p, 1/s^2 (used by controller computed_torque only: none here).
-ctc_K_p: []
-# Computed-torque velocity gain diagonal K_d, 1/s (used by controller computed_torque only: none here).
-ctc_K_d: []
 # Gamma, 1/s.
 Gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
 # kappa, 1/s.
@@ -49,6 +45,10 @@ friction_adaptation_rate_per_s: 1.0
 friction_adaptation_hold_s: 0.1
 # Upper bound of the adapted friction estimates, N m (twice the datasheet-based estimate).
 friction_compensation_max_N_m: 0.02
+# Identify a viscous-friction correction too (no: the Coulomb level alone).
+identify_viscous_friction: false
+# Bound of the viscous correction, N m s/rad (unused).
+viscous_correction_max_N_m_s_per_rad: 0.0
 # Friction compensation fades below this speed, rad/s.
 friction_slip_speed_rad_s: 0.02
 # Drive-mode damping, N m s/rad (lowered from 0.025 for periods up to 5 ms, see the top).
@@ -57,3 +57,5 @@ drive_damping_N_m_s_per_rad: 0.01
 observer_enabled: true
 # Unconditionally stable discretisation.
 observer_discretisation: backward_euler
+# Joint-speed feedback, N m s/rad (none).
+joint_speed_gain_N_m_s_per_rad: 0.0

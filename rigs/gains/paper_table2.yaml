@@ -1,12 +1,6 @@
 # The paper's Table 2 gain set, exactly as printed, with the paper's law structure:
 # eq. (48) as printed (no K_P term in the law), sgn() switching, tau = (J^T)^+ (...).
 name: paper_table2
-# Control law: the backstepping sliding-mode law of eq. (40)-(48) ("computed_torque": the CTC baseline).
-controller: backstepping_smc
-# Computed-torque position gain diagonal K_p, 1/s^2 (used by controller computed_torque only: none here).
-ctc_K_p: []
-# Computed-torque velocity gain diagonal K_d, 1/s (used by controller computed_torque only: none here).
-ctc_K_d: []
 # Gamma, 1/s (Table 2: 15 I).
 Gamma: [15.0, 15.0, 15.0, 15.0, 15.0, 15.0]
 # kappa, 1/s (Table 2: 5 I).
@@ -53,3 +47,9 @@ drive_damping_N_m_s_per_rad: 0.0
 observer_enabled: true
 # Plain Euler discretisation of the continuous eq. (25).
 observer_discretisation: forward_euler
+# Identify a viscous-friction correction too (no).
+identify_viscous_friction: false
+# Bound of the viscous correction, N m s/rad (unused).
+viscous_correction_max_N_m_s_per_rad: 0.0
+# Joint-speed feedback, N m s/rad (none).
+joint_speed_gain_N_m_s_per_rad: 0.0

@@ -8,6 +8,7 @@ returns a :class:`Rig` whose arrays are ready for the numeric kernels.
 
 
 import dataclasses
+import typing
 import hashlib
 from pathlib import Path
 
@@ -18,6 +19,8 @@ from wdpr_hil.config.loading import (ConfigError, load_typed, require_positive,
 from wdpr_hil.model.kinematics import jacobian_from_geometry, wire_geometry
 
 NUM_WIRES = 8
+# The plant's wire models: unilateral elastic wires, or the paper's rigid wires that push too.
+WIRE_MODELS = ("elastic", "bilateral_rigid")
 
 
 @dataclasses.dataclass
@@ -66,6 +69,9 @@ class DriveConfig:
 
 @dataclasses.dataclass
 class WireConfig:
+    # Wire model of the simulated plant when a command names none: "elastic" (unilateral,
+    # elastic) or "bilateral_rigid" (the paper's rigid wires, which can push).
+    model: str = "elastic"
     # Axial stiffness E*A of one wire, N (wire stiffness k_i = EA / free length).
     axial_stiffness_N: float = 0.0
     # Wire length from the pulley to the drum, added to the free length, m.
@@ -81,6 +87,9 @@ class WireConfig:
     # Longest wire length A_i B_i the drum can pay out, m.
     length_max_m: float = 0.0
 
+
+    # Rig files written before this field load with elastic wires (the shipped model).
+    OPTIONAL_FIELDS: typing.ClassVar = ("model",)
 
 @dataclasses.dataclass
 class BodyConfig:
@@ -114,16 +123,32 @@ class ControlConfig:
     pose_residual_max_m: float = 0.0
 
 
+# What the controller's pose measurement is (SensorConfig.mode): the true pose and rate,
+# a vision system's, or the drive encoders' forward kinematics (what the HIL bridge does).
+SENSOR_MODES = ("ideal", "vision", "encoders")
+
+
 @dataclasses.dataclass
 class SensorConfig:
-    # Standard deviation of position noise of the pose measurement, m.
+    # What measures the pose in a simulation: "ideal" (the true pose and rate), "vision"
+    # (noisy pose, rate as its difference, through the tracking filter) or "encoders"
+    # (forward kinematics of the 8 encoder counts, as the HIL bridge measures).
+    mode: str = "encoders"
+    # Standard deviation of position noise of the vision measurement, m (vision mode).
     position_noise_m: float = 0.0
-    # Standard deviation of attitude noise of the pose measurement, rad.
+    # Standard deviation of attitude noise of the vision measurement, rad (vision mode).
     attitude_noise_rad: float = 0.0
-    # Latency of the pose measurement, whole control periods.
+    # Latency of the pose measurement, whole control periods (every mode).
     latency_periods: int = 0
-    # Seed of the noise generator.
+    # Seed of the noise generator (vision mode).
     seed: int = 0
+    # Bandwidth of the vision tracking filter (both poles of each axis's alpha-beta filter
+    # at exp(-bandwidth * period)), rad/s (vision mode).
+    vision_filter_bandwidth_rad_s: float = 0.0
+
+    # Rig files written before these fields load with encoders (what the rig measures)
+    # and no vision filter (it is only read, and required, in vision mode).
+    OPTIONAL_FIELDS: typing.ClassVar = ("mode", "vision_filter_bandwidth_rad_s")
 
 
 @dataclasses.dataclass
@@ -170,7 +195,7 @@ class RigConfig:
     preflight: PreflightConfig = dataclasses.field(default_factory=PreflightConfig)
     # Sampling of the loop.
     control: ControlConfig = dataclasses.field(default_factory=ControlConfig)
-    # Pose measurement (vision system).
+    # Pose measurement (ideal, vision system or encoders).
     sensor: SensorConfig = dataclasses.field(default_factory=SensorConfig)
     # The CAN link to the motion controller (HIL runs).
     can: CanConfig = dataclasses.field(default_factory=CanConfig)
@@ -198,6 +223,7 @@ class Rig:
     torque_tau_s: float
     encoder_counts_per_rev: int
     max_speed_rad_s: float
+    wire_model: str             # the plant's default wire model, one of WIRE_MODELS
     wire_EA_N: float
     wire_extra_length_m: float
     wire_damping_N_s_m: float
@@ -297,6 +323,9 @@ def load_rig(path) -> Rig:
             ("sensor.attitude_noise_rad", cfg.sensor.attitude_noise_rad),
             ("sensor.latency_periods", cfg.sensor.latency_periods)]:
         pos[field] = require_positive(path, field, value, allow_zero=True)
+    _validated_sensor(path, cfg.sensor, c.period_s)
+    if w.model not in WIRE_MODELS:
+        raise ConfigError(path, "wires.model", f"must be one of {WIRE_MODELS}, got {w.model!r}")
     if w.tension_min_N >= w.tension_max_N:
         raise ConfigError(path, "wires.tension_min_N", "must be below wires.tension_max_N")
     if w.length_min_m >= w.length_max_m:
@@ -337,7 +366,7 @@ def load_rig(path) -> Rig:
                torque_tau_s=pos["drives.torque_loop_time_constant_s"],
                encoder_counts_per_rev=int(d.encoder_counts_per_rev),
                max_speed_rad_s=pos["drives.max_speed_rad_s"],
-               wire_EA_N=pos["wires.axial_stiffness_N"],
+               wire_model=w.model, wire_EA_N=pos["wires.axial_stiffness_N"],
                wire_extra_length_m=pos["wires.pulley_to_drum_length_m"],
                wire_damping_N_s_m=pos["wires.damping_N_s_per_m"],
                tension_min_N=pos["wires.tension_min_N"],
@@ -348,6 +377,23 @@ def load_rig(path) -> Rig:
                period_s=pos["control.period_s"], plant_substeps=int(c.plant_substeps),
                pose_residual_max_m=pos["control.pose_residual_max_m"],
                preflight=cfg.preflight, sensor=cfg.sensor, can=cfg.can, dbc_path=dbc_path, config=cfg)
+
+
+def _validated_sensor(path, sensor, period_s):
+    """Check the ``sensor`` section's mode and the vision filter's bandwidth."""
+    if sensor.mode not in SENSOR_MODES:
+        raise ConfigError(path, "sensor.mode",
+                          f"must be one of {SENSOR_MODES}, got {sensor.mode!r}")
+    if sensor.mode != "vision" and sensor.vision_filter_bandwidth_rad_s == 0:
+        return  # no filter: only vision mode has one
+    bandwidth = require_positive(path, "sensor.vision_filter_bandwidth_rad_s",
+                                 sensor.vision_filter_bandwidth_rad_s)
+    # both filter poles at exp(-bandwidth h): above the sampling's Nyquist rate the
+    # filter is no longer a smoother of the period's samples
+    if bandwidth * period_s >= np.pi:
+        raise ConfigError(path, "sensor.vision_filter_bandwidth_rad_s",
+                          f"{bandwidth:g} rad/s is at or above the control period's Nyquist "
+                          f"rate pi / period = {np.pi / period_s:g} rad/s")
 
 
 CAN_VARIANTS = ("fd", "classic")
