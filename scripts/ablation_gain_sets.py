@@ -1,6 +1,6 @@
 """Write the ablation's gain sets from rigs/gains/designed_sampled.yaml.
 
-    python3 scripts/ablation_gain_sets.py           # (re)write the three files
+    python3 scripts/ablation_gain_sets.py           # (re)write the four files
     python3 scripts/ablation_gain_sets.py --check   # exit 1 if a file is not up to date
 
 * ``paper_ndo_bsmc.yaml``: designed_sampled's fields (its sampled design of P, Gamma,
@@ -10,6 +10,8 @@
 * ``computed_torque_pd.yaml``: the computed-torque PD baseline; its K_p and K_d are
   this script's (docs/controller_design.md, "Computed-torque baseline"), the fields it
   does not use are designed_sampled's.
+* ``designed_sampled_no_observer.yaml``: designed_sampled itself with
+  ``observer_enabled: false`` (what the observer adds to the reference controller).
 
 Every field keeps its line and comment from designed_sampled unless replaced below, so
 a regenerated set differs from it in the fields named here only
@@ -66,6 +68,13 @@ NO_OBSERVER_HEADER = """\
 # observer adds is the difference between the two sets' campaigns on the same drawn plants.
 # Written by scripts/ablation_gain_sets.py from designed_sampled.yaml.
 """
+DESIGNED_NO_OBSERVER_HEADER = """\
+# The ablation of the observer on the reference controller: designed_sampled.yaml with
+# observer_enabled false, everything else equal (docs/controller_design.md, "Ablation").  The
+# observer's estimate stays zero and so does its friction identification: the compensation
+# keeps its initial Coulomb level.  Written by scripts/ablation_gain_sets.py from
+# designed_sampled.yaml.
+"""
 CTC_HEADER = """\
 # The computed-torque PD baseline (CTC, the law CASPR calls ComputedTorqueController), for the
 # ablation campaign (docs/controller_design.md, "Computed-torque baseline"): commanded pose
@@ -101,10 +110,14 @@ def field(key, comment, value):
     return (key, [f"# {comment}"], [f"{key}: {value}"])
 
 
-def ablation_set(source, header, name, observer_enabled, ctc=False):
-    """The text of one ablation set from designed_sampled's ``source`` text."""
+def ablation_set(source, header, name, observer_enabled, ctc=False, drive_side=False):
+    """The text of one ablation set from designed_sampled's ``source`` text (with
+    ``drive_side``, its drive-side additions kept)."""
     out = []
     for key, comments, lines in fields(source):
+        if drive_side and key in (*DRIVE_SIDE_OFF, *UNUSED_WITHOUT_COMPENSATION):
+            out.append((key, comments, lines))
+            continue
         if key == "name":
             out.append(field("name", "Name of the gain set.", f'"{name}"'))
             out.append(field("controller", "Control law: the computed-torque PD baseline."
@@ -125,7 +138,9 @@ def ablation_set(source, header, name, observer_enabled, ctc=False):
             out.append(field(key, "Observer on: D_hat enters eq. (48)." if observer_enabled
                              else ("Observer off: the computed-torque law ignores its estimate "
                                    "either way." if ctc else
-                                   "Observer off: its estimate stays zero (the ablation)."),
+                                   "Observer off: its estimate stays zero (the ablation)."
+                                   + (" The friction identification, which learns from "
+                                      "it, stops too." if drive_side else "")),
                              "true" if observer_enabled else "false"))
         elif key in UNUSED_WITHOUT_COMPENSATION:
             out.append((key, [f"{comments[-1]} Unused here (no compensation)."], lines))
@@ -139,7 +154,7 @@ def ablation_set(source, header, name, observer_enabled, ctc=False):
 
 
 def outputs():
-    """{path: text} of the three ablation sets."""
+    """{path: text} of the four ablation sets."""
     source = SOURCE.read_text()
     return {GAINS / "paper_ndo_bsmc.yaml": ablation_set(source, PAPER_HEADER,
                                                         "paper_ndo_bsmc", True),
@@ -147,7 +162,10 @@ def outputs():
                 source, NO_OBSERVER_HEADER, "paper_bsmc_no_observer", False),
             GAINS / "computed_torque_pd.yaml": ablation_set(source, CTC_HEADER,
                                                             "computed_torque_pd", False,
-                                                            ctc=True)}
+                                                            ctc=True),
+            GAINS / "designed_sampled_no_observer.yaml": ablation_set(
+                source, DESIGNED_NO_OBSERVER_HEADER, "designed_sampled_no_observer", False,
+                drive_side=True)}
 
 
 def main(argv):

@@ -269,11 +269,13 @@ def test_backstepping_files_need_no_computed_torque_gains():
 
 def test_the_ablation_sets_differ_as_their_headers_say():
     """paper_ndo_bsmc is designed_sampled with every drive-side addition off;
-    paper_bsmc_no_observer is paper_ndo_bsmc without the observer, and only that; the
-    three are what scripts/ablation_gain_sets.py writes from designed_sampled now (run
-    it again when designed_sampled changes)."""
+    paper_bsmc_no_observer is paper_ndo_bsmc without the observer, and only that, as
+    designed_sampled_no_observer is designed_sampled without it; the four are what
+    scripts/ablation_gain_sets.py writes from designed_sampled now (run it again when
+    designed_sampled changes)."""
     sets = {name: load_gains(GAINS / f"{name}.yaml") for name in (
-        "paper_ndo_bsmc", "paper_bsmc_no_observer", "computed_torque_pd", "designed_sampled")}
+        "paper_ndo_bsmc", "paper_bsmc_no_observer", "computed_torque_pd", "designed_sampled",
+        "designed_sampled_no_observer")}
     paper, designed = sets["paper_ndo_bsmc"].config, sets["designed_sampled"].config
     differ = {f.name for f in dataclasses.fields(paper)
               if getattr(paper, f.name) != getattr(designed, f.name)}
@@ -281,7 +283,8 @@ def test_the_ablation_sets_differ_as_their_headers_say():
     assert differ - {"name"} <= set(DRIVE_SIDE_ADDITIONS) | bounds
     for name in DRIVE_SIDE_ADDITIONS + tuple(bounds):
         assert not getattr(paper, name), name
-    assert observer_ablation_pairs(sets) == [("paper_ndo_bsmc", "paper_bsmc_no_observer")]
+    assert observer_ablation_pairs(sets) == [("paper_ndo_bsmc", "paper_bsmc_no_observer"),
+                                             ("designed_sampled", "designed_sampled_no_observer")]
     ctc_set = sets["computed_torque_pd"]
     assert ctc_set.controller == "computed_torque" and not ctc_set.observer_enabled
     assert ctc_set.tension_reference_N == sets["paper_ndo_bsmc"].tension_reference_N

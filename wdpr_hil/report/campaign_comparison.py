@@ -47,7 +47,7 @@ from wdpr_hil.report.drawing import BOUND_STYLE, DrawnTrace, finish, legend_labe
 from wdpr_hil.report.run_page import write_page
 
 BOX_COLUMNS = 3       # panels per row of the box plots
-BOX_ROW_IN = 3.0      # height of a row of box-plot panels, in
+BOX_ROW_IN = 3.4      # height of a row of box-plot panels, in
 STATISTICS = ("min", "median", "p90", "max")
 SIGNIFICANCE = 0.05   # level of the two-sided sign tests of the paired verdicts
 UNDECIDED = "no clear difference"
@@ -255,7 +255,7 @@ def box_panel(ax, by_set, ident, runs):
         ax.figure.wdpr_traces.append(DrawnTrace(
             f"/runs.criteria.{ident}.value[gains={names[k]}]", 1.0, np.zeros(0), data[k]))
     ax.set_xticks(range(1, len(names) + 1))
-    ax.set_xticklabels(names, rotation=20, ha="right", fontsize="small")
+    ax.set_xticklabels(names, rotation=30, ha="right", fontsize="x-small")
     ax.set_xlim(0.4, len(names) + 0.6)
     if log_scale:
         ax.set_yscale("log")
@@ -280,7 +280,7 @@ def box_plots(by_set, runs):
     rows = -(-len(idents) // BOX_COLUMNS)
     fig, axes = new_figure(rows, BOX_COLUMNS, height_in=BOX_ROW_IN * rows + 0.6,
                            time_axis=False)
-    fig.subplots_adjust(hspace=0.75, wspace=0.3, left=0.08, bottom=0.12)
+    fig.subplots_adjust(hspace=0.95, wspace=0.35, left=0.08, bottom=0.15, top=0.95)
     for ax, ident in zip(axes, idents):
         box_panel(ax, by_set, ident, runs)
     for ax in axes[len(idents):]:
