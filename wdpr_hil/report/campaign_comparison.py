@@ -110,10 +110,11 @@ def paired_values(runs_a, runs_b, ident):
 
 
 def headline_criteria(runs):
-    """The numeric criteria with a limit of the paper's, else every numeric criterion."""
+    """The numeric criteria with a limit of the paper's (a number: an acceptance file
+    may state none, or NaN), else every numeric criterion."""
     numeric = numeric_criteria(runs)
     paper = [i for i in numeric
-             if any(p is not None for p in criterion_limits(runs, i, "paper_limit"))]
+             if any(is_number(p) for p in criterion_limits(runs, i, "paper_limit"))]
     return paper or numeric
 
 
