@@ -55,6 +55,10 @@ friction_adaptation_rate_per_s: 0.0
 friction_adaptation_hold_s: 0.10246112274542092
 # Bound of the friction estimates, N m (0: no compensation).
 friction_compensation_max_N_m: 0.0
+# High-pass of the identification's regression, rad/s: 0.017 x the observer bandwidth.
+friction_highpass_rad_s: 0.49774976726262
+# Identification window after each reversal's pause, s: 30 observer time constants.
+friction_identification_window_s: 1.0246112274542092
 # No viscous friction identification (a drive-side addition).
 identify_viscous_friction: false
 # Bound of the viscous correction, N m s/rad (0: none).

@@ -45,6 +45,10 @@ friction_adaptation_rate_per_s: 2.927939807427176
 friction_adaptation_hold_s: 0.10246112274542092
 # Bound of the Coulomb level, N m: 2.5 x the rig file's.
 friction_compensation_max_N_m: 0.025
+# High-pass of the identification's regression, rad/s: 0.017 x the observer bandwidth.
+friction_highpass_rad_s: 0.49774976726262
+# Identification window after each reversal's pause, s: 30 observer time constants.
+friction_identification_window_s: 1.0246112274542092
 # Identify a viscous correction too.
 identify_viscous_friction: true
 # Bound of the viscous correction, N m s/rad: 1 x the rig's C0.

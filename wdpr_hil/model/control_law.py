@@ -77,6 +77,8 @@ SWITCH_SGN, SWITCH_BOUNDARY = 0, 1
 REGRESSOR_FLOOR = 0.05
 MAP_PINV, MAP_TENSION = 0, 1
 NUM_DRIVES = 8
+# tanh(1): a reference speed beyond the slip speed (tanh(th_r_dot / slip) past this).
+SLIP_BAND_TANH = float(np.tanh(1.0))
 # Layout of the friction identification's state (see friction_identification_update):
 # [0:2] parameters, [2:14] filtered regressor (6 x 2, row-major), [14:20] filtered
 # compensation, [20:28] signs of the reference speeds, [28] time since a reversal, s,
@@ -295,7 +297,12 @@ def friction_identification_update(state, Phi, J, D_hat, regressor, rate, hold, 
     phi = np.empty((6, 2))
     phi[:, 0] = J.T @ regressor[:NUM_DRIVES]
     phi[:, 1] = J.T @ regressor[NUM_DRIVES:]
-    signs = np.sign(regressor[:NUM_DRIVES])
+    # a drive reverses when its reference speed leaves the slip band on the other side:
+    # a drive that dithers about zero inside it (one that hardly moves) is no reversal
+    signs = state[ID_SIGNS:ID_SINCE].copy()
+    for i in range(NUM_DRIVES):
+        if abs(regressor[i]) > SLIP_BAND_TANH:
+            signs[i] = np.sign(regressor[i])
     if np.any(signs != state[ID_SIGNS:ID_SINCE]):
         nxt[ID_SINCE] = 0.0
     else:
