@@ -492,8 +492,10 @@ JUDGED_FROM_S = 0.3
 # loop keeps the accumulated difference of the same order: measured dtau / (e_J |tau|)
 # up to 2.2 in any 50-ms window of the run, 0.94 from JUDGED_FROM_S on.
 TORQUE_PER_J_ERROR = 5.0
-# Encoder count flips a run may show against the other (measured: 2, see the test).
-COUNT_FLIPS = 4
+# Encoder count flips a run may show against the other (measured: 2 with the true pose
+# fed back; 5.9 quanta since the pose, and from it the friction identification, are
+# measured from the same encoders, so that a flip moves them too; see the test).
+COUNT_FLIPS = 8
 # 1e-5 m / rad is 2 % of the 0.5-mm position bound and 1.1 % of the 0.05-deg pitch bound:
 # a table whose loop moves the pose less than that leaves every criterion as it was.
 POSE_ATOL = 1e-5
@@ -558,8 +560,9 @@ def test_closed_loop_torques_with_and_without_table(table, rig, gains, pitch):
     start's tie goes the other way).  With the shipped 20-bit encoder a state
     difference of 1e-7 rad flips encoder counts now and then; one count changes a
     drive's speed estimate by 2 pi / (counts h) and its torque by the drive-side speed
-    gains (drive damping plus joint-speed gain) times that (2.2e-4 N m): measured 3.1e-4 N m (two quanta); asserted COUNT_FLIPS quanta
-    more.  The poses differ by 3.6e-8 (ideal encoder) and 3.7e-7 m / rad (20 bits)
+    gains (drive damping plus joint-speed gain) times that (6.8e-5 N m with the designed
+    set): measured 4.0e-4 N m (5.9 quanta: the flip also moves the encoder-measured pose
+    and, through it, the friction identification); asserted COUNT_FLIPS quanta more.  The poses differ by 3.6e-8 (ideal encoder) and 3.7e-7 m / rad (20 bits)
     from 0.3 s on; asserted POSE_ATOL.
     """
     for counts in (FINE_ENCODER_COUNTS, rig.encoder_counts_per_rev):
