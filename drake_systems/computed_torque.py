@@ -11,10 +11,10 @@ measured pose leaves the table, as the backstepping law does.
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_systems.controller_model import (FEASIBLE, INFEASIBLE, model_args,
+from drake_systems.controller_model import (FEASIBLE, INFEASIBLE, declare_controller_ports,
+                                            model_args,
                                             raise_out_of_table, tabulated_model_args)
 from wdpr_hil.model import computed_torque as ctc
-from wdpr_hil.model import control_law as law
 
 
 class ComputedTorqueController(LeafSystem):
@@ -57,32 +57,8 @@ class ComputedTorqueController(LeafSystem):
         self._args = (np.asarray(gains.ctc_K_p, dtype=float),
                       np.asarray(gains.ctc_K_d, dtype=float), gains.tension_reference_N,
                       rig.tension_min_N, rig.tension_max_N)
-        T0 = np.asarray(initial_tensions, dtype=float)
-        self._torque_index = self.DeclareDiscreteState(rig.mu * T0)
-        self._s_index = self.DeclareDiscreteState(np.zeros(6))
-        self._tension_index = self.DeclareDiscreteState(T0)
-        self._feasible_index = self.DeclareDiscreteState(np.ones(1))
-        self._friction_index = self.DeclareDiscreteState(np.zeros(law.NUM_DRIVES))
-        self._regressor_index = self.DeclareDiscreteState(np.zeros(2 * law.NUM_DRIVES))
-        self.desired_state_input = self.DeclareVectorInputPort("desired_state", 18)
-        self.measured_state_input = self.DeclareVectorInputPort("measured_state", 12)
-        self.disturbance_estimate_input = self.DeclareVectorInputPort("disturbance_estimate", 6)
-        self.motor_velocity_input = self.DeclareVectorInputPort("motor_velocity", 8)
-        self.friction_parameters_input = self.DeclareVectorInputPort("friction_parameters", 2)
-        self.motor_torque_command_output = self.DeclareStateOutputPort(
-            "motor_torque_command", self._torque_index)
-        self.model_torque_output = self.DeclareStateOutputPort("model_torque",
-                                                               self._torque_index)
-        self.sliding_surface_output = self.DeclareStateOutputPort("sliding_surface",
-                                                                  self._s_index)
-        self.commanded_tension_output = self.DeclareStateOutputPort("commanded_tension",
-                                                                    self._tension_index)
-        self.tension_feasible_output = self.DeclareStateOutputPort("tension_feasible",
-                                                                   self._feasible_index)
-        self.friction_estimate_output = self.DeclareStateOutputPort("friction_estimate",
-                                                                    self._friction_index)
-        self.friction_regressor_output = self.DeclareStateOutputPort("friction_regressor",
-                                                                     self._regressor_index)
+        declare_controller_ports(self, rig, initial_tensions, 0.0,
+                                 model_torque_of_its_own=False)
         self.DeclarePeriodicDiscreteUpdateEvent(rig.period_s, 0.0, self._compute_torques)
 
     def _compute_torques(self, context, discrete_state):
@@ -97,6 +73,6 @@ class ComputedTorqueController(LeafSystem):
             if not in_range:
                 raise_out_of_table(self.get_name(), self._table, y[:6], context.get_time())
         discrete_state.set_value(self._torque_index, tau)
-        discrete_state.set_value(self._s_index, s)
+        discrete_state.set_value(self._s1_index, s)
         discrete_state.set_value(self._tension_index, T)
         discrete_state.set_value(self._feasible_index, FEASIBLE if feasible else INFEASIBLE)

@@ -16,6 +16,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from drake_systems.computed_torque import ComputedTorqueController
 from drake_systems.controller_model import (FEASIBLE as _FEASIBLE, INFEASIBLE as _INFEASIBLE,
+                                            declare_controller_ports,
                                             model_args as _model_args,
                                             raise_out_of_table as _raise_out_of_table,
                                             tabulated_model_args as _tabulated_model_args)
@@ -160,34 +161,7 @@ class BacksteppingSmcController(LeafSystem):
                       g.tension_reference_N, rig.tension_min_N, rig.tension_max_N,
                       g.friction_slip_speed_rad_s, g.drive_damping_N_m_s_per_rad,
                       g.joint_speed_gain_N_m_s_per_rad)
-        T0 = np.asarray(initial_tensions, dtype=float)
-        self._torque_index = self.DeclareDiscreteState(rig.mu * T0)
-        self._model_torque_index = self.DeclareDiscreteState(rig.mu * T0)
-        self._s1_index = self.DeclareDiscreteState(np.zeros(6))
-        self._tension_index = self.DeclareDiscreteState(T0)
-        self._feasible_index = self.DeclareDiscreteState(np.ones(1))
-        self._friction_index = self.DeclareDiscreteState(
-            np.full(law.NUM_DRIVES, g.friction_compensation_N_m))
-        self._regressor_index = self.DeclareDiscreteState(np.zeros(2 * law.NUM_DRIVES))
-        self.desired_state_input = self.DeclareVectorInputPort("desired_state", 18)
-        self.measured_state_input = self.DeclareVectorInputPort("measured_state", 12)
-        self.disturbance_estimate_input = self.DeclareVectorInputPort("disturbance_estimate", 6)
-        self.motor_velocity_input = self.DeclareVectorInputPort("motor_velocity", 8)
-        self.friction_parameters_input = self.DeclareVectorInputPort("friction_parameters", 2)
-        self.motor_torque_command_output = self.DeclareStateOutputPort(
-            "motor_torque_command", self._torque_index)
-        self.model_torque_output = self.DeclareStateOutputPort("model_torque",
-                                                               self._model_torque_index)
-        self.sliding_surface_output = self.DeclareStateOutputPort("sliding_surface",
-                                                                  self._s1_index)
-        self.commanded_tension_output = self.DeclareStateOutputPort("commanded_tension",
-                                                                    self._tension_index)
-        self.tension_feasible_output = self.DeclareStateOutputPort("tension_feasible",
-                                                                   self._feasible_index)
-        self.friction_estimate_output = self.DeclareStateOutputPort("friction_estimate",
-                                                                    self._friction_index)
-        self.friction_regressor_output = self.DeclareStateOutputPort("friction_regressor",
-                                                                     self._regressor_index)
+        declare_controller_ports(self, rig, initial_tensions, g.friction_compensation_N_m)
         self.DeclarePeriodicDiscreteUpdateEvent(rig.period_s, 0.0, self._compute_torques)
 
     def _compute_torques(self, context, discrete_state):

@@ -3,6 +3,7 @@ the geometry or from a Jacobian table), and the out-of-table error."""
 
 import numpy as np
 
+from wdpr_hil.model import control_law as law
 from wdpr_hil.model.jacobian_tables import JacobianTableError
 
 # The tension_feasible signal's two values (set_value copies them).
@@ -31,3 +32,46 @@ def raise_out_of_table(system_name, jacobian_table, X, time):
     """Raise RuntimeError: the measured pose X left the Jacobian table."""
     message = jacobian_table.out_of_range_message(X) or "pose outside the Jacobian table"
     raise RuntimeError(f"{system_name} at t = {time:.6g} s: {message}")
+
+
+def declare_controller_ports(system, rig, initial_tensions, initial_friction_N_m,
+                             model_torque_of_its_own=True):
+    """Declare the state and the ports every controller LeafSystem has (the backstepping
+    law's and the computed-torque baseline's), so that either fits the controller Diagram.
+
+    Sets on ``system`` the discrete-state indices ``_torque_index``,
+    ``_model_torque_index`` (the torque's own index when ``model_torque_of_its_own`` is
+    False: a law whose whole torque is model torque), ``_s1_index``, ``_tension_index``,
+    ``_feasible_index``, ``_friction_index``, ``_regressor_index``, and the ports
+    ``desired_state_input`` (18), ``measured_state_input`` (12),
+    ``disturbance_estimate_input`` (6, N m), ``motor_velocity_input`` (8, rad/s),
+    ``friction_parameters_input`` (2) and the state outputs ``motor_torque_command``,
+    ``model_torque`` (8, N m), ``sliding_surface`` (6), ``commanded_tension`` (8, N),
+    ``tension_feasible`` (1), ``friction_estimate`` (8, N m), ``friction_regressor``.
+    The torques start at mu T0 for the initial tensions T0 (N), the friction estimates at
+    ``initial_friction_N_m``.
+    """
+    T0 = np.asarray(initial_tensions, dtype=float)
+    s = system
+    s._torque_index = s.DeclareDiscreteState(rig.mu * T0)
+    s._model_torque_index = (s.DeclareDiscreteState(rig.mu * T0) if model_torque_of_its_own
+                             else s._torque_index)
+    s._s1_index = s.DeclareDiscreteState(np.zeros(6))
+    s._tension_index = s.DeclareDiscreteState(T0)
+    s._feasible_index = s.DeclareDiscreteState(np.ones(1))
+    s._friction_index = s.DeclareDiscreteState(np.full(law.NUM_DRIVES,
+                                                       float(initial_friction_N_m)))
+    s._regressor_index = s.DeclareDiscreteState(np.zeros(2 * law.NUM_DRIVES))
+    s.desired_state_input = s.DeclareVectorInputPort("desired_state", 18)
+    s.measured_state_input = s.DeclareVectorInputPort("measured_state", 12)
+    s.disturbance_estimate_input = s.DeclareVectorInputPort("disturbance_estimate", 6)
+    s.motor_velocity_input = s.DeclareVectorInputPort("motor_velocity", law.NUM_DRIVES)
+    s.friction_parameters_input = s.DeclareVectorInputPort("friction_parameters", 2)
+    for name, index in (("motor_torque_command", s._torque_index),
+                        ("model_torque", s._model_torque_index),
+                        ("sliding_surface", s._s1_index),
+                        ("commanded_tension", s._tension_index),
+                        ("tension_feasible", s._feasible_index),
+                        ("friction_estimate", s._friction_index),
+                        ("friction_regressor", s._regressor_index)):
+        setattr(s, f"{name}_output", s.DeclareStateOutputPort(name, index))

@@ -149,16 +149,15 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
     count_speed = 2.0 * np.pi / (rig.encoder_counts_per_rev * h)
     slip = t.slip_speed_counts_per_period * count_speed
     T_ref = t.tension_reference_over_minimum * rig.tension_min_N
-    six = lambda x: [float(x)] * 6  # noqa: E731 (a diagonal of equal entries)
     fields = [
         ("name", name or f"designed_{rig.name}_{trajectory.name}",
          f"Gain set written by wdpr-hil design-gains (targets '{t.name}') for rig "
          f"'{rig.name}' and trajectory '{trajectory.name}' at a {h * 1e3:g} ms period; "
          "the rules: docs/controller_design.md"),
-        ("Gamma", six(Gamma), f"Gamma, 1/s: (1 - kappa_share) vartheta, vartheta = "
+        ("Gamma", _six(Gamma), f"Gamma, 1/s: (1 - kappa_share) vartheta, vartheta = "
          f"{t.error_bandwidth_fraction_of_drive_mode:g} x the {w_d:.4g} rad/s drive mode"),
-        ("kappa", six(kappa), f"kappa, 1/s: kappa_share = {t.kappa_share:g} of vartheta"),
-        ("chi", six(0.0), "chi, N m: no switching (it excites the drive mode)"),
+        ("kappa", _six(kappa), f"kappa, 1/s: kappa_share = {t.kappa_share:g} of vartheta"),
+        ("chi", _six(0.0), "chi, N m: no switching (it excites the drive mode)"),
         ("eta", float(eta_design), f"eta, N m s: {t.eta_factor:g} x max ||sym(A_dot)|| "
          f"= {eta['eta']:.4g} measured along the trajectory"),
         ("P", P.tolist(), f"P, observer matrix: LMI of eq. (38) with rho(P A^-1) <= "
@@ -168,7 +167,7 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
          f"({t.sliding_bandwidth_over_error_bandwidth:g} x vartheta) x diag A at home"),
         ("sliding_feedback_in_law", True, "Use -K_P s1 in the law (eq. 49-50 need it)"),
         ("switching", "boundary_layer", "Boundary-layer switching (unused: chi = 0)"),
-        ("boundary_layer_width", six(1.0), "Boundary-layer width, pose units/s (unused)"),
+        ("boundary_layer_width", _six(1.0), "Boundary-layer width, pose units/s (unused)"),
         ("torque_map", "tension_distribution", "Null-space tension distribution"),
         ("tension_reference_N", float(T_ref), f"Reference tension, N: "
          f"{t.tension_reference_over_minimum:g} x the rig's tension_min_N"),
@@ -216,6 +215,11 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
         "friction_highpass_rad_s": highpass, "friction_window_s": window,
     }
     return DesignedGains(fields=fields, margins=margins)
+
+
+def _six(x):
+    """A diagonal of six equal entries, as a list."""
+    return [float(x)] * 6
 
 
 def _yaml_value(value):
