@@ -3,7 +3,7 @@ of the command line, found from the installed package (never from the working fo
 
 A wheel carries the project's ``rigs/`` folder as ``wdpr_hil/bundled`` (see
 ``pyproject.toml``); an editable install or a checkout reads ``rigs/`` beside the
-package.  Every ``--rig/--gains/--trajectory/--acceptance/--campaign`` option takes a
+package.  Every ``--rig/--gains/--trajectory/--acceptance/--campaign/--bus`` option takes a
 bundled name (``pitch_sine``) or a path: :func:`resolve_input`.
 """
 
@@ -12,7 +12,8 @@ from pathlib import Path
 
 # Kinds of input file -> their folder inside the bundled rigs folder.
 BUNDLED_FOLDERS = {"rig": ".", "gains": "gains", "trajectory": "trajectories",
-                   "acceptance": "acceptance", "campaign": "campaigns", "design": "design"}
+                   "acceptance": "acceptance", "campaign": "campaigns", "design": "design",
+                   "bus": "can"}
 
 DEFAULT_RIG = "wind_tunnel_8w"                   # the paper's rig (Tables 1 and 2)
 DEFAULT_GAINS = "designed_sampled"               # LMI-designed, sampled at 1 kHz
@@ -20,6 +21,7 @@ DEFAULT_ACCEPTANCE = "paper_section6"            # the paper's Section 6 bounds
 PITCH_TRAJECTORY = "pitch_sine"                  # the single-DOF pitch test
 DEFAULT_CAMPAIGN = "wind_tunnel_8w_uncertainty"  # the rig's uncertain parameters
 DEFAULT_DESIGN_TARGETS = "sampled_loop"          # the rules of design-gains
+DEFAULT_BUS = "imac_fd"                          # a rig file that names no bus: IMAC-style, CAN FD
 # `wdpr-hil paper-simulation`: the paper's own simulation (Section 5, Figures 3-11)
 PAPER_RIG = "paper_assumptions"                  # rigid bilateral wires, no Coulomb friction
 PAPER_GAINS = "paper_simulation"                 # (J^T)^+, Table 2 where it runs at 1 kHz

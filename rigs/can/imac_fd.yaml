@@ -1,0 +1,35 @@
+# The IMAC-style motion controller's own torque-mode protocol in CAN FD frames: one
+# command and two feedback frames a control period on one channel (the harness's default
+# bus; the values of the rig file's former can: section).
+name: imac_fd
+# Protocol profile: the IMAC-style controller's DBC (rigs/can/imac_torque_mode.dbc).
+profile: imac
+# Protocol variant: fd (CAN FD, one command and two feedback frames a period).
+variant: fd
+channels:
+  # One channel to the controller; node ids are the axes 1..8 its frames address.
+  - name: can0
+    node_ids: [1, 2, 3, 4, 5, 6, 7, 8]
+# Nominal (arbitration) bit rate, bit/s (estimate: the usual 1 Mbit/s of a drive bus).
+bitrate: 1000000
+# CAN FD data-phase bit rate, bit/s (estimate: 5 Mbit/s, what IMAC-class FD controllers run).
+data_bitrate: 5000000
+# Highest bus load the harness accepts, fraction (the usual 80 % design ceiling).
+max_bus_load: 0.8
+# Heartbeat period each way, s (estimate: 20 Hz, as CANopen heartbeats are usually set).
+heartbeat_period_s: 0.05
+# Control periods without a valid command before the rig turns torque off (issue 3: 3).
+command_timeout_periods: 3
+# Control periods without fresh feedback before the harness stops the run (issue 3: 3).
+feedback_timeout_periods: 3
+# Consecutive checksum or counter errors before the rig turns torque off (issue 3: 3).
+max_consecutive_frame_errors: 3
+# Lock-step only: wall time to wait for the peer's frame before counting it lost, s
+# (estimate: 200 periods at 1 ms, far above a healthy round trip of about 0.6 ms).
+lockstep_timeout_s: 0.2
+# Lock-step only: wall time without a valid command before the rig turns torque off, s
+# (the mechanism waits for commands in lock-step, so this only catches a host that is gone;
+# long enough for a slow guest such as user-mode-linux).
+lockstep_command_timeout_s: 3.0
+# CAN database of the protocol, relative to this file.
+dbc: imac_torque_mode.dbc
