@@ -129,27 +129,5 @@ sensor:
   # Seed of the measurement noise (unused without noise).
   seed: 0
 
-can:
-  # The CAN section is the shipped rig's (HIL only; this variant is meant for simulation).
-  # CAN database of the IMAC-style torque-mode protocol, relative to this file (as shipped).
-  dbc: can/imac_torque_mode.dbc
-  # Protocol variant: fd or classic (as shipped).
-  variant: fd
-  # Nominal (arbitration) bit rate, bit/s (as shipped, an estimate).
-  bitrate: 1000000
-  # CAN FD data-phase bit rate, bit/s (as shipped, an estimate).
-  data_bitrate: 5000000
-  # Highest bus load the harness accepts, fraction (as shipped).
-  max_bus_load: 0.8
-  # Heartbeat period each way, s (as shipped, an estimate).
-  heartbeat_period_s: 0.05
-  # Control periods without a valid command before the rig turns torque off (as shipped: issue 3).
-  command_timeout_periods: 3
-  # Control periods without fresh feedback before the harness stops the run (as shipped: issue 3).
-  feedback_timeout_periods: 3
-  # Consecutive checksum or counter errors before the rig turns torque off (as shipped).
-  max_consecutive_frame_errors: 3
-  # Lock-step only: wall time to wait for the peer's frame before counting it lost, s (as shipped).
-  lockstep_timeout_s: 0.2
-  # Lock-step only: wall time without a valid command before the rig turns torque off, s (as shipped).
-  lockstep_command_timeout_s: 3.0
+# The CAN bus of HIL runs, the shipped rig's (HIL only; this variant is meant for simulation).
+bus: imac_fd

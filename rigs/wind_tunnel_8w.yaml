@@ -139,28 +139,7 @@ sensor:
   # its 0.010 rad/s of rate lag nearly trebles the pitch error (docs/model.md, "Pose measurement")).
   vision_filter_bandwidth_rad_s: 300.0
 
-can:
-  # CAN database of the IMAC-style torque-mode protocol, relative to this file.
-  dbc: can/imac_torque_mode.dbc
-  # Protocol variant: fd (CAN FD, one command and two feedback frames a period) or classic.
-  variant: fd
-  # Nominal (arbitration) bit rate, bit/s (estimate: the usual 1 Mbit/s of a drive bus).
-  bitrate: 1000000
-  # CAN FD data-phase bit rate, bit/s (estimate: 5 Mbit/s, what IMAC-class FD controllers run).
-  data_bitrate: 5000000
-  # Highest bus load the harness accepts, fraction (the usual 80 % design ceiling).
-  max_bus_load: 0.8
-  # Heartbeat period each way, s (estimate: 20 Hz, as CANopen heartbeats are usually set).
-  heartbeat_period_s: 0.05
-  # Control periods without a valid command before the rig turns torque off (issue 3: 3).
-  command_timeout_periods: 3
-  # Control periods without fresh feedback before the harness stops the run (issue 3: 3).
-  feedback_timeout_periods: 3
-  # Consecutive checksum or counter errors before the rig turns torque off.
-  max_consecutive_frame_errors: 3
-  # Lock-step only: wall time to wait for the peer's frame before counting it lost, s.
-  lockstep_timeout_s: 0.2
-  # Lock-step only: wall time without a valid command before the rig turns torque off, s
-  # (the mechanism waits for commands in lock-step, so this only catches a host that is gone;
-  # long enough for a slow guest such as user-mode-linux).
-  lockstep_command_timeout_s: 3.0
+# The CAN bus of HIL runs: a bundled bus file (rigs/can/imac_fd.yaml: the IMAC-style
+# controller's protocol in CAN FD on one channel) or a path relative to this file; --bus
+# picks another (e.g. cia402_4x2: CiA 402 drives on 4 channels).
+bus: imac_fd

@@ -142,10 +142,19 @@ RIG_FACTORIES = {"virtual": virtual_rig, "socketcan": socketcan_rig}
 
 def rig_file_variant(tmp_path, **sections):
     """A copy of the shipped rig file in ``tmp_path`` with fields changed, e.g.
-    ``can={"variant": "classic"}``; its DBC path is made absolute so it still loads."""
+    ``sensor={"latency_periods": 1}``.  ``bus={...}`` (or ``can={...}``, the name of the
+    section before bus files) changes fields of its bus: a copy of the rig's bus file is
+    written beside it (its DBC path absolute) and named by the rig file's ``bus:``."""
     rig = ROOT / "rigs" / "wind_tunnel_8w.yaml"
     data = yaml.safe_load(rig.read_text())
-    data["can"]["dbc"] = str((rig.parent / data["can"]["dbc"]).resolve())
+    bus_changes = {**sections.pop("bus", {}), **sections.pop("can", {})}
+    if bus_changes:
+        bus_file = ROOT / "rigs" / "can" / f"{data['bus']}.yaml"
+        bus = yaml.safe_load(bus_file.read_text())
+        bus["dbc"] = str((bus_file.parent / bus["dbc"]).resolve())
+        bus.update(bus_changes)
+        (tmp_path / "bus_variant.yaml").write_text(yaml.safe_dump(bus, sort_keys=False))
+        data["bus"] = "bus_variant.yaml"
     for section, fields in sections.items():
         data[section].update(fields)
     path = tmp_path / "rig_variant.yaml"

@@ -20,6 +20,8 @@ from wdpr_hil.config.loading import ConfigError
 from wdpr_hil.model.kinematics import wire_jacobian
 from wdpr_hil.config.rig import load_rig
 
+ROOT = Path(__file__).resolve().parent.parent
+
 
 def _numbers_as_floats(node):
     """PyYAML (YAML 1.1) reads ``4.0e4`` (no exponent sign) as a string; turn
@@ -41,6 +43,24 @@ def raw(rig_path):
     data = _numbers_as_floats(yaml.safe_load(rig_path.read_text()))
     assert data["wires"]["axial_stiffness_N"] == 4.0e4
     assert isinstance(data["name"], str)
+    return data
+
+
+def legacy_can_section():
+    """The ``can:`` section of a rig file of the schema before bus files: the values of
+    the bundled imac_fd bus, the DBC path absolute (so a copy anywhere loads)."""
+    bus = yaml.safe_load((ROOT / "rigs" / "can" / "imac_fd.yaml").read_text())
+    section = {k: v for k, v in bus.items() if k not in ("name", "profile", "channels")}
+    section["dbc"] = str((ROOT / "rigs" / "can" / bus["dbc"]).resolve())
+    return section
+
+
+@pytest.fixture(scope="module")
+def legacy_raw(raw):
+    """The shipped rig as a file of the older schema: a can section, no bus."""
+    data = copy.deepcopy(raw)
+    del data["bus"]
+    data["can"] = legacy_can_section()
     return data
 
 
@@ -107,13 +127,14 @@ def test_rig_hash_is_the_sha256_of_the_file_bytes(rig, rig_path, tmp_path):
     used: a byte-for-byte copy elsewhere has the same hash, and any change of the bytes
     -- a value, or only a comment -- gives another one."""
     assert rig.sha256 == _sha256_of(rig_path)
-    # a copy in another folder (its DBC path made absolute so that it still loads)
-    dbc = (rig_path.parent / "can" / "imac_torque_mode.dbc").resolve()
+    # a copy in another folder (its bus a bundled name, so it still loads), one line added
+    # so that its bytes differ
     text = rig_path.read_text()
-    assert text.count("dbc: can/imac_torque_mode.dbc") == 1
+    assert text.count("bus: imac_fd") == 1
     moved = tmp_path / "copy.yaml"
-    moved.write_text(text.replace("dbc: can/imac_torque_mode.dbc", f"dbc: {dbc}"))
+    moved.write_text("# a copy\n" + text)
     copied = load_rig(moved)
+    assert copied.bus == rig.bus
     assert copied.sha256 == _sha256_of(moved) != rig.sha256
     same = tmp_path / "elsewhere" / "same_bytes.yaml"
     same.parent.mkdir()
@@ -198,6 +219,14 @@ BAD = [
      "sensor.vision_filter_bandwidth_rad_s"),
     ("vision_filter_above_nyquist", _set("sensor", "vision_filter_bandwidth_rad_s", 4000.0),
      "sensor.vision_filter_bandwidth_rad_s"),
+    ("bus_unknown", lambda d: d.update(bus="no_such_bus"), "bus"),
+    ("bus_file_missing", lambda d: d.update(bus="can/no_such_bus.yaml"), "bus"),
+    ("bus_and_can_section", lambda d: d.update(can=legacy_can_section()), "bus"),
+]
+
+
+# A rig file of the schema before bus files: its can section is checked as before.
+LEGACY_BAD = [
     ("can_variant_unknown", _set("can", "variant", "flexray"), "can.variant"),
     ("can_bitrate_zero", _set("can", "bitrate", 0), "can.bitrate"),
     ("can_fd_data_bitrate_below_nominal", _set("can", "data_bitrate", 500000),
@@ -213,6 +242,13 @@ BAD = [
 @pytest.mark.parametrize("change, field", [b[1:] for b in BAD], ids=[b[0] for b in BAD])
 def test_bad_rig_file_is_refused_naming_file_and_field(tmp_path, raw, change, field):
     path = write_variant(tmp_path, raw, change)
+    expect_config_error(path, field)
+
+
+@pytest.mark.parametrize("change, field", [b[1:] for b in LEGACY_BAD],
+                         ids=[b[0] for b in LEGACY_BAD])
+def test_bad_can_section_of_an_older_rig_file_is_refused(tmp_path, legacy_raw, change, field):
+    path = write_variant(tmp_path, legacy_raw, change)
     expect_config_error(path, field)
 
 
@@ -302,7 +338,8 @@ def test_rig_files_written_before_the_sensor_mode_and_wire_model_load_with_defau
     for section, key in (("sensor", "mode"), ("sensor", "vision_filter_bandwidth_rad_s"),
                          ("wires", "model")):
         del d[section][key]
-    d["can"]["dbc"] = str(root / "rigs" / d["can"]["dbc"])
+    del d["bus"]                      # nor bus files: a can section
+    d["can"] = legacy_can_section()
     path = tmp_path / "old_schema.yaml"
     path.write_text(yaml.safe_dump(d))
     rig = load_rig(path)

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from wdpr_hil import defaults
+from wdpr_hil.config.bus import Bus, bus_from_can_section, load_bus
 from wdpr_hil.config.loading import (ConfigError, load_typed, require_positive,
                                      require_shape)
 from wdpr_hil.model.kinematics import jacobian_from_geometry, wire_geometry
@@ -153,6 +155,8 @@ class SensorConfig:
 
 @dataclasses.dataclass
 class CanConfig:
+    # The schema of a rig file's ``can:`` section before bus files (``bus:``) replaced it;
+    # still read, as the IMAC-style bus it describes (wdpr_hil.config.bus.bus_from_can_section).
     # CAN database (DBC) of the IMAC-style drive protocol, relative to the rig file.
     dbc: str = ""
     # Protocol variant: "fd" (CAN FD frames, fits 1 kHz) or "classic" (8-byte frames).
@@ -197,8 +201,16 @@ class RigConfig:
     control: ControlConfig = dataclasses.field(default_factory=ControlConfig)
     # Pose measurement (ideal, vision system or encoders).
     sensor: SensorConfig = dataclasses.field(default_factory=SensorConfig)
-    # The CAN link to the motion controller (HIL runs).
+    # The default CAN bus of HIL runs: a bundled bus name (rigs/can/NAME.yaml) or a bus file
+    # relative to this file (wdpr_hil.config.bus; --bus picks another).
+    bus: str = ""
+    # Rig files written before bus files: the CAN link to the IMAC-style controller.
     can: CanConfig = dataclasses.field(default_factory=CanConfig)
+
+    # A rig file names its bus, or (the schema before bus files) carries a can: section,
+    # which loads as the IMAC-style bus it describes; with neither it has the default bus
+    # (wdpr_hil.defaults.DEFAULT_BUS, what every rig file of that schema described).
+    OPTIONAL_FIELDS: typing.ClassVar = ("bus", "can")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -238,9 +250,23 @@ class Rig:
     pose_residual_max_m: float
     preflight: PreflightConfig
     sensor: SensorConfig
-    can: CanConfig
-    dbc_path: str               # absolute path of the CAN database
+    bus: Bus                    # the CAN bus of HIL runs (the file's, or --bus: with_bus)
     config: RigConfig
+
+    @property
+    def can(self):
+        """The IMAC-style bus (variant, bit rates, heartbeat, timeouts, load ceiling): what
+        the IMAC-style code paths read; ValueError for a bus of another profile."""
+        if self.bus.profile != "imac":
+            raise ValueError(f"{self.bus.path}: the {self.bus.profile} bus {self.bus.name!r} "
+                             "is not an IMAC-style bus (profile imac)")
+        return self.bus
+
+    @property
+    def dbc_path(self):
+        """Absolute path of the IMAC-style bus's CAN database (ValueError for another
+        profile)."""
+        return self.can.dbc_path
 
     @property
     def weight_wrench(self):
@@ -258,6 +284,23 @@ def with_period(rig, period_s):
     if not period_s > 0:
         raise ValueError(f"control period must be > 0 s, got {period_s}")
     return dataclasses.replace(rig, period_s=float(period_s))
+
+
+def with_bus(rig, bus):
+    """``rig`` with its bus replaced (None: unchanged).
+
+    Parameters
+    ----------
+    rig : Rig
+    bus : wdpr_hil.config.bus.Bus, str, os.PathLike or None
+        A loaded bus, or a bus file (``load_bus``).  The rig's hash still names the rig
+        file; runs record the bus file and its hash.
+    """
+    if bus is None:
+        return rig
+    if not isinstance(bus, Bus):
+        bus = load_bus(bus)
+    return dataclasses.replace(rig, bus=bus)
 
 
 def file_sha256(path):
@@ -353,8 +396,9 @@ def load_rig(path) -> Rig:
             f"{int(np.sum(sv > 1e-9 * sv[0]))} and smallest singular value {sv[-1]:.3g} "
             f"< geometry.min_jacobian_singular_value = {g.min_jacobian_singular_value}")
     I_P = np.diag(inertia)
-    dbc_path = _validated_can(path, cfg.can)
-    return Rig(path=str(path), name=cfg.name, sha256=file_sha256(path),
+    sha256 = file_sha256(path)
+    bus = _bus_of_rig_file(path, cfg, sha256)
+    return Rig(path=str(path), name=cfg.name, sha256=sha256,
                p_PA=p_PA, p_WB=p_WB, home_pose=home, mass_kg=pos["platform.mass_kg"],
                inertia_P_kg_m2=I_P, gravity_W=gravity,
                M0=pos["drives.rotor_inertia_kg_m2"],
@@ -376,7 +420,7 @@ def load_rig(path) -> Rig:
                body_capsules_P=capsules, aero_wrench_W=aero,
                period_s=pos["control.period_s"], plant_substeps=int(c.plant_substeps),
                pose_residual_max_m=pos["control.pose_residual_max_m"],
-               preflight=cfg.preflight, sensor=cfg.sensor, can=cfg.can, dbc_path=dbc_path, config=cfg)
+               preflight=cfg.preflight, sensor=cfg.sensor, bus=bus, config=cfg)
 
 
 def _validated_sensor(path, sensor, period_s):
@@ -396,24 +440,23 @@ def _validated_sensor(path, sensor, period_s):
                           f"rate pi / period = {np.pi / period_s:g} rad/s")
 
 
-CAN_VARIANTS = ("fd", "classic")
-
-
-def _validated_can(path, can):
-    """Check the ``can`` section; return the DBC's absolute path."""
-    if can.variant not in CAN_VARIANTS:
-        raise ConfigError(path, "can.variant", f"must be one of {CAN_VARIANTS}, got {can.variant!r}")
-    for field in ("bitrate", "heartbeat_period_s", "command_timeout_periods",
-                  "feedback_timeout_periods", "max_consecutive_frame_errors",
-                  "lockstep_timeout_s", "lockstep_command_timeout_s", "max_bus_load"):
-        require_positive(path, f"can.{field}", getattr(can, field))
-    if can.variant == "fd" and can.data_bitrate < can.bitrate:
-        raise ConfigError(path, "can.data_bitrate", "must be >= can.bitrate for CAN FD")
-    if can.max_bus_load > 1.0:
-        raise ConfigError(path, "can.max_bus_load", "is a fraction of the bus: must be <= 1")
-    if not can.dbc:
-        raise ConfigError(path, "can.dbc", "missing: name the CAN database file")
-    dbc = (Path(path).parent / can.dbc).resolve()
-    if not dbc.is_file():
-        raise ConfigError(path, "can.dbc", f"file not found: {dbc}")
-    return str(dbc)
+def _bus_of_rig_file(path, cfg, sha256):
+    """The bus a rig file names (``bus:``), or its legacy ``can:`` section as an IMAC-style
+    bus, or (neither) the default bus."""
+    has_can = cfg.can != CanConfig()  # a given section has every field, a variant among them
+    if cfg.bus and has_can:
+        raise ConfigError(path, "bus", "give either bus (a bus file) or the older can "
+                                       "section, not both")
+    if has_can:
+        return bus_from_can_section(path, cfg.can, sha256)
+    name = cfg.bus or defaults.DEFAULT_BUS
+    beside = Path(path).parent / name
+    if beside.is_file():
+        return load_bus(beside)
+    stem = name[:-5] if name.endswith(".yaml") else name
+    bundled = defaults.bundled_dir() / defaults.BUNDLED_FOLDERS["bus"] / f"{stem}.yaml"
+    if Path(name).name == name and bundled.is_file():   # a bare name: a bundled bus
+        return load_bus(bundled)
+    raise ConfigError(path, "bus", f"{name!r} is neither a bus file relative to the rig file "
+                                   f"({beside}) nor a bundled bus (bundled: "
+                                   f"{', '.join(defaults.bundled_names('bus'))})")
