@@ -53,14 +53,23 @@ class BusOverloadError(Exception):
 
     def __init__(self, report):
         self.report = report
-        if report.variant == "fd":
-            advice = ("use a longer control period (control.period_s) or a higher CAN FD "
-                      "data bit rate (can.data_bitrate)")
+        profile = getattr(report, "profile", "imac")
+        channel = getattr(report, "channel", "")
+        if profile == "cia402":
+            what = (f"channel {channel} of the CiA 402 bus" if channel else "the CiA 402 bus")
+            advice = ("spread the drives over more channels (a bus file with more channels, "
+                      "e.g. --bus cia402_4x2) or use a longer control period "
+                      "(control.period_s, --period)")
         else:
-            advice = ("use the CAN FD variant (can.variant: fd) or a longer control period "
-                      "(control.period_s)")
+            what = f"the {report.variant} variant"
+            if report.variant == "fd":
+                advice = ("use a longer control period (control.period_s) or a higher CAN FD "
+                          "data bit rate (data_bitrate of the bus file)")
+            else:
+                advice = ("use the CAN FD variant (variant: fd in the bus file, e.g. --bus "
+                          "imac_fd; can.variant: fd in a rig file's can section) or a longer "
+                          "control period (control.period_s)")
         super().__init__(
-            f"CAN bus overloaded: the {report.variant} variant at a "
-            f"{report.period_s * 1e3:g} ms control period needs {100 * report.load:.1f} % of "
-            f"the bus, above the limit of {100 * report.max_load:.0f} % (can.max_bus_load); "
-            f"{advice}")
+            f"CAN bus overloaded: {what} at a {report.period_s * 1e3:g} ms control period "
+            f"needs {100 * report.load:.1f} % of the bus, above the limit of "
+            f"{100 * report.max_load:.0f} % (max_bus_load of the bus file); {advice}")
