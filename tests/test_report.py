@@ -170,7 +170,7 @@ def test_hil_report_has_bus_statistics_and_jitter_histogram(hil_pitch_report_run
         1e3 * bus["period_jitter_p99_s"], rel=1e-5)
     assert stats["mode"] == "lockstep"
     roles = {role for role, *_ in load_run_record(hil_pitch_report_run).input_files()}
-    assert roles == INPUT_ROLES | {"can_database"}
+    assert roles == INPUT_ROLES | {"can_database", "bus_file"}
 
 
 def test_report_from_the_log_alone_is_the_same_page(sim_pitch_report_run, hil_pitch_report_run,

@@ -10,6 +10,7 @@ import sys
 from wdpr_hil import defaults
 from wdpr_hil.cli.arguments import (add_input_arguments, input_file, nonnegative_int,
                                     positive_float, positive_int)
+from wdpr_hil.cli.bus_options import add_bus_argument, rig_with_bus_option
 from wdpr_hil.cli.check_trajectory import check_before_run
 from wdpr_hil.cli.exit_codes import EXIT_INTERRUPTED, EXIT_REPORT_FAILED
 
@@ -31,6 +32,7 @@ def add_campaign_arguments(parser):
                         choices=["elastic", "bilateral_rigid"],
                         help="plant wire model (default: the rig file's wires.model)")
     parser.add_argument("--out", required=True, help="output folder")
+    add_bus_argument(parser, "the rig (recorded only: a campaign is simulations)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="run on the existing Dask cluster of this scheduler "
                              "(tcp://host:8786); default: a local cluster on all cores")
@@ -61,7 +63,7 @@ def campaign_main(args):
     from wdpr_hil.config.rig import file_sha256, load_rig
     from wdpr_hil.config.trajectory import load_trajectory
 
-    rig, gains = load_rig(args.rig), load_gains(args.gains)
+    rig, gains = rig_with_bus_option(load_rig(args.rig), args), load_gains(args.gains)
     trajectory, acceptance = load_trajectory(args.trajectory), load_acceptance(args.acceptance)
     campaign = load_campaign(args.campaign)
     seed = campaign.seed if args.seed is None else args.seed
@@ -82,6 +84,9 @@ def campaign_main(args):
         "trajectory_sha256": file_sha256(trajectory.path), "acceptance": args.acceptance,
         "acceptance_sha256": file_sha256(args.acceptance), "duration_s": float(duration),
         "wire_model": args.wire_model,
+        # recorded only (the runs are simulations): the bus a HIL run of this rig would use
+        "bus_file": rig.bus.path, "bus_file_sha256": rig.bus.sha256,
+        "bus_profile": f"{rig.bus.name}: {rig.bus.profile} {rig.bus.variant}",
         "command": " ".join(shlex.quote(a) for a in ["wdpr-hil", *args.argv]),
         "distributions": campaign.distributions(), "preflight": preflight}
     progress = None if args.quiet else sys.stderr

@@ -6,6 +6,8 @@ import argparse
 from wdpr_hil import defaults
 from wdpr_hil.can.host_link import MODES, PACED
 from wdpr_hil.cli.arguments import input_file, nonnegative_int, positive_float
+from wdpr_hil.cli.bus_options import (add_bus_argument, can_channels,
+                                      require_supported_profile, rig_with_bus_option)
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.config.rig import load_rig, with_period
 
@@ -34,7 +36,10 @@ def add_emulate_rig_arguments(parser):
                              f"(default {defaults.DEFAULT_GAINS})")
     parser.add_argument("--can-interface", required=True,
                         help="python-can interface (socketcan, virtual, ...)")
-    parser.add_argument("--can-channel", required=True, help="channel, e.g. vcan0")
+    parser.add_argument("--can-channel", required=True,
+                        help="channel(s), one per channel of the bus file, comma-separated in "
+                             "its order, e.g. vcan0")
+    add_bus_argument(parser, "the emulated drives")
     parser.add_argument("--mode", choices=MODES, default=PACED,
                         help="paced (wall clock, default) or lockstep (one period per command)")
     parser.add_argument("--period", type=positive_float, default=None,
@@ -63,9 +68,11 @@ def add_emulate_rig_arguments(parser):
 
 def emulate_rig_main(args):
     """Handler of ``wdpr-hil emulate-rig``."""
+    rig = rig_with_bus_option(with_period(load_rig(args.rig), args.period), args)
+    require_supported_profile(rig.bus, "emulate-rig")
+    (channel,) = can_channels(rig.bus, args.can_channel)   # the imac profile: one channel
     from wdpr_hil.runs.rig_emulator import run_emulator
-    rig = with_period(load_rig(args.rig), args.period)
-    run_emulator(rig, load_gains(args.gains), args.can_interface, args.can_channel,
+    run_emulator(rig, load_gains(args.gains), args.can_interface, channel,
                  args.mode, args.log, args.wire_model or rig.wire_model, once=args.once,
                  idle_exit_s=args.idle_exit, realtime_priority=args.realtime_priority,
                  serve_remote=args.serve_remote)

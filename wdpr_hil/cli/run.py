@@ -11,6 +11,8 @@ from pathlib import Path
 from wdpr_hil.can.host_link import MODES, PACED
 from wdpr_hil.cli.arguments import (add_input_arguments, existing_path, input_file,
                                     nonnegative_int, positive_float)
+from wdpr_hil.cli.bus_options import (add_bus_argument, can_channels,
+                                      require_supported_profile, rig_with_bus_option)
 from wdpr_hil.cli.check_trajectory import check_before_run
 from wdpr_hil.cli.exit_codes import EXIT_REPORT_FAILED
 from wdpr_hil.errors import JacobianTableError
@@ -55,7 +57,9 @@ def add_hil_arguments(parser):
                         help="python-can interface for --target hil (socketcan, virtual, "
                              "remote, ...)")
     parser.add_argument("--can-channel", default=None,
-                        help="CAN channel, e.g. vcan0 (remote: ws://127.0.0.1:PORT/)")
+                        help="CAN channel(s), one per channel of the bus file, comma-separated "
+                             "in its order, e.g. vcan0 (remote: ws://127.0.0.1:PORT/)")
+    add_bus_argument(parser, "the HIL run")
     parser.add_argument("--mode", choices=MODES, default=PACED,
                         help="HIL: paced to the wall clock (default) or lockstep with an "
                              "emulator in lock-step mode")
@@ -93,11 +97,11 @@ def software_versions():
 # --quiet are left to the person running it again).
 RUN_OPTIONS = ["target", "rig", "gains", "trajectory", "acceptance", "duration", "wire_model",
                "period", "jacobian_table", "campaign", "campaign_seed", "campaign_run",
-               "can_interface", "can_channel", "mode", "inject_fault", "fault_seed",
+               "can_interface", "can_channel", "bus", "mode", "inject_fault", "fault_seed",
                "connect_timeout", "realtime_priority", "force"]
 
 
-HIL_OPTIONS = {"can_interface", "can_channel", "mode", "inject_fault", "fault_seed",
+HIL_OPTIONS = {"can_interface", "can_channel", "bus", "mode", "inject_fault", "fault_seed",
                "connect_timeout", "realtime_priority", "force"}
 
 
@@ -166,7 +170,8 @@ def _run_hil(args, rig, gains, trajectory, duration, acceptance, table, progress
     """The HIL run of ``pitch-test --target hil``: (RunResult, bus statistics)."""
     from wdpr_hil.can.host_link import FaultPlan
     from wdpr_hil.runs.hil import HilSettings, run_hil
-    settings = HilSettings(interface=args.can_interface, channel=args.can_channel,
+    (channel,) = can_channels(rig.bus, args.can_channel)   # the imac profile: one channel
+    settings = HilSettings(interface=args.can_interface, channel=channel,
                            mode=args.mode, connect_timeout_s=args.connect_timeout,
                            realtime_priority=args.realtime_priority)
     plan = FaultPlan.parse(args.inject_fault, seed=args.fault_seed)
@@ -189,7 +194,12 @@ def run_simulation_command(args, target="sim"):
     from wdpr_hil.runs.simulation import run_simulation
     from wdpr_hil.config.trajectory import load_trajectory
 
-    rig = with_period(load_rig(args.rig), args.period)
+    rig = rig_with_bus_option(with_period(load_rig(args.rig), args.period), args)
+    if target == "hil":   # refused before anything is built or sent
+        if not (args.can_interface and args.can_channel):
+            raise ValueError("--target hil needs --can-interface and --can-channel")
+        require_supported_profile(rig.bus, "pitch-test --target hil")
+        can_channels(rig.bus, args.can_channel)
     gains = load_gains(args.gains)
     trajectory = load_trajectory(args.trajectory)
     acceptance = load_acceptance(args.acceptance)
@@ -197,8 +207,6 @@ def run_simulation_command(args, target="sim"):
     if args.wire_model is None:   # the rig's own, spelled out in the reproducing command
         args.wire_model = rig.wire_model
     plant, campaign_run = plant_of_run(args, rig, target)
-    if target == "hil" and not (args.can_interface and args.can_channel):
-        raise ValueError("--target hil needs --can-interface and --can-channel")
     preflight = check_before_run(rig, gains, trajectory, duration, hil=target == "hil",
                                  force=getattr(args, "force", False))
     if campaign_run is not None:   # and the drawn plant's, as the campaign recorded it
@@ -216,10 +224,15 @@ def run_simulation_command(args, target="sim"):
                 "trajectory": trajectory.path, "target": target,
                 "wire_model": wire_model, "control_period_s": repr(rig.period_s),
                 "software": json.dumps(software_versions())}
+    if target == "hil":
+        metadata.update(bus_file=rig.bus.path, bus_file_sha256=rig.bus.sha256,
+                        bus_name=rig.bus.name)
     inputs = {"rig": rig.path, "gains": gains.path, "trajectory": trajectory.path,
               "acceptance": args.acceptance}
     if target == "hil":
         inputs["can_database"] = rig.dbc_path
+        if rig.bus.path != rig.path:   # a bus file (not a rig file's legacy can section)
+            inputs["bus_file"] = rig.bus.path
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     mcap_path = out / "run.mcap"

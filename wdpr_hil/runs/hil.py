@@ -181,7 +181,8 @@ def bus_statistics(link, settings, rig, load_report):
         "rig_checksum_errors": fb.checksum_errors, "rig_counter_errors": fb.counter_errors,
         "rig_bad_frames": fb.bad_frames}
     return {"interface": settings.interface, "channel": settings.channel,
-            "mode": settings.mode, "variant": rig.can.variant,
+            "mode": settings.mode, "bus_name": rig.bus.name, "bus_file": rig.bus.path,
+            "profile": rig.bus.profile, "variant": rig.can.variant,
             "bitrate": rig.can.bitrate, "data_bitrate": rig.can.data_bitrate,
             "bus_load": load_report.load, "period_s": rig.period_s,
             "fault_plan": link.fault_plan.describe(), **stats, **rig_side}

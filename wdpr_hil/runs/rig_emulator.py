@@ -552,6 +552,7 @@ def run_emulator(rig, gains, interface, channel, mode, log_path, wire_model="ela
     protocol = ImacProtocol(rig.dbc_path, rig.can.variant)
     metadata = {"role": "rig emulator", "rig": rig.path, "rig_sha256": rig.sha256,
                 "mode": mode, "interface": interface, "channel": channel,
+                "bus_file": rig.bus.path, "bus_file_sha256": rig.bus.sha256,
                 "variant": rig.can.variant, "period_s": repr(rig.period_s),
                 "wire_model": wire_model}
     bus = open_bus(interface, channel, protocol)
