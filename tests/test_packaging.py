@@ -45,10 +45,12 @@ def test_an_installed_copy_finds_its_bundled_files(wheel, tmp_path):
     code = ("from wdpr_hil import defaults; "
             "print(defaults.bundled_dir()); "
             "print(defaults.resolve_input('trajectory', 'pitch_sine')); "
-            "print(defaults.resolve_input('rig', 'wind_tunnel_8w'))")
+            "print(defaults.resolve_input('rig', 'wind_tunnel_8w')); "
+            "print(defaults.resolve_input('bus', defaults.DEFAULT_BUS))")
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, check=True,
                          capture_output=True, text=True,
                          env={"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"}).stdout.split()
     assert out == [str(target / "wdpr_hil" / "bundled"),
                    str(target / "wdpr_hil/bundled/trajectories/pitch_sine.yaml"),
-                   str(target / "wdpr_hil/bundled/wind_tunnel_8w.yaml")]
+                   str(target / "wdpr_hil/bundled/wind_tunnel_8w.yaml"),
+                   str(target / "wdpr_hil/bundled/can/imac_fd.yaml")]
