@@ -30,7 +30,7 @@ heartbeat_period_s: 0.05
 command_timeout_periods: 3
 # Control periods without a fresh TPDO before the harness stops the run (issue 3: 3, as imac).
 feedback_timeout_periods: 3
-# Consecutive bad frames before a drive turns torque off (issue 3: 3, as imac).
+# Consecutive bad frames before a drive turns torque off (estimate: 3, as imac).
 max_consecutive_frame_errors: 3
 # Lock-step only: wall time to wait for the peer's frames before counting them lost, s
 # (as imac: 200 periods at 1 ms, far above a healthy round trip).

@@ -22,7 +22,8 @@ heartbeat_period_s: 0.05
 command_timeout_periods: 3
 # Control periods without fresh feedback before the harness stops the run (issue 3: 3).
 feedback_timeout_periods: 3
-# Consecutive checksum or counter errors before the rig turns torque off (issue 3: 3).
+# Consecutive checksum or counter errors before the rig turns torque off (estimate: 3, as the
+# command and feedback timeouts of issue 3).
 max_consecutive_frame_errors: 3
 # Lock-step only: wall time to wait for the peer's frame before counting it lost, s
 # (estimate: 200 periods at 1 ms, far above a healthy round trip of about 0.6 ms).
