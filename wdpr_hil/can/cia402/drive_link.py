@@ -162,7 +162,7 @@ class CanopenDriveLink:
         self._heartbeat_tasks = []
         self._cyclic = False        # notifiers stopped, the link reads the buses
         self._offline = False
-        self._alarms = []           # what must stop the run, as messages
+        self._alarm = False         # an EMCY or a node out of Operational came
         self._emcys = []
         self._counts = np.zeros(NUM_AXES, dtype=np.int64)
         self._velocity = np.zeros(NUM_AXES, dtype=np.int64)
@@ -187,10 +187,13 @@ class CanopenDriveLink:
         if entry.code & 0xFF00 == 0:
             return  # error reset
         self._emcys.append((drive, entry))
+        self._alarm = True
 
     def _on_heartbeat(self, drive, state):
         drive.last_heartbeat = time.perf_counter()
         drive.nmt_state = state
+        if state != od.NMT_OPERATIONAL:
+            self._alarm = True
 
     # ---- configuration --------------------------------------------------------------
     def _sdo(self, drive, what, action):
@@ -379,7 +382,7 @@ class CanopenDriveLink:
 
     def _enable(self, holding_torque, timeout_s, reset_faults):
         deadline = time.perf_counter() + timeout_s
-        self._alarms, self._emcys = [], []
+        self._emcys = []
         for d in self.drives:
             d.nmt_state = None
             d.node.nmt.send_command(0x01)  # NMT start
@@ -421,6 +424,7 @@ class CanopenDriveLink:
             if waiting:
                 time.sleep(0.001)
         self._emcys = []  # those of the faults just reset
+        self._alarm = False
         self._go_cyclic()
         # (paced too: the first answer may take longer than a quarter period)
         fb = self._exchange(torque_pm, _ENABLE, wait_s=max(
@@ -451,6 +455,8 @@ class CanopenDriveLink:
             if network.notifier is not None:
                 network.notifier.stop(timeout=1.0)
                 network.notifier = None
+        self._want = [np.array([i for i, _, _ in slots.values()])
+                      for slots in self._tpdo_slots]
         self._cyclic = True
 
     def _go_library(self):
@@ -521,10 +527,9 @@ class CanopenDriveLink:
             wait_s = (self.bus_config.lockstep_timeout_s if self.mode == LOCKSTEP
                       else PACED_FEEDBACK_WAIT * self.period_s)
         deadline = sent_at + wait_s
-        slots = self._tpdo_slots
         for c, bus in enumerate(self._buses):
-            want = [i for i, _, _ in slots[c].values()]
-            while not self._fresh[want].all() and not self._alarms_pending():
+            want = self._want[c]
+            while not self._fresh[want].all() and not self._alarm:
                 msg = bus.recv(max(0.0, deadline - time.perf_counter()))
                 if msg is None:
                     break
@@ -536,10 +541,6 @@ class CanopenDriveLink:
         fb = self._feedback(self._counts, self._velocity, torque_pm)
         self.last_feedback = self.last_rig_status = fb
         return fb
-
-    def _alarms_pending(self):
-        return bool(self._emcys) or any(
-            d.nmt_state is not None and d.nmt_state != od.NMT_OPERATIONAL for d in self.drives)
 
     def _missing_text(self):
         return ", ".join(self._name(d) for d in self.drives if not self._fresh[d.index])
