@@ -195,7 +195,7 @@ def main(argv=None):
     parser.add_argument("--batches", type=int, default=3)
     parser.add_argument("--layouts", nargs="+", default=sorted(LAYOUTS), choices=sorted(LAYOUTS))
     args = parser.parse_args(argv)
-    rig = StandInRig()
+    rig = StandInRig.from_rig_file()
     print(f"CiA 402 cyclic exchange, lock-step over python-can virtual, {args.batches} x "
           f"{args.periods} periods (medians, us per period)")
     for name in args.layouts:

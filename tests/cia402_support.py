@@ -7,9 +7,11 @@ from pathlib import Path
 
 import can
 import numpy as np
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 EDS = ROOT / "rigs" / "can" / "cia402_servo.eds"
+RIG_FILE = ROOT / "rigs" / "wind_tunnel_8w.yaml"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -20,7 +22,8 @@ class Channel:
 
 @dataclasses.dataclass(frozen=True)
 class StandInBus:
-    """The attributes of ``wdpr_hil.config.bus.Bus`` the CiA 402 code reads."""
+    """The attributes of ``wdpr_hil.config.bus.Bus`` the CiA 402 code reads (defaults:
+    the IMAC bus's values in rigs/wind_tunnel_8w.yaml's ``can`` section)."""
 
     channels: tuple
     profile: str = "cia402"
@@ -62,16 +65,31 @@ def bus_1x8(**changes):
 
 @dataclasses.dataclass(frozen=True)
 class StandInRig:
-    """The rig fields the CiA 402 code reads (the values of rigs/wind_tunnel_8w.yaml)."""
+    """The rig fields the CiA 402 code reads, and the rotors' (N m, s, rad/s, kg m^2)."""
 
-    encoder_counts_per_rev: int = 2 ** 20
-    rated_torque_N_m: float = 1.27
-    peak_torque_N_m: float = 3.81
-    period_s: float = 0.001
-    max_speed_rad_s: float = 314.0
-    rotor_inertia_kg_m2: float = 7.0e-5
-    viscous_N_m_s: float = 0.005
-    coulomb_N_m: float = 0.01
+    encoder_counts_per_rev: int
+    rated_torque_N_m: float
+    peak_torque_N_m: float
+    period_s: float
+    max_speed_rad_s: float
+    rotor_inertia_kg_m2: float
+    viscous_N_m_s: float
+    coulomb_N_m: float
+
+    @classmethod
+    def from_rig_file(cls, path=RIG_FILE):
+        """The values of a rig file's ``drives`` and ``control`` sections (read as YAML:
+        no rig validation, no compiled kernels)."""
+        data = yaml.safe_load(Path(path).read_text())
+        d = data["drives"]
+        return cls(encoder_counts_per_rev=int(d["encoder_counts_per_rev"]),
+                   rated_torque_N_m=float(d["rated_torque_N_m"]),
+                   peak_torque_N_m=float(d["peak_torque_N_m"]),
+                   period_s=float(data["control"]["period_s"]),
+                   max_speed_rad_s=float(d["max_speed_rad_s"]),
+                   rotor_inertia_kg_m2=float(d["rotor_inertia_kg_m2"]),
+                   viscous_N_m_s=float(d["viscous_friction_N_m_s_per_rad"]),
+                   coulomb_N_m=float(d["coulomb_friction_N_m"]))
 
 
 class IndependentRotors:

@@ -29,7 +29,7 @@ from wdpr_hil.can.cia402.scaling import Cia402Scaling, interpolation_period
 from wdpr_hil.errors import RigLinkError
 
 S = ps.PowerState
-RIG = StandInRig()
+RIG = StandInRig.from_rig_file()  # the shipped rig's drives and period
 HOLD = np.full(8, 0.1)  # N m, a holding torque
 
 
@@ -63,18 +63,23 @@ SCALING = Cia402Scaling.for_rig(RIG)
 
 
 def test_scaling_comes_from_the_rig_file():
-    assert SCALING.rated_torque_mN_m == 1270 and SCALING.counts_per_rev == 2 ** 20
-    np.testing.assert_array_equal(SCALING.torque_to_per_mille([1.27, -3.81, 0.0019]),
-                                  [1000, -3000, 1])  # 1.496 per mille rounds to 1
-    assert SCALING.rad_to_counts(2 * np.pi) == 2 ** 20
+    rated = RIG.rated_torque_N_m
+    assert SCALING.rated_torque_mN_m == round(1000 * rated)
+    assert SCALING.counts_per_rev == RIG.encoder_counts_per_rev
+    np.testing.assert_array_equal(
+        SCALING.torque_to_per_mille([rated, -2.5 * rated, 0.0014 * rated]),
+        [1000, -2500, 1])  # 1.4 per mille rounds to 1
+    assert SCALING.rad_to_counts(2 * np.pi) == RIG.encoder_counts_per_rev
 
 
 def test_scaling_round_trips():
     rng = np.random.default_rng(1)
-    torque = rng.uniform(-3.81, 3.81, 1000)
+    peak = RIG.peak_torque_N_m
+    torque = rng.uniform(-peak, peak, 1000)
     back = SCALING.per_mille_to_torque(SCALING.torque_to_per_mille(torque))
     # rounding to whole per mille: within half of rated / 1000 (plus float noise)
-    np.testing.assert_allclose(back, torque, rtol=0, atol=0.5 * 1.27e-3 + 1e-12)
+    np.testing.assert_allclose(back, torque, rtol=0,
+                               atol=0.5e-3 * SCALING.rated_torque_N_m + 1e-12)
     pm = rng.integers(-3000, 3001, 1000)
     np.testing.assert_array_equal(SCALING.torque_to_per_mille(SCALING.per_mille_to_torque(pm)), pm)
     counts = rng.integers(-2 ** 31, 2 ** 31, 1000)
@@ -82,7 +87,7 @@ def test_scaling_round_trips():
     angle = rng.uniform(-100, 100, 1000)
     np.testing.assert_allclose(SCALING.counts_to_rad(SCALING.rad_to_counts(angle)), angle,
                                rtol=0, atol=0.5 * SCALING.rad_per_count + 1e-12)
-    speed = rng.uniform(-314, 314, 1000)
+    speed = rng.uniform(-RIG.max_speed_rad_s, RIG.max_speed_rad_s, 1000)
     velocity = SCALING.rad_s_to_velocity(speed)
     # one count per second is 6e-6 rad/s, far below the 0.1 rad/s criterion
     np.testing.assert_allclose(SCALING.velocity_to_rad_s(velocity), speed, rtol=0,
@@ -299,22 +304,25 @@ def test_configuration_and_enable_over_the_bus(layout):
             assert _value(d, od.TPDO1_COMMUNICATION, 2) == od.SYNCHRONOUS
             assert [_value(d, od.TPDO1_MAPPING, k) for k in range(3)] == [2, 0x60640020,
                                                                          0x606C0020]
-            assert _value(d, od.CYCLE_PERIOD) == 1000  # us
+            assert _value(d, od.CYCLE_PERIOD) == round(RIG.period_s * 1e6)  # us
             assert (_value(d, od.INTERPOLATION_PERIOD, 1),
-                    _value(d, od.INTERPOLATION_PERIOD, 2)) == (1, -3)
-            assert _value(d, od.MAX_TORQUE) == 3000   # 3.81 / 1.27 N m, per mille
+                    _value(d, od.INTERPOLATION_PERIOD, 2)) == interpolation_period(RIG.period_s)
+            assert _value(d, od.MAX_TORQUE) == round(1000 * RIG.peak_torque_N_m
+                                                     / RIG.rated_torque_N_m)  # per mille
             assert _value(d, od.MODES_OF_OPERATION_DISPLAY) == od.MODE_CST
-            assert _value(d, od.PRODUCER_HEARTBEAT) == 50  # ms
-            # lock-step: the consumer time is lockstep_command_timeout_s, 3 s
-            assert _value(d, od.CONSUMER_HEARTBEAT, 1) == host_id << 16 | 3000
+            assert _value(d, od.PRODUCER_HEARTBEAT) == round(1000 * bus_config.heartbeat_period_s)
+            # lock-step: the consumer time is at least lockstep_command_timeout_s
+            limit_ms = round(1000 * max(3 * bus_config.heartbeat_period_s,
+                                        bus_config.lockstep_command_timeout_s))
+            assert _value(d, od.CONSUMER_HEARTBEAT, 1) == host_id << 16 | limit_ms
             assert d.node.nmt.state == "PRE-OPERATIONAL"
             assert d.state == S.SWITCH_ON_DISABLED
         fb = s.link.enable(HOLD)
         assert all(d.node.nmt.state == "OPERATIONAL" for d in s.drives.drives)
         assert s.drives.states() == [S.OPERATION_ENABLED] * 8
         # the first period ran with the holding torque (quantized to per mille)
-        np.testing.assert_array_equal(s.mechanism.torques[0],
-                                      SCALING.per_mille_to_torque(SCALING.torque_to_per_mille(HOLD)))
+        held = SCALING.per_mille_to_torque(SCALING.torque_to_per_mille(HOLD))
+        np.testing.assert_array_equal(s.mechanism.torques[0], held)
         np.testing.assert_array_equal(fb.position_counts, s.mechanism.counts)
         s.link.disable()
         assert s.drives.states() == [S.SWITCH_ON_DISABLED] * 8
@@ -406,9 +414,12 @@ def test_a_drive_that_refuses_cst_is_named():
 
 
 def test_a_drive_with_another_rated_torque_is_named():
-    with session(bus_4x2(), link_rig=dataclasses.replace(RIG, rated_torque_N_m=1.3)) as s:
-        with pytest.raises(RigLinkError, match="node 1 .* 0x6076 is 1270 mN m, the rig file's "
-                                               "1300 mN m"):
+    other = dataclasses.replace(RIG, rated_torque_N_m=RIG.rated_torque_N_m + 0.03)
+    with session(bus_4x2(), link_rig=other) as s:
+        with pytest.raises(RigLinkError, match=f"node 1 .* 0x6076 is "
+                                               f"{round(1000 * RIG.rated_torque_N_m)} mN m, the "
+                                               f"rig file's {round(1000 * other.rated_torque_N_m)}"
+                                               " mN m"):
             s.link.connect()
 
 
@@ -493,7 +504,8 @@ def test_a_drive_in_fault_refuses_enable_until_a_fault_reset():
 
 def test_an_over_speed_emcy_from_one_drive_disables_all_and_stops():
     torques = HOLD.copy()
-    torques[3] = 3.0  # N m on drive 4 alone: past 314 rad/s within about 10 ms
+    # most of the peak torque on drive 4 alone: past the top speed within some 10 ms
+    torques[3] = 0.8 * RIG.peak_torque_N_m
     with session(bus_4x2()) as s:
         s.link.connect()
         s.link.enable(HOLD)
@@ -558,3 +570,15 @@ def test_the_profile_loads_no_drake_system():
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                          text=True, cwd=EDS.parents[2]).stdout
     assert out.strip() == "False"
+
+
+def test_the_link_connects_again_after_a_run():
+    """A second session on the same link and drives: configure, enable, run, disable."""
+    with session(bus_4x2()) as s:
+        for _ in range(2):
+            s.link.connect()
+            s.link.enable(HOLD)
+            for k in range(5):
+                assert s.link.step(k * RIG.period_s, HOLD) is not None
+            s.link.disable()
+            _all_disabled(s)

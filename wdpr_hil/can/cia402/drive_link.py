@@ -215,8 +215,10 @@ class CanopenDriveLink:
         device, refuses an object, reports another rated torque or encoder resolution
         than the rig file, or does not show mode 10 in 0x6061 after 0x6060 = 10.
         """
+        self._go_library()  # (after a run or a failed enable: the library reads again)
         for network in self.networks:
-            network.connect()
+            if network.notifier is None:
+                network.connect()  # canopen's notifier thread on the bus given
             network.nmt.send_command(0x80)  # all nodes: enter Pre-operational
         for drive in self.drives:
             for _attempt in range(max(1, int(timeout_s / drive.node.sdo.RESPONSE_TIMEOUT))):

@@ -112,6 +112,7 @@ class EmulatedDrive:
                 od.TORQUE_ACTUAL: self.torque_actual_pm,
                 od.ERROR_REGISTER: self.error_register, od.ERROR_CODE: self.error_code}
 
+    # (canopen calls these with keywords: ``od`` is the ODVariable there, not the module)
     def _read(self, index, subindex, od):
         if index in _LIVE:
             with self.owner.lock:
