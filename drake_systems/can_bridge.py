@@ -17,8 +17,14 @@ class CanBridge(LeafSystem):
 
     Once per control period, half a period after the controller's sample (so
     the command of sample k is the one the controller has just computed), the
-    bridge hands the torque command to its :class:`wdpr_hil.can.host_link.HostLink`,
-    which sends it and collects the rig's feedback of that period.  The pose
+    bridge hands the torque command to its link, which sends it and collects the
+    rig's feedback of that period: :class:`wdpr_hil.can.host_link.HostLink` on the
+    IMAC-style protocol, or :class:`wdpr_hil.can.cia402.drive_link.CanopenDriveLink`
+    on CiA 402 drives (the same methods, the same :class:`RigFeedback`; over CiA 402
+    the rig's state, fault and error counters of ``link_status`` stay at ENABLED and 0,
+    since the link stops the run itself on an EMCY or a node that leaves Operational,
+    and the applied torques are the commanded ones as the drives got them, rounded to
+    per mille: TPDO1 carries no torque actual).  The pose
     is estimated from the 8 encoder counts by forward kinematics (least
     squares, warm-started from the last pose, wire stretch compensated with
     the commanded tensions) and the pose rate from the wire-length rates.  A
@@ -47,7 +53,7 @@ class CanBridge(LeafSystem):
     Parameters
     ----------
     rig : wdpr_hil.config.rig.Rig
-    link : wdpr_hil.can.host_link.HostLink, connected (drives enabled)
+    link : HostLink or CanopenDriveLink, connected
     estimator : wdpr_hil.model.pose_estimation.EncoderPoseEstimator
     first_feedback : RigFeedback received before the drives were enabled (at rest)
     initial_pose : (6,) pose the first estimate starts from, m and rad

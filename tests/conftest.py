@@ -47,10 +47,12 @@ COLLECT_SOCKETCAN_ENV = "WDPR_COLLECT_SOCKETCAN"
 
 
 def _socketcan_collected():
-    """True where this kernel has vcan0, or where COLLECT_SOCKETCAN_ENV asks for it."""
+    """True where this kernel has vcan0 (and vcan1..vcan3 for the CiA 402 bus of the
+    shared HIL body), or where COLLECT_SOCKETCAN_ENV asks for it."""
     from wdpr_hil.testing.uml_vcan import host_has_vcan
-    from hil_support import VCAN_CHANNEL
-    return os.environ.get(COLLECT_SOCKETCAN_ENV) == "1" or host_has_vcan(VCAN_CHANNEL)
+    from hil_support import socketcan_channels
+    return os.environ.get(COLLECT_SOCKETCAN_ENV) == "1" or all(
+        host_has_vcan(channel) for channel in socketcan_channels())
 
 
 def _hil_transports():
@@ -62,6 +64,9 @@ def _hil_transports():
 def pytest_generate_tests(metafunc):
     if "hil_transport" in metafunc.fixturenames:
         metafunc.parametrize("hil_transport", _hil_transports(), scope="module")
+    if "hil_bus" in metafunc.fixturenames:   # the shared HIL body: both profiles
+        from hil_support import PITCH_BUSES
+        metafunc.parametrize("hil_bus", PITCH_BUSES, scope="module")
 
 
 def _socketcan_only_modules():

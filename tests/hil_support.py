@@ -4,7 +4,9 @@
 ``socketcan``  a real kernel vcan (the host's, or user-mode-linux's in CI); the
                emulator runs as its own process (``wdpr-hil emulate-rig``).
 
-Both give a :class:`RigHandle` that the test body uses the same way.
+Both give a :class:`RigHandle` that the test body uses the same way, for either profile
+of the rig file's bus: the IMAC-style rig on one channel, or the CiA 402 drives on one
+channel per channel of the bus file (``vcan0``, ``vcan1``, ... over SocketCAN).
 """
 
 import contextlib
@@ -13,6 +15,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 import uuid
 from pathlib import Path
 
@@ -28,6 +31,21 @@ from wdpr_hil.runs.rig_emulator import RigEmulator
 ROOT = Path(__file__).resolve().parents[1]
 GAINS = ROOT / "rigs" / "gains" / "designed_sampled.yaml"
 VCAN_CHANNEL = os.environ.get("WDPR_VCAN_CHANNEL", "vcan0")
+
+
+def vcan_channels(count):
+    """The SocketCAN channels of a bus of ``count`` channels: ``VCAN_CHANNEL`` for one,
+    else vcan0, vcan1, ... (the user-mode-linux guest brings up as many)."""
+    return [VCAN_CHANNEL] if count == 1 else [f"vcan{k}" for k in range(count)]
+
+
+def socketcan_channels():
+    """Every vcan the socketcan tests use: VCAN_CHANNEL and one per channel of the
+    shared HIL body's buses (cia402_4x2: vcan0..vcan3)."""
+    from wdpr_hil.config.bus import load_bus
+    most = max(len(load_bus(ROOT / "rigs" / "can" / f"{name}.yaml").channels)
+               for name in PITCH_BUSES)
+    return sorted({VCAN_CHANNEL, *vcan_channels(most)})
 
 
 class RigHandle:
@@ -93,10 +111,15 @@ class _ProcessRig(RigHandle):
 
 
 @contextlib.contextmanager
-def virtual_rig(rig_path, tmp_path, mode, period_s=None):
-    """The emulator in a thread on a fresh virtual channel."""
+def virtual_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=()):
+    """The emulator in a thread on a fresh virtual channel (per channel of a CiA 402
+    bus; ``drive_faults``: ``emulate-rig --inject-fault`` kinds of the drives there)."""
     import io
     rig = with_period(load_rig(rig_path), period_s)
+    if rig.bus.profile == "cia402":
+        with _virtual_cia402_drives(rig, tmp_path, mode, drive_faults) as handle:
+            yield handle
+        return
     channel = f"wdpr-{uuid.uuid4().hex[:8]}"
     bus = can.Bus(interface="virtual", channel=channel, fd=True, receive_own_messages=False)
     log_path = tmp_path / "rig_emulator.mcap"
@@ -116,17 +139,52 @@ def virtual_rig(rig_path, tmp_path, mode, period_s=None):
 
 
 @contextlib.contextmanager
-def socketcan_rig(rig_path, tmp_path, mode, period_s=None):
-    """``wdpr-hil emulate-rig`` as its own process on the vcan channel."""
+def _virtual_cia402_drives(rig, tmp_path, mode, drive_faults):
+    """The emulated CiA 402 drives and mechanism in a thread, one fresh virtual channel
+    per channel of the rig's bus."""
+    import io
+    from wdpr_hil.can.cia402.buses import open_buses
+    from wdpr_hil.runs.cia402_emulator import Cia402RigEmulator, DriveFaults
+    tag = uuid.uuid4().hex[:8]
+    channels = [f"wdpr-{tag}-{c.name}" for c in rig.bus.channels]
+    buses = open_buses("virtual", channels)
+    log_path = tmp_path / "rig_emulator.mcap"
+    stream = io.StringIO()
+    try:
+        with IncrementalRunLog(log_path, {"role": "rig emulator"}) as log:
+            emulator = Cia402RigEmulator(rig, home_tensions(rig, load_gains(GAINS)), buses,
+                                         mode, log, faults=DriveFaults.parse(drive_faults,
+                                                                             rig.bus),
+                                         stream=stream)
+            thread = threading.Thread(target=emulator.run,
+                                      kwargs={"once": True, "idle_exit_s": 600}, daemon=True)
+            thread.start()
+            handle = _ThreadRig(emulator, thread, ",".join(channels), log_path, stream)
+            try:
+                yield handle
+            finally:
+                handle.kill()
+    finally:
+        for bus in buses:
+            bus.shutdown()
+
+
+@contextlib.contextmanager
+def socketcan_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=()):
+    """``wdpr-hil emulate-rig`` as its own process on the vcan channel (on vcan0, vcan1,
+    ... for a CiA 402 bus of several channels)."""
     log_path = tmp_path / "rig_emulator.mcap"
     err_path = tmp_path / "rig_emulator.err"
+    channel = ",".join(vcan_channels(len(load_rig(rig_path).bus.channels)))
     cmd = [sys.executable, "-m", "wdpr_hil.cli.app", "emulate-rig", "--rig", str(rig_path),
            "--gains", str(GAINS), "--can-interface", "socketcan", "--can-channel",
-           VCAN_CHANNEL, "--mode", mode, "--log", str(log_path), "--once",
+           channel, "--mode", mode, "--log", str(log_path), "--once",
            "--idle-exit", "600"] + ([] if period_s is None else ["--period", repr(period_s)])
+    for kind in drive_faults:
+        cmd += ["--inject-fault", kind]
     with open(err_path, "w") as err:
         proc = subprocess.Popen(cmd, cwd=ROOT, stdout=err, stderr=subprocess.STDOUT)
-    handle = _ProcessRig(proc, VCAN_CHANNEL, log_path, err_path)
+    handle = _ProcessRig(proc, channel, log_path, err_path)
     try:
         yield handle
     finally:
@@ -140,18 +198,23 @@ def socketcan_rig(rig_path, tmp_path, mode, period_s=None):
 RIG_FACTORIES = {"virtual": virtual_rig, "socketcan": socketcan_rig}
 
 
-def rig_file_variant(tmp_path, **sections):
+def rig_file_variant(tmp_path, bus_name=None, **sections):
     """A copy of the shipped rig file in ``tmp_path`` with fields changed, e.g.
-    ``sensor={"latency_periods": 1}``.  ``bus={...}`` (or ``can={...}``, the name of the
-    section before bus files) changes fields of its bus: a copy of the rig's bus file is
-    written beside it (its DBC path absolute) and named by the rig file's ``bus:``."""
+    ``sensor={"latency_periods": 1}``; ``bus_name`` (a bundled bus, e.g. ``cia402_4x2``)
+    names another bus than the rig file's.  ``bus={...}`` (or ``can={...}``, the name of
+    the section before bus files) changes fields of its bus: a copy of the bus file is
+    written beside it (its DBC or EDS path absolute) and named by the rig file's ``bus:``."""
     rig = ROOT / "rigs" / "wind_tunnel_8w.yaml"
     data = yaml.safe_load(rig.read_text())
+    if bus_name is not None:
+        data["bus"] = bus_name
     bus_changes = {**sections.pop("bus", {}), **sections.pop("can", {})}
     if bus_changes:
         bus_file = ROOT / "rigs" / "can" / f"{data['bus']}.yaml"
         bus = yaml.safe_load(bus_file.read_text())
-        bus["dbc"] = str((bus_file.parent / bus["dbc"]).resolve())
+        for key in ("dbc", "eds"):
+            if key in bus:
+                bus[key] = str((bus_file.parent / bus[key]).resolve())
         bus.update(bus_changes)
         (tmp_path / "bus_variant.yaml").write_text(yaml.safe_dump(bus, sort_keys=False))
         data["bus"] = "bus_variant.yaml"
@@ -160,3 +223,95 @@ def rig_file_variant(tmp_path, **sections):
     path = tmp_path / "rig_variant.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
+
+
+# ---------------------------------------------------------------------------------
+# The 10-s lock-step pitch test of each transport and profile, run once a session
+# ---------------------------------------------------------------------------------
+PITCH = ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"
+# The buses the shared HIL body runs the pitch test over: both profiles.
+PITCH_BUSES = ("imac_fd", "cia402_4x2")
+HIL_CONNECT_TIMEOUT_S = 60.0  # the emulator process imports Drake first (slow in UML)
+# Lock-step wait for a peer's frames in the runs that must lose none, s.  The one-CPU
+# user-mode-linux guest sometimes leaves a process unscheduled for 0.15-0.3 s (measured),
+# and so does a loaded 2-core host a thread of the in-process virtual bus; longer than the
+# bus files' 0.2-s lock-step wait.
+LOCKSTEP_WAIT_S = 2.0
+CANDUMP_PROBE_ID = 0x7FF   # no profile uses it: marks that candump is listening
+_PITCH_RUNS = {}
+
+
+def candump_captures_cia402(transport, bus_name):
+    """Whether the shared pitch run of ``transport`` over ``bus_name`` is captured with
+    ``candump -L any`` (the one CiA 402 run over SocketCAN, see test_hil_capture.py)."""
+    return transport == "socketcan" and bus_name.startswith("cia402")
+
+
+@contextlib.contextmanager
+def candump_any(path, channels):
+    """``candump -L any`` writing to ``path`` while the block runs; it starts once a
+    probe frame sent on each of ``channels`` shows in the capture."""
+    out = open(path, "w")
+    dump = subprocess.Popen(["candump", "-L", "any"], stdout=out)
+    probes = [can.Bus(interface="socketcan", channel=c) for c in channels]
+    try:
+        deadline = time.monotonic() + 10
+        while not all(f"{c} {CANDUMP_PROBE_ID:03X}#" in path.read_text() for c in channels):
+            assert time.monotonic() < deadline, "candump did not start capturing"
+            for bus in probes:
+                bus.send(can.Message(arbitration_id=CANDUMP_PROBE_ID, data=b"\x00",
+                                     is_extended_id=False))
+            time.sleep(0.05)
+        for bus in probes:
+            bus.shutdown()
+        probes = []
+        yield path
+        time.sleep(0.2)   # the last frames of the run
+    finally:
+        for bus in probes:
+            bus.shutdown()
+        dump.send_signal(signal.SIGINT)
+        dump.wait(timeout=10)
+        out.close()
+
+
+def shared_pitch_run(transport, bus_name, tmp_path_factory):
+    """The 10-s pitch test, lock-step, through the CLI as a lab engineer runs it, over
+    ``transport`` and the bundled bus ``bus_name`` (its lock-step wait LOCKSTEP_WAIT_S);
+    run once a session, shared by every test that reads it.
+
+    Returns
+    -------
+    (out, rig_log_path, emulator_output, capture)
+        The run's output folder, the emulator's log, what the emulator printed, and the
+        ``candump -L any`` capture of the run (None unless
+        :func:`candump_captures_cia402`).
+    """
+    key = (transport, bus_name)
+    if key in _PITCH_RUNS:
+        return _PITCH_RUNS[key]
+    from wdpr_hil.cli import app as cli
+    out = tmp_path_factory.mktemp(f"hil_pitch_{transport}_{bus_name}")
+    rig_path = rig_file_variant(out, bus_name=bus_name,
+                                bus={"lockstep_timeout_s": LOCKSTEP_WAIT_S})
+    table = out / "jacobian_table.npz"
+    assert cli.main(["tables", "build", "--rig", str(rig_path), "--trajectory", str(PITCH),
+                     "--out", str(table)]) == 0
+    capture = None
+    with contextlib.ExitStack() as stack:
+        if candump_captures_cia402(transport, bus_name):
+            channels = vcan_channels(len(load_rig(rig_path).bus.channels))
+            capture = stack.enter_context(candump_any(out / "pitch_run.candump.log", channels))
+        with RIG_FACTORIES[transport](rig_path, out, "lockstep") as rig_handle:
+            code = cli.main(["pitch-test", "--target", "hil", "--mode", "lockstep", "--rig",
+                             str(rig_path), "--jacobian-table", str(table),
+                             "--can-interface", rig_handle.interface,
+                             "--can-channel", rig_handle.channel,
+                             "--connect-timeout", str(HIL_CONNECT_TIMEOUT_S), "--out",
+                             str(out), "--quiet"])
+            # (the emulator ends by itself once the harness has closed its link)
+            rig_handle.wait(30.0)
+    emulator_output = rig_handle.output()
+    assert code == 0, emulator_output
+    _PITCH_RUNS[key] = (out, rig_handle.log_path, emulator_output, capture)
+    return _PITCH_RUNS[key]

@@ -353,17 +353,39 @@ def test_can_channel_count_mismatch_exits_2_naming_the_option(tmp_path, capsys):
     assert not out.exists() and not (tmp_path / "e.mcap").exists()
 
 
-def test_a_cia402_bus_is_not_yet_supported_over_can(tmp_path, capsys):
+def test_options_of_one_profile_are_refused_on_the_other(tmp_path, capsys):
+    """A cia402 bus runs over CAN (tests/test_hil.py); what only one profile has is
+    refused with exit 2 naming the option, before anything is built, opened or sent."""
     bus = str(bus_path("cia402_4x2", tmp_path))
-    channels = ",".join(f"vcan{k}" for k in range(4))
-    assert cli.main(["emulate-rig", "--bus", bus, "--can-interface", "virtual",
-                     "--can-channel", channels, "--log", str(tmp_path / "e.mcap")]) == 2
-    assert "emulate-rig: the cia402 profile" in capsys.readouterr().err
+    channels = ",".join(uuid.uuid4().hex for _ in range(4))
+    log = tmp_path / "e.mcap"
+    emulate = ["emulate-rig", "--can-interface", "virtual", "--log", str(log)]
+    cases = [
+        (emulate + ["--bus", bus, "--can-channel", channels, "--serve-remote", "127.0.0.1:0"],
+         "--serve-remote: one python-can-remote server serves one channel"),
+        (emulate + ["--bus", bus, "--can-channel", channels, "--inject-fault", "over-speed=9@1"],
+         "--inject-fault 'over-speed=9@1': expected drive-fault=NODE or over-speed=NODE@T"),
+        (emulate + ["--can-channel", "x", "--inject-fault", "drive-fault=1"],
+         "--inject-fault: the emulator's own faults are of a cia402 bus"),
+    ]
     out = tmp_path / "out"
-    assert cli.main(["pitch-test", "--target", "hil", "--bus", bus, "--can-interface",
-                     "virtual", "--can-channel", channels, "--out", str(out), "--quiet"]) == 2
-    assert "not yet supported" in capsys.readouterr().err
-    assert not out.exists() and not (tmp_path / "e.mcap").exists()
+    pitch = ["pitch-test", "--target", "hil", "--can-interface", "virtual", "--out", str(out),
+             "--quiet"]
+    cases += [
+        (pitch + ["--bus", bus, "--can-channel", channels, "--inject-fault", "drop=0.1"],
+         "--inject-fault 'drop=0.1' on a CiA 402 bus: expected one of stop-heartbeat@T"),
+        (pitch + ["--bus", bus, "--can-channel", channels, "--inject-fault", "nmt-stop=12@1"],
+         "nmt-stop=NODE@T (NODE one of [1, 2, 3, 4, 5, 6, 7, 8])"),
+        (pitch + ["--can-channel", "x", "--no-fault-reset"],
+         "--no-fault-reset: a cia402 bus only"),
+        (pitch + ["--can-channel", "x", "--inject-fault", "stop-sync@1"],
+         "--inject-fault 'stop-sync@1': expected drop=F or one of"),
+    ]
+    for argv, message in cases:
+        assert cli.main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert message in err, (argv, err)
+    assert not out.exists() and not log.exists()
 
 
 def test_a_bad_bus_option_exits_2_naming_the_bundled_buses(capsys):

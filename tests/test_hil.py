@@ -1,10 +1,15 @@
-"""HIL over CAN: the harness against the rig emulator, one test body per transport.
+"""HIL over CAN: the harness against the rig emulator, one test body per transport and
+bus profile.
 
 Every test here runs once per transport of ``hil_transport`` (see conftest):
 python-can's ``virtual`` bus with the emulator in a thread always, and a
 real SocketCAN ``vcan0`` with the emulator as its own process wherever a
 kernel vcan exists (natively, or inside user-mode-linux: see
-``test_socketcan_in_uml.py``, which runs this module there in CI).
+``test_socketcan_in_uml.py``, which runs this module there in CI).  The pitch-test
+tests run once per bus of ``hil_bus`` too: the IMAC-style rig (``imac_fd``, one
+channel) and eight CiA 402 drives on 4 channels of 2 (``cia402_4x2``: over SocketCAN
+on vcan0..vcan3).  The IMAC-style faults are tested here; the CiA 402 faults in
+``test_hil_cia402_faults.py``.
 """
 
 import json
@@ -19,7 +24,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from hil_support import RIG_FACTORIES, ROOT, rig_file_variant
+from hil_support import (HIL_CONNECT_TIMEOUT_S, LOCKSTEP_WAIT_S, RIG_FACTORIES, ROOT,
+                         shared_pitch_run)
 from wdpr_hil.cli import app as cli
 from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
 from drake_systems.simulation_diagram import home_tensions
@@ -38,8 +44,7 @@ RIG = ROOT / "rigs" / "wind_tunnel_8w.yaml"
 GAINS = ROOT / "rigs" / "gains" / "designed_sampled.yaml"
 PITCH = ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"
 ACCEPTANCE = ROOT / "rigs" / "acceptance" / "paper_section6.yaml"
-CONNECT_TIMEOUT_S = 60.0  # the emulator process imports Drake first (slow in UML)
-LOCKSTEP_WAIT_S = 2.0     # lock-step wait for a peer's frame in the run that must lose none
+CONNECT_TIMEOUT_S = HIL_CONNECT_TIMEOUT_S  # the emulator process imports Drake first
 
 
 def _groups(path):
@@ -83,36 +88,37 @@ def sim_pitch_run(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def hil_pitch_run_dir(hil_transport, tmp_path_factory):
-    """The 10-s pitch test, lock-step, through the CLI as a lab engineer runs it:
+def hil_pitch_run_dir(hil_transport, hil_bus, tmp_path_factory):
+    """The 10-s pitch test, lock-step, through the CLI as a lab engineer runs it, over
+    the bus ``hil_bus`` (hil_support.shared_pitch_run; its lock-step wait
+    LOCKSTEP_WAIT_S, so that lock-step loses no frame on a loaded machine):
     (its output folder, the emulator's log path, the emulator's output)."""
-    out = tmp_path_factory.mktemp(f"hil_pitch_{hil_transport}")
-    # The test asserts that lock-step loses no frame.  The one-CPU user-mode-linux guest
-    # sometimes leaves a process unscheduled for 0.15-0.3 s (measured), longer than the
-    # rig file's 0.2-s lock-step wait; the rig file of this run waits up to 2 s.
-    rig_path = rig_file_variant(out, can={"lockstep_timeout_s": LOCKSTEP_WAIT_S})
-    table = out / "jacobian_table.npz"
-    assert cli.main(["tables", "build", "--rig", str(rig_path), "--trajectory", str(PITCH),
-                     "--out", str(table)]) == 0
-    with RIG_FACTORIES[hil_transport](rig_path, out, "lockstep") as rig_handle:
-        code = cli.main(["pitch-test", "--target", "hil", "--mode", "lockstep", "--rig",
-                         str(rig_path), "--jacobian-table", str(table),
-                         "--can-interface", rig_handle.interface,
-                         "--can-channel", rig_handle.channel,
-                         "--connect-timeout", str(CONNECT_TIMEOUT_S), "--out", str(out),
-                         "--quiet"])
-    emulator_output = rig_handle.output()
-    assert code == 0, emulator_output
-    return out, rig_handle.log_path, emulator_output
+    return shared_pitch_run(hil_transport, hil_bus, tmp_path_factory)[:3]
+
+
+def _read_pitch_run(run_dir):
+    out, rig_log_path, emulator_output = run_dir[:3]
+    return (json.loads((out / "summary.json").read_text()), _groups(out / "run.mcap"),
+            _groups(rig_log_path), emulator_output)
 
 
 @pytest.fixture(scope="module")
 def hil_pitch_run(hil_pitch_run_dir):
     """That run read back: (summary, its log's groups, the emulator log's groups, the
     emulator's output)."""
-    out, rig_log_path, emulator_output = hil_pitch_run_dir
-    return (json.loads((out / "summary.json").read_text()), _groups(out / "run.mcap"),
-            _groups(rig_log_path), emulator_output)
+    return _read_pitch_run(hil_pitch_run_dir)
+
+
+@pytest.fixture(scope="module")
+def imac_pitch_run(hil_transport, tmp_path_factory):
+    """The pitch run over the IMAC-style bus (imac_fd) of this transport, read back."""
+    return _read_pitch_run(shared_pitch_run(hil_transport, "imac_fd", tmp_path_factory))
+
+
+@pytest.fixture(scope="module")
+def cia402_pitch_run(hil_transport, tmp_path_factory):
+    """The pitch run over the CiA 402 bus (cia402_4x2) of this transport, read back."""
+    return _read_pitch_run(shared_pitch_run(hil_transport, "cia402_4x2", tmp_path_factory))
 
 
 def test_hil_pitch_test_meets_the_simulation_criteria(hil_pitch_run, sim_pitch_run):
@@ -148,9 +154,11 @@ def _means_over(values, n):
     return (total[n:] - total[:-n]) / n
 
 
-def test_hil_motor1_velocity_error_follows_the_simulation(hil_pitch_run, sim_pitch_run):
+def test_hil_motor1_velocity_error_follows_the_simulation(imac_pitch_run, sim_pitch_run):
     """Motor #1's speed error (the drive's speed minus the rigid-model speed of the
-    desired motion, the criterion's signal), HIL lock-step against the simulation.
+    desired motion, the criterion's signal), HIL lock-step over the IMAC-style bus
+    against the simulation (the CiA 402 bus's torques in per mille add a disturbance
+    of their own: ``test_cia402_criteria_within_bounds_of_the_imac_profile``).
 
     The reversal spikes are left out of the comparison (REVERSAL_EXCLUSION_S either
     side).  At each reversal motor #1 stops and the drive's Coulomb friction (0.01 N m)
@@ -173,7 +181,7 @@ def test_hil_motor1_velocity_error_follows_the_simulation(hil_pitch_run, sim_pit
     (asserted a fifth of the 0.1-rad/s limit, which covers the worst-case rounding
     above), correlation 0.98.
     """
-    summary, hil_log, _, _ = hil_pitch_run
+    summary, hil_log, _, _ = imac_pitch_run
     sim_summary, sim_log = sim_pitch_run
     error, theory = "/motor/velocity_error", "/motor/velocity_theoretical"
     t = sim_log[error].times_s
@@ -217,12 +225,63 @@ def test_hil_motor1_velocity_error_follows_the_simulation(hil_pitch_run, sim_pit
     assert 2 * q / n + bus / 2 < 0.5 * DIFFERENCE_LIMIT_FRACTION * limit, (q, bus)
 
 
+# |CiA 402 - IMAC| of the pose and torque criteria, fraction of each criterion's limit.
+CIA402_CRITERIA_FRACTION = 0.1
+
+
+def test_cia402_criteria_within_bounds_of_the_imac_profile(imac_pitch_run, cia402_pitch_run):
+    """The pitch test over the CiA 402 bus against the same test over the IMAC-style bus
+    (same transport, rig, gains, controller and lock-step timing).
+
+    On the bus the two differ only in resolution.  The IMAC-style DBC carries torques at
+    0.2 mN m and speeds at 0.01 rad/s; CiA 402 carries speeds in counts/s (6.0e-6 rad/s:
+    the drive's count-difference speed crosses exactly) and torques in per mille of the
+    rated torque, D = 1.27 mN m.  So the CiA 402 run has one disturbance of its own:
+    each motor's torque is rounded, by up to D / 2.
+
+    Motor #1's speed: a rounding step of D / 2 on a motor that its wire ties to the
+    platform, a torsion spring k = EA mu^2 / (L + l_drum), starts a speed swing of at most
+    (D / 2) / (J w), w = sqrt(k / J) its natural frequency (J the rotor inertia; the
+    platform hardly moves at w).  For motor #1 at home that is 0.047 rad/s (w = 195
+    rad/s); the CiA 402 run's largest motor #1 speed error may exceed the IMAC run's by
+    that much (measured: 0.046 against 0.032 rad/s, the excess 0.013 away from any
+    reversal, where the rounding's steps excite the motor's wire resonance).
+
+    The pose and torque criteria: the rounding is a force of at most D / (2 mu) = 0.08 N
+    on a wire (a third of a percent of the 5-60 N the controller commands), which the
+    platform averages over its eight wires, so the pose errors may differ by a tenth of
+    their limits at most (measured: pitch 0.0050 against 0.0048 deg, position 1.27e-5
+    against 1.30e-5 m, roll/yaw 7.0e-4 against 4.1e-4 deg, |torque| max 0.338 against
+    0.318 N m: at most 4 % of a limit).
+    """
+    from wdpr_hil.model.kinematics import wire_geometry
+    imac, cia402 = _criteria(imac_pitch_run[0]), _criteria(cia402_pitch_run[0])
+    assert imac.keys() == cia402.keys()
+    assert all(c["pass"] for c in cia402.values()), cia402
+    rig = load_rig(RIG)
+    lengths, _, _ = wire_geometry(rig.p_PA, rig.p_WB, rig.home_pose)
+    spring = rig.wire_EA_N / (lengths[0] + rig.wire_extra_length_m) * rig.mu ** 2  # N m/rad
+    omega = math.sqrt(spring / rig.M0)                                               # rad/s
+    swing = 0.5 * rig.rated_torque_N_m / 1000 / (rig.M0 * omega)                     # rad/s
+    assert 0.04 < swing < 0.05, swing   # (the figure the docstring derives)
+    motor1 = "motor #1 velocity error max (rad/s)"
+    assert cia402[motor1]["value"] <= imac[motor1]["value"] + swing, \
+        (cia402[motor1]["value"], imac[motor1]["value"], swing)
+    for name in ("pitch error max (deg)", "roll and yaw error max (deg)",
+                 "position error max (m)", "|torque| max (N m), rated"):
+        difference = abs(cia402[name]["value"] - imac[name]["value"])
+        assert difference <= CIA402_CRITERIA_FRACTION * cia402[name]["limit"], \
+            (name, cia402[name]["value"], imac[name]["value"])
+
+
 def rig_pose_on_harness_clock(rig_log, times):
     """The emulator's true pose (n, 6) at harness run times ``times`` (s).
 
     The harness's t = 0 is the emulator's first ENABLED period (the enable
     command holds the platform at home for that period; the braked periods
-    before it do not move the mechanism).
+    before it do not move the mechanism).  On a CiA 402 bus ``/rig/status``'s
+    state is ENABLED in the periods with every drive in Operation enabled: the
+    first of them is the SYNC that ends the link's enable, with the holding torque.
     """
     status = rig_log["/rig/status"]
     pose = rig_log["/rig/pose"]
@@ -273,7 +332,7 @@ def test_hil_pose_estimate_matches_the_true_pose(hil_pitch_run):
     assert np.max(residual) < 1e-5
 
 
-def test_hil_summary_has_bus_statistics(hil_pitch_run):
+def test_hil_summary_has_bus_statistics(hil_pitch_run, hil_bus):
     summary, _, _, _ = hil_pitch_run
     bus = summary["bus"]
     periods = round(summary["duration_s"] / summary["control_period_s"])
@@ -281,11 +340,22 @@ def test_hil_summary_has_bus_statistics(hil_pitch_run):
                 "bad_checksum", "deadline_misses", "period_jitter_median_s",
                 "period_jitter_p99_s", "period_jitter_max_s", "round_trip_median_s"):
         assert key in bus, key
-    assert bus["frames_sent"] >= periods  # one FD command frame a period, plus heartbeats
-    assert bus["frames_received"] >= 2 * periods  # two FD feedback frames a period
     assert bus["feedback_lost"] == 0 and bus["bad_checksum"] == 0
-    assert bus["rig_commands_lost"] == 0 and bus["rig_checksum_errors"] == 0
-    assert bus["mode"] == "lockstep"
+    assert bus["mode"] == "lockstep" and bus["bus_name"] == hil_bus
+    if bus["profile"] == "imac":
+        assert bus["frames_sent"] >= periods  # one FD command frame a period, + heartbeats
+        assert bus["frames_received"] >= 2 * periods  # two FD feedback frames a period
+        assert bus["rig_commands_lost"] == 0 and bus["rig_checksum_errors"] == 0
+        return
+    # CiA 402, 4 channels of 2: each period 8 RPDOs and 4 SYNCs out, 8 TPDOs back (the
+    # heartbeats are canopen's, not counted); the harness's own check at the end found
+    # every drive disabled, and no drive sent an EMCY
+    assert bus["frames_sent"] >= 12 * periods
+    assert bus["feedback_received"] >= periods and bus["frames_received"] >= 8 * periods
+    assert bus["feedback_late"] == 0
+    assert bus["drives_disabled"] == "all 8 disabled: SWITCH_ON_DISABLED"
+    assert bus["emcy"] == []
+    assert len(bus["bus_load_per_channel"]) == 4 and bus["bus_load"] < 0.8
 
 
 def test_hil_report_shows_the_bus(hil_pitch_run_dir, hil_pitch_run):

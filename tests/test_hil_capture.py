@@ -1,18 +1,22 @@
-"""A candump capture of a HIL run decodes completely with the DBC (SocketCAN only).
+"""candump captures of HIL runs (SocketCAN only): an IMAC-style run decodes completely
+with the DBC; the CiA 402 pitch test's frames come once per period on each channel.
 
 Collected where the kernel has a vcan (natively, or inside user-mode-linux through
 ``test_socketcan_in_uml.py``), since candump listens on a real interface.
 """
 
+import json
 import signal
 import subprocess
 import time
-from collections import Counter
+from collections import Counter, defaultdict
 
 import can
 import pytest
 
-from hil_support import ROOT, VCAN_CHANNEL, socketcan_rig
+from hil_support import (CANDUMP_PROBE_ID, ROOT, VCAN_CHANNEL, shared_pitch_run,
+                         socketcan_rig, vcan_channels)
+from wdpr_hil.can.cia402 import objects as od
 from wdpr_hil.config.acceptance import load_acceptance
 from wdpr_hil.can.protocol import (CommandAssembler, FeedbackAssembler, Heartbeat,
                                    ImacProtocol, RigFeedback, TorqueCommand)
@@ -90,3 +94,59 @@ def test_candump_capture_of_a_hil_run_decodes_with_the_dbc(tmp_path):
     assert records[TorqueCommand.__name__] >= periods
     assert records[RigFeedback.__name__] >= periods
     assert records[Heartbeat.__name__] >= 2  # both ends keep their heartbeat going
+
+
+def test_candump_of_the_cia402_pitch_run_has_each_frame_once_per_period(tmp_path_factory):
+    """``candump -L any`` of the CiA 402 pitch test over vcan0..vcan3 (the run that
+    test_hil.py's socketcan cases read): on each channel, each period, one SYNC (0x080),
+    and each node's RPDO (0x200 + id) and TPDO (0x180 + id) once.
+
+    The link's periods on a channel: its RPDOs then its SYNC; the drives answer every
+    SYNC with their TPDOs, and in lock-step the harness waits for all of them before
+    the next period.  So between two SYNCs a channel carries its nodes' TPDOs (the
+    answer to the first) and then their RPDOs (the next period's), each once, for every
+    period from the enable's to the run's last; the disable sends two periods at once
+    at the end (RPDOs with controlword 0, then SYNC, twice), answered too.
+    """
+    out, _, _, capture = shared_pitch_run("socketcan", "cia402_4x2", tmp_path_factory)
+    summary = json.loads((out / "summary.json").read_text())
+    bus_stats = summary["bus"]
+    periods = bus_stats["periods"]
+    assert summary["stop_reason"] == "completed" and periods == 10_000
+    from wdpr_hil.config.rig import load_rig
+    bus = load_rig(out / "rig_variant.yaml").bus
+    channels = vcan_channels(len(bus.channels))
+    cyclic = defaultdict(list)   # channel -> ids of SYNC, TPDO1, RPDO1 frames in order
+    heartbeats = defaultdict(set)
+    host_frames = 0
+    for msg in can.CanutilsLogReader(capture):
+        if msg.arbitration_id == CANDUMP_PROBE_ID:
+            continue
+        assert msg.channel in channels, msg.channel
+        cob = msg.arbitration_id
+        if cob == od.SYNC_COB_ID or od.TPDO1_BASE < cob < od.RPDO1_BASE + 0x80:
+            cyclic[msg.channel].append(cob)
+            host_frames += cob == od.SYNC_COB_ID or cob > od.RPDO1_BASE
+        elif od.HEARTBEAT_BASE < cob < od.HEARTBEAT_BASE + 0x80:
+            heartbeats[msg.channel].add(cob - od.HEARTBEAT_BASE)
+    # the capture has every frame of the cyclic path the harness counted as sent
+    assert host_frames == bus_stats["frames_sent"]
+    # SYNCs: the enable's period, the run's, and the disable's two
+    syncs = periods + 3
+    for channel, labels in zip(channels, bus.channels):
+        frames = cyclic[channel]
+        nodes = labels.node_ids
+        tpdos = sorted(od.TPDO1_BASE + n for n in nodes)
+        rpdos = sorted(od.RPDO1_BASE + n for n in nodes)
+        at = [k for k, cob in enumerate(frames) if cob == od.SYNC_COB_ID]
+        assert len(at) == syncs, (channel, len(at), syncs)
+        assert sorted(frames[:at[0]]) == rpdos, channel   # the enable's RPDOs
+        for k in range(syncs - 2):   # the answer to SYNC k, then period k + 1's RPDOs
+            window = frames[at[k] + 1:at[k + 1]]
+            assert (sorted(window[:len(nodes)]) == tpdos
+                    and sorted(window[len(nodes):]) == rpdos), (channel, k, window)
+        # the disable's two periods at once, both answered
+        tail = [cob for cob in frames[at[-2] + 1:] if cob != od.SYNC_COB_ID]
+        assert sorted(tail) == sorted(rpdos + 2 * tpdos), (channel, tail)
+        # the host's heartbeat (node 127) and every drive's on their channel
+        assert heartbeats[channel] >= {127, *nodes}, (channel, heartbeats[channel])

@@ -2,7 +2,8 @@
 
 This machine's kernel has no CAN, so CI gets its vcan from user-mode-linux
 (``wdpr_hil.testing.uml_vcan``, installed by ``scripts/install.sh``): this test boots
-it, brings up ``vcan0`` (mtu 72) and runs every test marked ``socketcan`` there
+it, brings up ``vcan0`` (mtu 72; and vcan1..vcan3 for the CiA 402 bus of 4 channels,
+``hil_support.socketcan_channels``) and runs every test marked ``socketcan`` there
 (the shared HIL body of ``test_hil.py`` over python-can's ``socketcan``
 interface with the emulator as its own process, the candump capture, the
 paced run), and passes only if all of them pass.  Where the host kernel has
@@ -24,12 +25,12 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from conftest import COLLECT_SOCKETCAN_ENV
-from hil_support import ROOT, VCAN_CHANNEL
+from hil_support import ROOT, socketcan_channels
 from wdpr_hil.cli import app as cli
 from wdpr_hil.testing.uml_vcan import host_has_vcan, run_in_uml, running_inside_uml
 
 pytestmark = pytest.mark.skipif(
-    running_inside_uml() or host_has_vcan(VCAN_CHANNEL),
+    running_inside_uml() or all(host_has_vcan(c) for c in socketcan_channels()),
     reason="this kernel has vcan: the socketcan tests run natively here")
 
 
@@ -117,7 +118,7 @@ def test_socketcan_tests_pass_inside_user_mode_linux(tmp_path):
     command = [sys.executable, "-m", "pytest", "-q", "-rA", "-p", "no:cacheprovider",
                "-m", "socketcan", "--junitxml", str(report), *modules]
     result = run_in_uml(command, cwd=ROOT, env={"WDPR_SIM_PITCH_RUN": str(sim)},
-                        timeout_s=1200)
+                        timeout_s=1200, channels=socketcan_channels())
     print(result.output[-6000:])
     print(f"user-mode-linux: boot {result.boot_s:.1f} s, wall {result.wall_s:.1f} s")
     assert result.returncode == 0, result.output[-6000:]

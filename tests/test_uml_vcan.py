@@ -252,14 +252,15 @@ def test_kill_tree_ends_our_tree_and_nothing_else():
 
 
 def test_module_order_puts_dependencies_first():
-    """can before can-raw, can-dev before vcan (from modules.dep)."""
+    """can before can-raw and can-bcm, can-dev before vcan (from modules.dep)."""
     binary = uml_vcan.find_uml_binary()
     if binary is None:
         pytest.skip("linux.uml not installed")
     module_dir = uml_vcan.find_module_dir(uml_vcan._uml_version(binary))
     names = [uml_vcan._module_name(p) for p in uml_vcan.resolve_module_paths(module_dir)]
-    assert set(names) >= {"can", "can_raw", "vcan"}
+    assert set(names) >= {"can", "can_raw", "can_bcm", "vcan"}
     assert names.index("can") < names.index("can_raw")
+    assert names.index("can") < names.index("can_bcm")
     if "can_dev" in names:
         assert names.index("can_dev") < names.index("vcan")
 

@@ -1,5 +1,6 @@
 """``--bus`` and ``--can-channel``: the bus file of a command and the real channels it
-maps onto, and the profiles the HIL commands speak today.
+maps onto (``pitch-test --target hil`` and ``emulate-rig`` then speak the bus file's
+profile: :mod:`wdpr_hil.runs.hil_link`, :mod:`wdpr_hil.cli.emulate_rig`).
 
 ``--bus B`` takes a bundled bus name (``rigs/can/B.yaml``) or a path; without it the
 rig file's bus is used.  ``--can-channel`` takes one python-can channel per channel of
@@ -54,31 +55,3 @@ def can_channels(bus, text):
             f"{bus.name!r} ({bus.path}) has {len(bus.channels)} ({labels}): give one "
             "python-can channel per bus channel, comma-separated, in that order")
     return names
-
-
-def require_supported_profile(bus, command):
-    """Refuse a bus whose profile ``command`` cannot speak yet.
-
-    The one place that says which profiles the HIL commands (``pitch-test --target hil``,
-    ``emulate-rig``) support: today the IMAC-style protocol only.  The CiA 402 link and
-    emulated drives are built apart; when they are merged, this function is replaced
-    by the dispatch to them.
-
-    Parameters
-    ----------
-    bus : wdpr_hil.config.bus.Bus
-    command : str
-        The command, for the message (``"emulate-rig"``).
-
-    Raises
-    ------
-    ValueError
-        The profile is not supported (exit 2, before any frame is sent).
-    """
-    if bus.profile == "imac":
-        return
-    raise ValueError(
-        f"{command}: the {bus.profile} profile (bus {bus.name!r}, {bus.path}) is not yet "
-        "supported over CAN: the CiA 402 link and emulated drives are not part of this "
-        f"build; `wdpr-hil bus-load --bus {bus.name}` gives its bus load; use an imac bus "
-        "(e.g. --bus imac_fd) to run")

@@ -1,13 +1,14 @@
-"""``wdpr-hil emulate-rig``: the IMAC-style controller, drives and mechanism, emulated on
-a CAN bus (:mod:`wdpr_hil.runs.rig_emulator`)."""
+"""``wdpr-hil emulate-rig``: the rig's drives and mechanism, emulated on CAN as the bus
+file's profile speaks: the IMAC-style motion controller on one channel
+(:mod:`wdpr_hil.runs.rig_emulator`), or eight CiA 402 drives, each on the channel the bus
+file gives it (:mod:`wdpr_hil.runs.cia402_emulator`)."""
 
 import argparse
 
 from wdpr_hil import defaults
 from wdpr_hil.can.host_link import MODES, PACED
 from wdpr_hil.cli.arguments import input_file, nonnegative_int, positive_float
-from wdpr_hil.cli.bus_options import (add_bus_argument, can_channels,
-                                      require_supported_profile, rig_with_bus_option)
+from wdpr_hil.cli.bus_options import add_bus_argument, can_channels, rig_with_bus_option
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.config.rig import load_rig, with_period
 
@@ -62,18 +63,43 @@ def add_emulate_rig_arguments(parser):
                              "loopback address only (e.g. 127.0.0.1:54701, with "
                              "--can-interface virtual --can-channel NAME); the harness "
                              "connects with --can-interface remote --can-channel "
-                             "ws://HOST:PORT/")
+                             "ws://HOST:PORT/ (imac bus)")
+    parser.add_argument("--inject-fault", action="append", default=[], metavar="KIND",
+                        help="cia402 bus: a fault of the drives themselves (repeatable): "
+                             "drive-fault=NODE (in Fault from power-up), over-speed=NODE@T "
+                             "(its over-speed trips at T s after the drives were enabled)")
     parser.set_defaults(handler=emulate_rig_main)
 
 
 def emulate_rig_main(args):
     """Handler of ``wdpr-hil emulate-rig``."""
     rig = rig_with_bus_option(with_period(load_rig(args.rig), args.period), args)
-    require_supported_profile(rig.bus, "emulate-rig")
-    (channel,) = can_channels(rig.bus, args.can_channel)   # the imac profile: one channel
+    channels = can_channels(rig.bus, args.can_channel)  # one per channel of the bus file
+    if rig.bus.profile == "cia402":
+        return _emulate_cia402_drives(args, rig, channels)
+    if args.inject_fault:
+        raise ValueError("--inject-fault: the emulator's own faults are of a cia402 bus; an "
+                         "imac bus's faults are injected by the harness (pitch-test "
+                         "--inject-fault)")
+    (channel,) = channels   # the imac profile: one channel
     from wdpr_hil.runs.rig_emulator import run_emulator
     run_emulator(rig, load_gains(args.gains), args.can_interface, channel,
                  args.mode, args.log, args.wire_model or rig.wire_model, once=args.once,
                  idle_exit_s=args.idle_exit, realtime_priority=args.realtime_priority,
                  serve_remote=args.serve_remote)
+    return 0
+
+
+def _emulate_cia402_drives(args, rig, channels):
+    """The eight CiA 402 drives on the mechanism, on ``channels`` (one per bus channel)."""
+    from wdpr_hil.runs.cia402_emulator import DriveFaults, run_cia402_emulator
+    if args.serve_remote is not None:
+        raise ValueError("--serve-remote: one python-can-remote server serves one channel; "
+                         f"the cia402 bus {rig.bus.name!r} has {len(rig.bus.channels)} (use "
+                         "--can-interface socketcan or virtual)")
+    faults = DriveFaults.parse(args.inject_fault, rig.bus)
+    run_cia402_emulator(rig, load_gains(args.gains), args.can_interface, channels, args.mode,
+                        args.log, args.wire_model or rig.wire_model, once=args.once,
+                        idle_exit_s=args.idle_exit, realtime_priority=args.realtime_priority,
+                        faults=faults)
     return 0

@@ -11,8 +11,7 @@ from pathlib import Path
 from wdpr_hil.can.host_link import MODES, PACED
 from wdpr_hil.cli.arguments import (add_input_arguments, existing_path, input_file,
                                     nonnegative_int, positive_float)
-from wdpr_hil.cli.bus_options import (add_bus_argument, can_channels,
-                                      require_supported_profile, rig_with_bus_option)
+from wdpr_hil.cli.bus_options import add_bus_argument, can_channels, rig_with_bus_option
 from wdpr_hil.cli.check_trajectory import check_before_run
 from wdpr_hil.cli.exit_codes import EXIT_REPORT_FAILED
 from wdpr_hil.errors import JacobianTableError
@@ -65,11 +64,16 @@ def add_hil_arguments(parser):
                              "emulator in lock-step mode")
     parser.add_argument("--inject-fault", action="append", default=[],
                         metavar="KIND[@T]",
-                        help="HIL fault injection on the host side: drop=FRACTION, "
-                             "corrupt-checksum@T, stop-commands@T, unknown-frame@T, "
-                             "wrong-length@T, emergency-stop@T, encoder-slip@T (repeatable)")
+                        help="HIL fault injection on the host side (repeatable); imac bus: "
+                             "drop=FRACTION, corrupt-checksum@T, stop-commands@T, "
+                             "unknown-frame@T, wrong-length@T, emergency-stop@T, "
+                             "encoder-slip@T; cia402 bus: stop-heartbeat@T, stop-sync@T, "
+                             "nmt-stop=NODE@T")
     parser.add_argument("--fault-seed", type=nonnegative_int, default=0,
                         help="seed of the random frame drops")
+    parser.add_argument("--no-fault-reset", action="store_true",
+                        help="HIL, cia402 bus: refuse to start when a drive is in Fault "
+                             "(default: a fault reset before the enable)")
     parser.add_argument("--realtime-priority", type=nonnegative_int, default=0, metavar="N",
                         help="HIL: run the loop under SCHED_FIFO at priority N while the "
                              "drives are enabled (needs root or CAP_SYS_NICE; default 0: "
@@ -98,11 +102,11 @@ def software_versions():
 RUN_OPTIONS = ["target", "rig", "gains", "trajectory", "acceptance", "duration", "wire_model",
                "period", "jacobian_table", "campaign", "campaign_seed", "campaign_run",
                "can_interface", "can_channel", "bus", "mode", "inject_fault", "fault_seed",
-               "connect_timeout", "realtime_priority", "force"]
+               "no_fault_reset", "connect_timeout", "realtime_priority", "force"]
 
 
 HIL_OPTIONS = {"can_interface", "can_channel", "bus", "mode", "inject_fault", "fault_seed",
-               "connect_timeout", "realtime_priority", "force"}
+               "no_fault_reset", "connect_timeout", "realtime_priority", "force"}
 
 
 def reproducing_command(args, duration, target):
@@ -166,19 +170,30 @@ def plant_of_run(args, rig, target):
         "index": args.campaign_run, "parameters": parameters}
 
 
+def hil_fault_plan(args, rig):
+    """The host-side fault plan of ``--inject-fault`` for the bus's profile (ValueError,
+    exit 2, for a kind the profile does not have or an option it does not take)."""
+    from wdpr_hil.runs.hil_link import parse_fault_plan
+    if args.no_fault_reset and rig.bus.profile != "cia402":
+        raise ValueError("--no-fault-reset: a cia402 bus only (the IMAC-style rig's fault "
+                         "is cleared by the harness's connect)")
+    return parse_fault_plan(rig.bus, args.inject_fault, seed=args.fault_seed)
+
+
 def _run_hil(args, rig, gains, trajectory, duration, acceptance, table, progress, on_block):
     """The HIL run of ``pitch-test --target hil``: (RunResult, bus statistics)."""
-    from wdpr_hil.can.host_link import FaultPlan
     from wdpr_hil.runs.hil import HilSettings, run_hil
-    (channel,) = can_channels(rig.bus, args.can_channel)   # the imac profile: one channel
-    settings = HilSettings(interface=args.can_interface, channel=channel,
-                           mode=args.mode, connect_timeout_s=args.connect_timeout,
-                           realtime_priority=args.realtime_priority)
-    plan = FaultPlan.parse(args.inject_fault, seed=args.fault_seed)
+    channels = can_channels(rig.bus, args.can_channel)  # one per channel of the bus file
+    settings = HilSettings(interface=args.can_interface, channel=",".join(channels),
+                           channels=channels, mode=args.mode,
+                           connect_timeout_s=args.connect_timeout,
+                           realtime_priority=args.realtime_priority,
+                           reset_faults=not args.no_fault_reset)
+    plan = hil_fault_plan(args, rig)
     print(f"wdpr-hil: {trajectory.name} for {duration:g} s, rig {rig.name}, gains "
           f"{gains.name}, HIL over {settings.interface}:{settings.channel} "
-          f"({settings.mode}, {rig.can.variant}, {rig.period_s * 1e3:g} ms), "
-          f"faults: {plan.describe()}", file=sys.stderr)
+          f"({settings.mode}, bus {rig.bus.name}: {rig.bus.profile} {rig.bus.variant}, "
+          f"{rig.period_s * 1e3:g} ms), faults: {plan.describe()}", file=sys.stderr)
     return run_hil(rig, gains, trajectory, duration, acceptance, settings, plan, table,
                    progress=progress, on_block=on_block,
                    progress_every_s=args.progress_every)
@@ -198,8 +213,8 @@ def run_simulation_command(args, target="sim"):
     if target == "hil":   # refused before anything is built or sent
         if not (args.can_interface and args.can_channel):
             raise ValueError("--target hil needs --can-interface and --can-channel")
-        require_supported_profile(rig.bus, "pitch-test --target hil")
         can_channels(rig.bus, args.can_channel)
+        hil_fault_plan(args, rig)
     gains = load_gains(args.gains)
     trajectory = load_trajectory(args.trajectory)
     acceptance = load_acceptance(args.acceptance)
@@ -230,7 +245,10 @@ def run_simulation_command(args, target="sim"):
     inputs = {"rig": rig.path, "gains": gains.path, "trajectory": trajectory.path,
               "acceptance": args.acceptance}
     if target == "hil":
-        inputs["can_database"] = rig.dbc_path
+        if rig.bus.profile == "imac":
+            inputs["can_database"] = rig.dbc_path
+        else:
+            inputs["eds"] = rig.bus.eds_path
         if rig.bus.path != rig.path:   # a bus file (not a rig file's legacy can section)
             inputs["bus_file"] = rig.bus.path
     out = Path(args.out)
@@ -277,9 +295,10 @@ def run_simulation_command(args, target="sim"):
         print(f"  bus: {bus['frames_sent']} frames sent, {bus['frames_received']} received, "
               f"{bus['feedback_lost']} feedback lost, {bus['feedback_late']} late, "
               f"{bus['bad_checksum']} bad checksums, {bus['deadline_misses']} deadline misses; "
-              f"rig: {bus.get('rig_commands_lost')} commands lost, "
-              f"{bus.get('rig_checksum_errors')} checksum errors, "
-              f"{bus.get('rig_bad_frames')} bad frames")
+              + (f"drives: {bus.get('drives_disabled')}" if bus["profile"] == "cia402" else
+                 f"rig: {bus.get('rig_commands_lost')} commands lost, "
+                 f"{bus.get('rig_checksum_errors')} checksum errors, "
+                 f"{bus.get('rig_bad_frames')} bad frames"))
     print(f"  {summary['stop_reason']}; realtime factor {summary['realtime_factor']:.2f}; "
           f"{'PASS' if summary['pass'] else 'FAIL'}")
     if args.no_report:

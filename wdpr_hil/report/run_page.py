@@ -47,6 +47,10 @@ BUS_ROWS = [
     ("rig_checksum_errors", "checksum errors at the rig", None, ""),
     ("rig_counter_errors", "counter errors at the rig", None, ""),
     ("rig_bad_frames", "bad frames at the rig", None, ""),
+    # CiA 402 buses
+    ("bus_load_per_channel", "bus load per channel (worst-case stuffing)", None, ""),
+    ("drives_disabled", "drives at the end (statusword by SDO)", None, ""),
+    ("emcy", "EMCY received", None, ""),
 ]
 
 
@@ -65,8 +69,11 @@ def _target_text(record):
     rates = f"{bus.get('bitrate')} bit/s"
     if bus.get("data_bitrate"):
         rates += f", data {bus['data_bitrate']} bit/s"
+    variant = bus.get("variant")
+    if bus.get("profile") == "cia402":
+        variant = f"CiA 402 {variant} (bus {bus.get('bus_name')})"
     return (f"HIL over CAN: {bus.get('interface')}:{bus.get('channel')}, {bus.get('mode')}, "
-            f"{bus.get('variant')} at {rates}")
+            f"{variant} at {rates}")
 
 
 def preflight_text(entry):
@@ -159,6 +166,10 @@ def bus_section(record):
         value = bus[key]
         if scale is not None and isinstance(value, (int, float)):
             value = value * scale
+        if key == "bus_load_per_channel":
+            value = " / ".join(f"{100 * v:.1f}" for v in value) + " %"
+        elif key == "emcy":
+            value = "; ".join(f"node {e['node']}: {e['code']}" for e in value) or "none"
         rows.append((label, f"{H.format_value(value)} {unit}".strip()))
     figs = bus_figures(record)
     section = H.section("CAN bus", H.table(["statistic", "value"], rows,

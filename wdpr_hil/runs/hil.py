@@ -2,10 +2,12 @@
 
 The same controller subsystem as in simulation (``build_controller_subsystem``)
 is wired to a :class:`drake_systems.can_bridge.CanBridge` instead of the
-drives and the plant.  The run refuses to start when the bus would be
-overloaded, enables the drives through the link, runs paced to the wall
-clock (``paced``) or as fast as the rig answers (``lockstep``), and always
-ends with the drives disabled, whatever stopped it.
+drives and the plant.  The bridge talks to the link of the bus file's profile
+(:mod:`wdpr_hil.runs.hil_link`: the IMAC-style controller's DBC, or CiA 402
+drives over CANopen), the same ports either way.  The run refuses to start when
+a channel of the bus would be overloaded, enables the drives through the link,
+runs paced to the wall clock (``paced``) or as fast as the rig answers
+(``lockstep``), and always ends with the drives disabled, whatever stopped it.
 """
 
 import contextlib
@@ -23,9 +25,9 @@ from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
 from drake_systems.signal_logger import add_signal_logger
 from drake_systems.simulation_diagram import (add_trajectory_and_controller,
                                               controller_log_ports, home_tensions)
-from wdpr_hil.can.bus_load import bus_load_for_rig, require_bus_capacity
-from wdpr_hil.can.protocol import ImacProtocol, heartbeat_identity
-from wdpr_hil.can.host_link import LOCKSTEP, HostLink, RigLinkError, fault_name, open_bus
+from wdpr_hil.can.bus_load import bus_load_for_bus, require_channels_capacity
+from wdpr_hil.can.host_link import LOCKSTEP, RigLinkError
+from wdpr_hil.runs import hil_link
 from wdpr_hil.model.pose_estimation import EncoderPoseEstimator
 from wdpr_hil.log.block_layout import BlockLayout
 from wdpr_hil.runs.simulation import (BlockCollector, RunResult, advance_with_checks,
@@ -38,11 +40,20 @@ class HilSettings:
     """How to reach the rig and how to run against it."""
 
     interface: str                # python-can interface, e.g. "socketcan", "virtual"
-    channel: str                  # e.g. "vcan0"
+    channel: str                  # e.g. "vcan0" (several: "vcan0,vcan1,...", for the summary)
     mode: str = LOCKSTEP          # "lockstep" or "paced"
     connect_timeout_s: float = 10.0
     compensate_stretch: bool = True  # wire stretch from the commanded tensions (else home's)
     realtime_priority: int = 0    # SCHED_FIFO priority of the loop while the drives are on (0: none)
+    # one python-can channel per channel of the bus file, in its order (empty: ``channel``)
+    channels: tuple = ()
+    # CiA 402: a drive in Fault gets a fault reset before the enable (False: refused)
+    reset_faults: bool = True
+
+    @property
+    def all_channels(self):
+        """The python-can channel of each bus channel, in the bus file's order."""
+        return tuple(self.channels) or (self.channel,)
 
 
 def build_hil_diagram(rig, gains, trajectory, link, first_feedback, jacobian_table=None,
@@ -171,21 +182,20 @@ def realtime_scheduling(priority, who="wdpr-hil", stream=sys.stderr):
         os.sched_setscheduler(0, *former)
 
 
-def bus_statistics(link, settings, rig, load_report):
-    """The bus figures of a run for ``summary.json``."""
+def bus_statistics(link, settings, rig, load_reports):
+    """The bus figures of a run for ``summary.json`` (``bus_load``: the most loaded
+    channel's; ``bus_load_per_channel`` with more than one)."""
     stats = link.stats.as_dict(rig.period_s)
-    fb = link.last_rig_status
-    rig_side = {} if fb is None else {
-        "rig_state": int(fb.state), "rig_fault": fault_name(fb.fault),
-        "rig_fault_axis": fb.fault_axis, "rig_commands_lost": fb.commands_lost,
-        "rig_checksum_errors": fb.checksum_errors, "rig_counter_errors": fb.counter_errors,
-        "rig_bad_frames": fb.bad_frames}
+    loads = {"bus_load": max(r.load for r in load_reports)}
+    if len(load_reports) > 1:
+        loads["bus_load_per_channel"] = [r.load for r in load_reports]
     return {"interface": settings.interface, "channel": settings.channel,
             "mode": settings.mode, "bus_name": rig.bus.name, "bus_file": rig.bus.path,
-            "profile": rig.bus.profile, "variant": rig.can.variant,
-            "bitrate": rig.can.bitrate, "data_bitrate": rig.can.data_bitrate,
-            "bus_load": load_report.load, "period_s": rig.period_s,
-            "fault_plan": link.fault_plan.describe(), **stats, **rig_side}
+            "profile": rig.bus.profile, "variant": rig.bus.variant,
+            "bitrate": rig.bus.bitrate, "data_bitrate": rig.bus.data_bitrate,
+            **loads, "period_s": rig.period_s,
+            "fault_plan": link.fault_plan.describe(), **stats,
+            **hil_link.drives_side_statistics(link)}
 
 
 def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan=None,
@@ -206,67 +216,67 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
     result's ``times`` and ``signals`` are None), as in
     :func:`wdpr_hil.runs.simulation.run_simulation`.
     """
-    load_report = bus_load_for_rig(rig)
-    require_bus_capacity(load_report)
-    protocol = ImacProtocol(rig.dbc_path, rig.can.variant)
-    own_bus = bus is None
-    if own_bus:
-        bus = open_bus(settings.interface, settings.channel, protocol)
-    link = HostLink(bus, protocol, rig.can, rig.period_s, settings.mode, fault_plan,
-                    identity=heartbeat_identity(rig))
-    try:
-        T0 = home_tensions(rig, gains)
-        first = link.connect(timeout_s=settings.connect_timeout_s)
-        diagram, bridge, logger = build_hil_diagram(rig, gains, trajectory, link, first,
-                                                     jacobian_table, settings.compensate_stretch)
-        simulator = Simulator(diagram)
-        if settings.mode != LOCKSTEP:
-            simulator.set_target_realtime_rate(1.0)
-        context = simulator.get_mutable_context()
-        bridge_context = bridge.GetMyContextFromRoot(context)
-        warm_up(diagram, link, rig.period_s)
-        freeze_heap()
-        simulator.Initialize()
-        with realtime_scheduling(settings.realtime_priority):
-            link.enable(rig.mu * T0, timeout_s=settings.connect_timeout_s)
-            simulator.ResetStatistics()  # the real-time pacing counts from here
-            link.start_clock()
-            try:
+    load_reports = bus_load_for_bus(rig.bus, rig.period_s)
+    require_channels_capacity(load_reports)
+    with hil_link.open_link(rig, settings, fault_plan, bus) as link:
+        return _run_on_link(link, rig, gains, trajectory, duration_s, acceptance, settings,
+                            jacobian_table, progress, on_check, on_block, block_s,
+                            progress_every_s, load_reports)
 
-                def check(t):
-                    if on_check is not None:
-                        on_check(t)
-                    X = bridge.measured_state_output.Eval(bridge_context)[:6]
-                    return divergence_reason(X, trajectory.evaluate(t)[0], acceptance)
 
-                layout = BlockLayout(columns=dict(logger.layout),
-                                     pose_from_measured_state=True)
+def _run_on_link(link, rig, gains, trajectory, duration_s, acceptance, settings,
+                 jacobian_table, progress, on_check, on_block, block_s, progress_every_s,
+                 load_reports):
+    """:func:`run_hil` on an open link."""
+    T0 = home_tensions(rig, gains)
+    first = link.connect(timeout_s=settings.connect_timeout_s)
+    diagram, bridge, logger = build_hil_diagram(rig, gains, trajectory, link, first,
+                                                 jacobian_table, settings.compensate_stretch)
+    simulator = Simulator(diagram)
+    if settings.mode != LOCKSTEP:
+        simulator.set_target_realtime_rate(1.0)
+    context = simulator.get_mutable_context()
+    bridge_context = bridge.GetMyContextFromRoot(context)
+    warm_up(diagram, link, rig.period_s)
+    freeze_heap()
+    simulator.Initialize()
+    with realtime_scheduling(settings.realtime_priority):
+        hil_link.enable(link, rig.mu * T0, settings)
+        simulator.ResetStatistics()  # the real-time pacing counts from here
+        link.start_clock()
+        try:
 
-                def drain(_t):
-                    times, data = logger.take_raw(context)
-                    if len(times):
-                        deliver(times, data, layout)
+            def check(t):
+                if on_check is not None:
+                    on_check(t)
+                X = bridge.measured_state_output.Eval(bridge_context)[:6]
+                return divergence_reason(X, trajectory.evaluate(t)[0], acceptance)
 
-                blocks = BlockCollector() if on_block is None else None
-                deliver = blocks.add if on_block is None else on_block
-                cpu_start = time.process_time()
-                with GcPauses() as pauses:
-                    diverged, reason, wall = advance_with_checks(
-                        simulator, duration_s, check, progress=progress,
-                        progress_every_s=progress_every_s, drain=drain, drain_every_s=block_s)
-                link.stats.loop_cpu_s = time.process_time() - cpu_start
-                link.stats.gc_collections = pauses.collections
-                link.stats.gc_pause_max_s = pauses.max_s
-            finally:
-                link.disable()
-        times, signals = (None, None) if blocks is None else blocks.joined()
-        result = RunResult(times=times, signals=signals,
-                           simulated_s=float(context.get_time()), wall_time_s=wall,
-                           diverged=diverged, stop_reason=reason)
-        return result, bus_statistics(link, settings, rig, load_report)
-    finally:
-        if own_bus:
-            bus.shutdown()
+            layout = BlockLayout(columns=dict(logger.layout),
+                                 pose_from_measured_state=True)
+
+            def drain(_t):
+                times, data = logger.take_raw(context)
+                if len(times):
+                    deliver(times, data, layout)
+
+            blocks = BlockCollector() if on_block is None else None
+            deliver = blocks.add if on_block is None else on_block
+            cpu_start = time.process_time()
+            with GcPauses() as pauses:
+                diverged, reason, wall = advance_with_checks(
+                    simulator, duration_s, check, progress=progress,
+                    progress_every_s=progress_every_s, drain=drain, drain_every_s=block_s)
+            link.stats.loop_cpu_s = time.process_time() - cpu_start
+            link.stats.gc_collections = pauses.collections
+            link.stats.gc_pause_max_s = pauses.max_s
+        finally:
+            link.disable()
+    times, signals = (None, None) if blocks is None else blocks.joined()
+    result = RunResult(times=times, signals=signals,
+                       simulated_s=float(context.get_time()), wall_time_s=wall,
+                       diverged=diverged, stop_reason=reason)
+    return result, bus_statistics(link, settings, rig, load_reports)
 
 
 __all__ = ["HilSettings", "run_hil", "build_hil_diagram", "RigLinkError", "LINK_STATUS_FIELDS"]

@@ -102,6 +102,16 @@ class RigMechanism:
         self._periods_done += 1
         self.simulator.AdvanceTo(self._periods_done * self._period)
 
+    def step(self, torques_N_m):
+        """One period with ``torques_N_m`` (8,) N m, then what the drives' encoders give:
+        (counts (8,) int64, speeds (8,) rad/s, the count difference over the period).
+
+        The mechanism interface of the emulated CiA 402 drives
+        (:class:`wdpr_hil.can.cia402.emulated_drives.EmulatedDrives`).
+        """
+        self.advance(np.asarray(torques_N_m, float))
+        return self.encoder_counts(), self.encoder_velocity()
+
     def encoder_counts(self):
         """(8,) int64 encoder counts (zero at home, positive reels in)."""
         angle = self.drives.motor_angle_output.Eval(self._drives_context)

@@ -3,7 +3,7 @@
 The kernels of our build machines have no CAN support, so ``ip link add ... type
 vcan`` fails on the host.  Debian's ``user-mode-linux`` package ships a Linux kernel
 as an ordinary program (``linux.uml``) plus its modules (``can.ko``, ``can-raw.ko``,
-``can-dev.ko``, ``vcan.ko``) under ``/usr/lib/uml/modules/<version>/``.  Booted with the
+``can-bcm.ko``, ``can-dev.ko``, ``vcan.ko``) under ``/usr/lib/uml/modules/<version>/``.  Booted with the
 host's ``/`` as its root file system (hostfs), the guest sees the host's files, so it
 can load those modules, create ``vcan0`` and run the host's own Python with
 python-can's ``socketcan`` interface.
@@ -52,8 +52,10 @@ from wdpr_hil import defaults
 INSTALL_HINT = "install the system packages with: bash scripts/install.sh"
 UML_BINARY_CANDIDATES = ("/usr/bin/linux.uml", "/usr/bin/linux")
 UML_MODULE_ROOTS = ("/usr/lib/uml/modules", "/usr/lib/uml/modules/lib/modules")
-CAN_MODULES = ("can", "can-raw", "can-dev", "vcan")
-REQUIRED_MODULES = ("can", "can-raw", "vcan")
+# can-bcm: the broadcast manager, python-can's cyclic sending on socketcan (canopen's
+# heartbeat producers use it)
+CAN_MODULES = ("can", "can-raw", "can-bcm", "can-dev", "vcan")
+REQUIRED_MODULES = ("can", "can-raw", "can-bcm", "vcan")
 GUEST_ENV_FLAG = "WDPR_UML_GUEST"
 # Paths the guest covers with its own tmpfs/devtmpfs/proc: host files there are invisible.
 GUEST_SHADOWED = ("/proc", "/sys", "/dev", "/run")

@@ -8,5 +8,6 @@ Modules, one job each:
 - :mod:`pdo_layout`: the cyclic frames' byte layout from a PDO mapping (``struct``);
 - :mod:`drive_link`: the harness's end (``canopen`` for NMT, SDO, heartbeat and EMCY;
   its own cyclic path);
-- :mod:`emulated_drives`: CiA 402 drives on ``canopen.LocalNode`` around one mechanism.
+- :mod:`emulated_drives`: CiA 402 drives on ``canopen.LocalNode`` around one mechanism;
+- :mod:`buses`: one python-can bus per channel of the bus file.
 """

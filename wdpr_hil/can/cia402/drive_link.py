@@ -76,6 +76,37 @@ class DriveLinkFaults:
 
     stop_heartbeat_at_s: float | None = None   # the host's heartbeat stops
     stop_sync_at_s: float | None = None        # no more SYNC (the RPDOs go on)
+    nmt_stop_node: int | None = None           # this node is sent NMT stop ...
+    nmt_stop_at_s: float | None = None         # ... at this run time
+
+    # --inject-fault KIND -> the field of its time
+    KINDS = {"stop-heartbeat": "stop_heartbeat_at_s", "stop-sync": "stop_sync_at_s"}
+
+    @classmethod
+    def parse(cls, specs, node_ids=range(1, 128)):
+        """A plan from ``KIND@T`` strings (the CLI's ``--inject-fault`` on a CiA 402 bus):
+        ``stop-heartbeat@T``, ``stop-sync@T``, ``nmt-stop=NODE@T`` (NODE one of
+        ``node_ids``, sent NMT stop from the host's bus, as another NMT master or a
+        service tool would)."""
+        plan = cls()
+        for spec in specs or ():
+            kind, _, at = spec.partition("@")
+            try:
+                time_s = float(at)
+            except ValueError:
+                time_s = None
+            name, _, node = kind.partition("=")
+            if name == "nmt-stop" and node.isdigit() and int(node) in node_ids \
+                    and time_s is not None:
+                plan.nmt_stop_node, plan.nmt_stop_at_s = int(node), time_s
+            elif kind in cls.KINDS and time_s is not None:
+                setattr(plan, cls.KINDS[kind], time_s)
+            else:
+                raise ValueError(
+                    f"--inject-fault {spec!r} on a CiA 402 bus: expected one of "
+                    + ", ".join(k + "@T" for k in cls.KINDS)
+                    + f", nmt-stop=NODE@T (NODE one of {sorted(node_ids)})")
+        return plan
 
     def describe(self):
         """Short text of the active faults ("none" when the plan is empty)."""
@@ -163,7 +194,8 @@ class CanopenDriveLink:
         self._cyclic = False        # notifiers stopped, the link reads the buses
         self._offline = False
         self._alarm = False         # an EMCY or a node out of Operational came
-        self._emcys = []
+        self._emcys = []             # the EMCYs that stop the run (or the enable)
+        self.emcys_received = []     # every EMCY but error resets: (drive, canopen entry)
         self._counts = np.zeros(NUM_AXES, dtype=np.int64)
         self._velocity = np.zeros(NUM_AXES, dtype=np.int64)
         self._fresh = np.zeros(NUM_AXES, dtype=bool)
@@ -187,6 +219,7 @@ class CanopenDriveLink:
         if entry.code & 0xFF00 == 0:
             return  # error reset
         self._emcys.append((drive, entry))
+        self.emcys_received.append((drive, entry))
         self._alarm = True
 
     def _on_heartbeat(self, drive, state):
@@ -619,6 +652,9 @@ class CanopenDriveLink:
         plan = self.fault_plan
         if self._due("heartbeat", plan.stop_heartbeat_at_s, t):
             self._stop_heartbeat()
+        if self._due("nmt-stop", plan.nmt_stop_at_s, t):
+            drive = next(d for d in self.drives if d.node_id == plan.nmt_stop_node)
+            drive.node.nmt.send_command(0x02)  # NMT stop remote node
         send_sync = plan.stop_sync_at_s is None or t < plan.stop_sync_at_s
         fb = self._exchange(self.scaling.torque_to_per_mille(torque), _ENABLE, send_sync)
         self._check_alarms(t)

@@ -134,6 +134,11 @@ class EmulatedDrive:
                                            f"mode display stays {self.mode}")
             elif index == _CONSUMER_HEARTBEAT and subindex == 1:
                 self._watch_host_heartbeat(value)
+            elif index == _CYCLE_PERIOD and value != self.owner.period_us:
+                # the mechanism runs at one period: a host at another is refused
+                self.owner.event(self, f"0x1006 cycle period {value} us refused: the drives "
+                                       f"run at {self.owner.period_us} us")
+                raise canopen.SdoAbortedError(_ABORT_VALUE_RANGE)
             elif index == _MAX_TORQUE:
                 self.max_torque_pm = value
             elif index == _QUICK_STOP_OPTION:
@@ -312,6 +317,9 @@ _TARGET_TORQUE = od.TARGET_TORQUE
 _MODES = od.MODES_OF_OPERATION
 _CONSUMER_HEARTBEAT = od.CONSUMER_HEARTBEAT
 _MAX_TORQUE = od.MAX_TORQUE
+_CYCLE_PERIOD = od.CYCLE_PERIOD
+_ABORT_VALUE_RANGE = 0x06090030  # SDO abort: value range of parameter exceeded (CiA 301)
+_SDO_TX_BASE = 0x580             # COB-ID base of a node's SDO responses (CiA 301)
 _QUICK_STOP_OPTION = od.QUICK_STOP_OPTION
 _ABORT_OPTION = od.ABORT_CONNECTION_OPTION
 _LIVE = (od.STATUSWORD, od.MODES_OF_OPERATION_DISPLAY, od.POSITION_ACTUAL, od.VELOCITY_ACTUAL,
@@ -325,6 +333,25 @@ _TPDO_GETTERS = {
     od.MODES_OF_OPERATION_DISPLAY: lambda d: d.mode,
     od.ERROR_REGISTER: lambda d: d.error_register,
 }
+
+
+class _FrameClock(can.Listener):
+    """Notes the wall time of every frame a channel receives from another node than the
+    drives (the emulator's idle exit and end of session).
+
+    The drives' own frames may come back: on SocketCAN the heartbeats leave through the
+    kernel's broadcast manager (python-can's cyclic sending), a socket of its own whose
+    frames the bus's socket receives like any other node's.
+    """
+
+    def __init__(self, drives, node_ids):
+        self._drives = drives
+        self._own = {base + n for n in node_ids
+                     for base in (od.HEARTBEAT_BASE, od.TPDO1_BASE, od.EMCY_BASE, _SDO_TX_BASE)}
+
+    def on_message_received(self, msg):
+        if msg.arbitration_id not in self._own:
+            self._drives.last_frame_wall = time.perf_counter()
 
 
 def _u32(value):
@@ -353,10 +380,14 @@ class EmulatedDrives:
     stream : text stream for event lines (None: silent); every event is also kept in
         :attr:`events`.
     supported_modes : modes of operation the drives accept (0x6060); default CST only.
+    on_period : callable, optional
+        ``on_period(drives, applied_torque_N_m, stepped)`` after each period of the
+        mechanism, with the lock held (the emulator's log): the torques (8,) N m in force
+        over it, and whether the mechanism moved (False: every drive off, brakes on).
     """
 
     def __init__(self, buses, bus_config, rig, mechanism, mode=LOCKSTEP, stream=sys.stderr,
-                 supported_modes=(od.MODE_CST,)):
+                 supported_modes=(od.MODE_CST,), on_period=None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if len(buses) != len(bus_config.channels):
@@ -366,8 +397,15 @@ class EmulatedDrives:
         self.rig = rig
         self.mechanism = mechanism
         self.scaling = Cia402Scaling.for_rig(rig)
+        self.period_us = int(round(rig.period_s * 1e6))  # the only 0x1006 accepted
+        # each drive's over-speed limit, rad/s (the rig file's; a fault injection may
+        # lower one)
+        self.max_speed_rad_s = np.full(8, float(rig.max_speed_rad_s))
         self.lock = threading.RLock()
         self.events = []
+        self._on_period = on_period
+        # wall time (perf_counter) of the last frame received on any channel
+        self.last_frame_wall = time.perf_counter()
         self._stream = stream
         self._emcy_queue = []
         self.networks = []
@@ -375,6 +413,7 @@ class EmulatedDrives:
         for c, bus in enumerate(buses):
             network = canopen.Network(bus)
             network.NOTIFIER_CYCLE = NOTIFIER_CYCLE_S
+            network.listeners.append(_FrameClock(self, bus_config.channels[c].node_ids))
             self.networks.append(network)
             network.subscribe(od.SYNC_COB_ID, functools.partial(self._on_sync, c))
         for i in range(8):
@@ -530,17 +569,21 @@ class EmulatedDrives:
             velocity = self.scaling.rad_s_to_velocity(self.speeds)
             for d, n, v, t in zip(self.drives, counts, velocity, torque_pm):
                 d.counts, d.velocity, d.torque_actual_pm = int(n), int(v), int(t)
+            stepped = True
         else:  # every drive off: brakes hold the mechanism where it is
             self.speeds = np.zeros(8)
             for d in self.drives:
                 d.velocity, d.torque_actual_pm = 0, 0
+            stepped = False
         self.period_index += 1
+        if self._on_period is not None:
+            self._on_period(self, self.scaling.per_mille_to_torque(torque_pm), stepped)
         self._watch(time.perf_counter())
 
     def _watch(self, now):
         for d in self.drives:
             d.watch(now, self._last_sync[d.channel], self.sync_limit_s,
-                    self.rig.max_speed_rad_s, self.speeds[d.index])
+                    self.max_speed_rad_s[d.index], self.speeds[d.index])
 
     def _run_clock(self):
         """Paced: one period of the mechanism per period of wall time; both modes: the
