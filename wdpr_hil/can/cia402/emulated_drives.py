@@ -30,9 +30,14 @@ emulator holds it.  Modes:
     answering those SYNCs carry the state at the end of that period.  SYNC lost means
     none for ``bus.lockstep_command_timeout_s`` of wall time.
 ``paced``
-    the mechanism advances one period per period of wall time (a clock thread) with
-    the targets latched at the last SYNC; a SYNC is answered at once with the latest
-    state.  SYNC lost means none for ``bus.command_timeout_periods`` periods.
+    the drives' cycle is synchronised to the SYNC, as a CST drive's is (0x1006,
+    0x60C2), and the mechanism runs on wall time: when every channel has had the
+    SYNC of a round, the mechanism advances the periods of wall time since the last
+    round (one when the host keeps time; none when it is early), the missed ones with
+    the targets held, the last with the targets just latched, and the TPDOs carry the
+    state at that period's end (the IMAC emulator's paced convention: the state at a
+    period's end is published as the period starts).  SYNC lost means none for
+    ``bus.command_timeout_periods`` periods.
 
 Every channel's frames are read by canopen's notifier thread of that channel; one lock
 guards the drives and the mechanism.
@@ -295,13 +300,23 @@ class EmulatedDrive:
         self.last_host_heartbeat = time.perf_counter()
 
     def watch(self, now, last_sync, sync_limit_s, max_speed_rad_s, speed_rad_s):
-        """The watchdogs of Operation enabled at wall time ``now``."""
+        """The watchdogs of Operation enabled at wall time ``now``.
+
+        The SYNC watchdog allows ``sync_limit_s`` between two SYNCs; before the first
+        SYNC since Operation enabled it allows the host's heartbeat consumer time too
+        (the host enables the drives by SDO and reads their statuswords back before its
+        first cyclic period, which a few SDO round trips can make longer than a few
+        periods; a host that is gone meanwhile is the heartbeat consumer's).
+        """
         if self.state != PowerState.OPERATION_ENABLED:
             return
         since = max(last_sync or -np.inf, self.enabled_at or -np.inf)
-        if now - since > sync_limit_s:
+        limit = sync_limit_s
+        if last_sync is None or (self.enabled_at is not None and last_sync < self.enabled_at):
+            limit = max(limit, self.host_heartbeat_limit_s or 0.0)
+        if now - since > limit:
             self.trip(od.EMCY_SYNC, od.ERROR_COMMUNICATION,
-                      f"no SYNC for {now - since:.3f} s (limit {sync_limit_s:g} s)")
+                      f"no SYNC for {now - since:.3f} s (limit {limit:g} s)")
         elif (self.host_heartbeat_limit_s is not None and self.last_host_heartbeat is not None
               and now - self.last_host_heartbeat > self.host_heartbeat_limit_s):
             self.abort_connection(
@@ -430,6 +445,8 @@ class EmulatedDrives:
                                 for c in range(len(buses))]
         self.period_index = 0
         self._syncs = [0] * len(buses)
+        self._answered = set()  # paced: the channels whose SYNC of this round came
+        self._paced_origin = None  # paced: wall time of period 0 of the mechanism
         self._last_sync = [None] * len(buses)
         self.speeds = np.zeros(8)
         self.overruns = 0
@@ -531,6 +548,8 @@ class EmulatedDrives:
         frames = []
         with self.lock:
             self._last_sync[channel] = time.perf_counter()
+            if self.mode == PACED and not self._answered:
+                self._catch_up(self._last_sync[channel])  # (before this round's latches)
             for drive in self._channel_drives[channel]:
                 if drive.operational:
                     drive.latch()
@@ -542,7 +561,7 @@ class EmulatedDrives:
                 else:
                     drives = ()
             else:
-                drives = self._channel_drives[channel]
+                drives = self._paced_sync(channel)
             for drive in drives:
                 msg = drive.tpdo_frame()
                 if msg is not None:
@@ -550,6 +569,38 @@ class EmulatedDrives:
         for c, msg in frames:
             self._send(c, msg)
         self.flush_emcy()
+
+    def _periods_due(self, now):
+        """Paced: periods of the mechanism that wall time ``now`` has reached (the first
+        round: 1)."""
+        h = self.rig.period_s
+        if self._paced_origin is None:
+            self._paced_origin = now - h
+        return int(np.floor((now - self._paced_origin) / h + 0.5))
+
+    def _catch_up(self, now):
+        """Paced, at a round's first SYNC: the periods missed since the last round, with
+        the targets held (lock held).  After a gap longer than the SYNC watchdog's (no
+        drive can have applied torque through it: a new session, or drives that timed
+        out) the mechanism's clock restarts at this round instead."""
+        missed = self._periods_due(now) - 1 - self.period_index
+        if missed > self.bus_config.command_timeout_periods:
+            self._paced_origin = now - (self.period_index + 1) * self.rig.period_s
+            return
+        for _ in range(missed):
+            self._advance()
+
+    def _paced_sync(self, channel):
+        """Paced: the drives whose TPDOs this channel's SYNC completes (all, when every
+        channel has had its SYNC of the round; the mechanism advanced first if wall time
+        has reached the next period), else none."""
+        self._answered.add(channel)
+        if len(self._answered) < len(self.networks):
+            return ()
+        self._answered.clear()
+        if self._periods_due(time.perf_counter()) > self.period_index:
+            self._advance()
+        return self.drives
 
     def _send(self, channel, msg):
         network = self.networks[channel]
@@ -586,8 +637,8 @@ class EmulatedDrives:
                     self.max_speed_rad_s[d.index], self.speeds[d.index])
 
     def _run_clock(self):
-        """Paced: one period of the mechanism per period of wall time; both modes: the
-        watchdogs and the reactions that end by themselves."""
+        """The watchdogs and the reactions that end by themselves (paced: every period;
+        lock-step: every LOCKSTEP_WATCH_INTERVAL_S)."""
         h = self.rig.period_s if self.mode == PACED else LOCKSTEP_WATCH_INTERVAL_S
         next_tick = time.perf_counter() + h
         while not self._stop.wait(max(0.0, next_tick - time.perf_counter())):
@@ -597,10 +648,7 @@ class EmulatedDrives:
                 self.overruns += 1
                 next_tick = now + h
             with self.lock:
-                if self.mode == PACED:
-                    self._advance()
-                else:
-                    self._watch(now)
+                self._watch(now)
                 for d in self.drives:
                     if d.state in (PowerState.FAULT_REACTION_ACTIVE,
                                    PowerState.QUICK_STOP_ACTIVE):
