@@ -57,7 +57,7 @@ def _run(rig_path, tmp_path, plan=None, drive_faults=(), reset_faults=True,
     tmp_path.mkdir(parents=True, exist_ok=True)
     with virtual_rig(rig_path, tmp_path, "lockstep", drive_faults=drive_faults) as handle:
         settings = HilSettings(interface=handle.interface, channel=handle.channel,
-                               channels=tuple(handle.channel.split(",")), mode="lockstep",
+                               mode="lockstep",
                                connect_timeout_s=HIL_CONNECT_TIMEOUT_S,
                                reset_faults=reset_faults)
         try:

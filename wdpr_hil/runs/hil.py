@@ -45,7 +45,8 @@ class HilSettings:
     connect_timeout_s: float = 10.0
     compensate_stretch: bool = True  # wire stretch from the commanded tensions (else home's)
     realtime_priority: int = 0    # SCHED_FIFO priority of the loop while the drives are on (0: none)
-    # one python-can channel per channel of the bus file, in its order (empty: ``channel``)
+    # one python-can channel per channel of the bus file, in its order (empty: ``channel``,
+    # split at its commas)
     channels: tuple = ()
     # CiA 402: a drive in Fault gets a fault reset before the enable (False: refused)
     reset_faults: bool = True
@@ -53,7 +54,7 @@ class HilSettings:
     @property
     def all_channels(self):
         """The python-can channel of each bus channel, in the bus file's order."""
-        return tuple(self.channels) or (self.channel,)
+        return tuple(self.channels) or tuple(c.strip() for c in self.channel.split(","))
 
 
 def build_hil_diagram(rig, gains, trajectory, link, first_feedback, jacobian_table=None,
