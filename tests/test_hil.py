@@ -24,8 +24,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from hil_support import (HIL_CONNECT_TIMEOUT_S, LOCKSTEP_WAIT_S, RIG_FACTORIES, ROOT,
-                         shared_pitch_run)
+from hil_support import HIL_CONNECT_TIMEOUT_S, RIG_FACTORIES, ROOT, shared_pitch_run
 from wdpr_hil.cli import app as cli
 from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
 from drake_systems.simulation_diagram import home_tensions
@@ -91,7 +90,7 @@ def sim_pitch_run(tmp_path_factory):
 def hil_pitch_run_dir(hil_transport, hil_bus, tmp_path_factory):
     """The 10-s pitch test, lock-step, through the CLI as a lab engineer runs it, over
     the bus ``hil_bus`` (hil_support.shared_pitch_run; its lock-step wait
-    LOCKSTEP_WAIT_S, so that lock-step loses no frame on a loaded machine):
+    hil_support.LOCKSTEP_WAIT_S, so that lock-step loses no frame on a loaded machine):
     (its output folder, the emulator's log path, the emulator's output)."""
     return shared_pitch_run(hil_transport, hil_bus, tmp_path_factory)[:3]
 
