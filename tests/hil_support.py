@@ -238,7 +238,13 @@ HIL_CONNECT_TIMEOUT_S = 60.0  # the emulator process imports Drake first (slow i
 # bus files' 0.2-s lock-step wait.
 LOCKSTEP_WAIT_S = 2.0
 CANDUMP_PROBE_ID = 0x7FF   # no profile uses it: marks that candump is listening
+# candump's socket receive buffer, bytes (candump -r; as root it may exceed rmem_max):
+# the one-CPU guest can leave candump unscheduled for tenths of a second while some 20
+# frames a period come in, more than the default buffer holds (measured: 48 of 120,036
+# frames dropped with it)
+CANDUMP_RECEIVE_BUFFER_BYTES = 32 << 20
 _PITCH_RUNS = {}
+_JACOBIAN_TABLES = {}      # rig file SHA-256 -> the table built for it this session
 
 
 def candump_captures_cia402(transport, bus_name):
@@ -252,7 +258,8 @@ def candump_any(path, channels):
     """``candump -L any`` writing to ``path`` while the block runs; it starts once a
     probe frame sent on each of ``channels`` shows in the capture."""
     out = open(path, "w")
-    dump = subprocess.Popen(["candump", "-L", "any"], stdout=out)
+    dump = subprocess.Popen(["candump", "-L", "-r", str(CANDUMP_RECEIVE_BUFFER_BYTES),
+                             "any"], stdout=out)
     probes = [can.Bus(interface="socketcan", channel=c) for c in channels]
     try:
         deadline = time.monotonic() + 10
@@ -294,9 +301,15 @@ def shared_pitch_run(transport, bus_name, tmp_path_factory):
     out = tmp_path_factory.mktemp(f"hil_pitch_{transport}_{bus_name}")
     rig_path = rig_file_variant(out, bus_name=bus_name,
                                 bus={"lockstep_timeout_s": LOCKSTEP_WAIT_S})
-    table = out / "jacobian_table.npz"
-    assert cli.main(["tables", "build", "--rig", str(rig_path), "--trajectory", str(PITCH),
-                     "--out", str(table)]) == 0
+    # the rig files of both buses are the same text (bus: bus_variant.yaml, the bus file
+    # beside it), so one Jacobian table serves both (a table names its rig file's hash)
+    from wdpr_hil.config.rig import file_sha256
+    table = _JACOBIAN_TABLES.get(file_sha256(rig_path))
+    if table is None:
+        table = out / "jacobian_table.npz"
+        assert cli.main(["tables", "build", "--rig", str(rig_path), "--trajectory",
+                         str(PITCH), "--out", str(table)]) == 0
+        _JACOBIAN_TABLES[file_sha256(rig_path)] = table
     capture = None
     with contextlib.ExitStack() as stack:
         if candump_captures_cia402(transport, bus_name):
