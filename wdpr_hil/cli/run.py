@@ -11,6 +11,7 @@ from pathlib import Path
 from wdpr_hil.can.host_link import MODES, PACED
 from wdpr_hil.cli.arguments import (add_input_arguments, existing_path, input_file,
                                     nonnegative_int, positive_float)
+from wdpr_hil.cli.bus_options import add_bus_argument, can_channels, rig_with_bus_option
 from wdpr_hil.cli.check_trajectory import check_before_run
 from wdpr_hil.cli.exit_codes import EXIT_REPORT_FAILED
 from wdpr_hil.errors import JacobianTableError
@@ -55,17 +56,24 @@ def add_hil_arguments(parser):
                         help="python-can interface for --target hil (socketcan, virtual, "
                              "remote, ...)")
     parser.add_argument("--can-channel", default=None,
-                        help="CAN channel, e.g. vcan0 (remote: ws://127.0.0.1:PORT/)")
+                        help="CAN channel(s), one per channel of the bus file, comma-separated "
+                             "in its order, e.g. vcan0 (remote: ws://127.0.0.1:PORT/)")
+    add_bus_argument(parser, "the HIL run")
     parser.add_argument("--mode", choices=MODES, default=PACED,
                         help="HIL: paced to the wall clock (default) or lockstep with an "
                              "emulator in lock-step mode")
     parser.add_argument("--inject-fault", action="append", default=[],
                         metavar="KIND[@T]",
-                        help="HIL fault injection on the host side: drop=FRACTION, "
-                             "corrupt-checksum@T, stop-commands@T, unknown-frame@T, "
-                             "wrong-length@T, emergency-stop@T, encoder-slip@T (repeatable)")
+                        help="HIL fault injection on the host side (repeatable); imac bus: "
+                             "drop=FRACTION, corrupt-checksum@T, stop-commands@T, "
+                             "unknown-frame@T, wrong-length@T, emergency-stop@T, "
+                             "encoder-slip@T; cia402 bus: stop-heartbeat@T, stop-sync@T, "
+                             "nmt-stop=NODE@T")
     parser.add_argument("--fault-seed", type=nonnegative_int, default=0,
                         help="seed of the random frame drops")
+    parser.add_argument("--no-fault-reset", action="store_true",
+                        help="HIL, cia402 bus: refuse to start when a drive is in Fault "
+                             "(default: a fault reset before the enable)")
     parser.add_argument("--realtime-priority", type=nonnegative_int, default=0, metavar="N",
                         help="HIL: run the loop under SCHED_FIFO at priority N while the "
                              "drives are enabled (needs root or CAP_SYS_NICE; default 0: "
@@ -93,12 +101,12 @@ def software_versions():
 # --quiet are left to the person running it again).
 RUN_OPTIONS = ["target", "rig", "gains", "trajectory", "acceptance", "duration", "wire_model",
                "period", "jacobian_table", "campaign", "campaign_seed", "campaign_run",
-               "can_interface", "can_channel", "mode", "inject_fault", "fault_seed",
-               "connect_timeout", "realtime_priority", "force"]
+               "can_interface", "can_channel", "bus", "mode", "inject_fault", "fault_seed",
+               "no_fault_reset", "connect_timeout", "realtime_priority", "force"]
 
 
-HIL_OPTIONS = {"can_interface", "can_channel", "mode", "inject_fault", "fault_seed",
-               "connect_timeout", "realtime_priority", "force"}
+HIL_OPTIONS = {"can_interface", "can_channel", "bus", "mode", "inject_fault", "fault_seed",
+               "no_fault_reset", "connect_timeout", "realtime_priority", "force"}
 
 
 def reproducing_command(args, duration, target):
@@ -162,18 +170,30 @@ def plant_of_run(args, rig, target):
         "index": args.campaign_run, "parameters": parameters}
 
 
+def hil_fault_plan(args, rig):
+    """The host-side fault plan of ``--inject-fault`` for the bus's profile (ValueError,
+    exit 2, for a kind the profile does not have or an option it does not take)."""
+    from wdpr_hil.runs.hil_link import parse_fault_plan
+    if args.no_fault_reset and rig.bus.profile != "cia402":
+        raise ValueError("--no-fault-reset: a cia402 bus only (the IMAC-style rig's fault "
+                         "is cleared by the harness's connect)")
+    return parse_fault_plan(rig.bus, args.inject_fault, seed=args.fault_seed)
+
+
 def _run_hil(args, rig, gains, trajectory, duration, acceptance, table, progress, on_block):
     """The HIL run of ``pitch-test --target hil``: (RunResult, bus statistics)."""
-    from wdpr_hil.can.host_link import FaultPlan
     from wdpr_hil.runs.hil import HilSettings, run_hil
-    settings = HilSettings(interface=args.can_interface, channel=args.can_channel,
-                           mode=args.mode, connect_timeout_s=args.connect_timeout,
-                           realtime_priority=args.realtime_priority)
-    plan = FaultPlan.parse(args.inject_fault, seed=args.fault_seed)
+    channels = can_channels(rig.bus, args.can_channel)  # one per channel of the bus file
+    settings = HilSettings(interface=args.can_interface, channel=",".join(channels),
+                           channels=channels, mode=args.mode,
+                           connect_timeout_s=args.connect_timeout,
+                           realtime_priority=args.realtime_priority,
+                           reset_faults=not args.no_fault_reset)
+    plan = hil_fault_plan(args, rig)
     print(f"wdpr-hil: {trajectory.name} for {duration:g} s, rig {rig.name}, gains "
           f"{gains.name}, HIL over {settings.interface}:{settings.channel} "
-          f"({settings.mode}, {rig.can.variant}, {rig.period_s * 1e3:g} ms), "
-          f"faults: {plan.describe()}", file=sys.stderr)
+          f"({settings.mode}, bus {rig.bus.name}: {rig.bus.profile} {rig.bus.variant}, "
+          f"{rig.period_s * 1e3:g} ms), faults: {plan.describe()}", file=sys.stderr)
     return run_hil(rig, gains, trajectory, duration, acceptance, settings, plan, table,
                    progress=progress, on_block=on_block,
                    progress_every_s=args.progress_every)
@@ -189,7 +209,12 @@ def run_simulation_command(args, target="sim"):
     from wdpr_hil.runs.simulation import run_simulation
     from wdpr_hil.config.trajectory import load_trajectory
 
-    rig = with_period(load_rig(args.rig), args.period)
+    rig = rig_with_bus_option(with_period(load_rig(args.rig), args.period), args)
+    if target == "hil":   # refused before anything is built or sent
+        if not (args.can_interface and args.can_channel):
+            raise ValueError("--target hil needs --can-interface and --can-channel")
+        can_channels(rig.bus, args.can_channel)
+        hil_fault_plan(args, rig)
     gains = load_gains(args.gains)
     trajectory = load_trajectory(args.trajectory)
     acceptance = load_acceptance(args.acceptance)
@@ -197,8 +222,6 @@ def run_simulation_command(args, target="sim"):
     if args.wire_model is None:   # the rig's own, spelled out in the reproducing command
         args.wire_model = rig.wire_model
     plant, campaign_run = plant_of_run(args, rig, target)
-    if target == "hil" and not (args.can_interface and args.can_channel):
-        raise ValueError("--target hil needs --can-interface and --can-channel")
     preflight = check_before_run(rig, gains, trajectory, duration, hil=target == "hil",
                                  force=getattr(args, "force", False))
     if campaign_run is not None:   # and the drawn plant's, as the campaign recorded it
@@ -216,10 +239,18 @@ def run_simulation_command(args, target="sim"):
                 "trajectory": trajectory.path, "target": target,
                 "wire_model": wire_model, "control_period_s": repr(rig.period_s),
                 "software": json.dumps(software_versions())}
+    if target == "hil":
+        metadata.update(bus_file=rig.bus.path, bus_file_sha256=rig.bus.sha256,
+                        bus_name=rig.bus.name)
     inputs = {"rig": rig.path, "gains": gains.path, "trajectory": trajectory.path,
               "acceptance": args.acceptance}
     if target == "hil":
-        inputs["can_database"] = rig.dbc_path
+        if rig.bus.profile == "imac":
+            inputs["can_database"] = rig.dbc_path
+        else:
+            inputs["eds"] = rig.bus.eds_path
+        if rig.bus.path != rig.path:   # a bus file (not a rig file's legacy can section)
+            inputs["bus_file"] = rig.bus.path
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     mcap_path = out / "run.mcap"
@@ -264,9 +295,10 @@ def run_simulation_command(args, target="sim"):
         print(f"  bus: {bus['frames_sent']} frames sent, {bus['frames_received']} received, "
               f"{bus['feedback_lost']} feedback lost, {bus['feedback_late']} late, "
               f"{bus['bad_checksum']} bad checksums, {bus['deadline_misses']} deadline misses; "
-              f"rig: {bus.get('rig_commands_lost')} commands lost, "
-              f"{bus.get('rig_checksum_errors')} checksum errors, "
-              f"{bus.get('rig_bad_frames')} bad frames")
+              + (f"drives: {bus.get('drives_disabled')}" if bus["profile"] == "cia402" else
+                 f"rig: {bus.get('rig_commands_lost')} commands lost, "
+                 f"{bus.get('rig_checksum_errors')} checksum errors, "
+                 f"{bus.get('rig_bad_frames')} bad frames"))
     print(f"  {summary['stop_reason']}; realtime factor {summary['realtime_factor']:.2f}; "
           f"{'PASS' if summary['pass'] else 'FAIL'}")
     if args.no_report:
