@@ -3,4 +3,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install.sh
-python3 -m pytest -q "$@"
+# Two workers (CI has 2 cores; one where only one is ours): the user-mode-linux guest's
+# tests on one while the rest fill both (tests/conftest.py, XDIST_GROUPS).
+workers=$(python3 -c 'import os; print(min(2, len(os.sched_getaffinity(0))))')
+python3 -m pytest -q -n "$workers" --dist loadgroup "$@"

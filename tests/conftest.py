@@ -119,3 +119,23 @@ def hil_pitch_report_run(tmp_path_factory):
                  str(REPORT_RUN_S), "--can-interface", rig_handle.interface,
                  "--can-channel", rig_handle.channel)
     return out
+
+
+# ---------------------------------------------------------------------------------
+# Two workers (scripts/run_tests.sh: pytest-xdist, --dist loadgroup)
+# ---------------------------------------------------------------------------------
+# Tests that must share one worker, by module: the user-mode-linux boots (one guest at a
+# time: two guests at once starve each other's lock-step loops of the host's ptrace
+# round trips, measured), and test_hil.py, whose tests share the session's 10-s pitch
+# runs (hil_support.shared_pitch_run).  xdist starts the groups with the most tests
+# first, so each of these begins on a worker of its own while the other tests fill in.
+XDIST_GROUPS = {"test_socketcan_in_uml.py": "user-mode-linux",
+                "test_uml_vcan.py": "user-mode-linux",
+                "test_hil.py": "shared-hil-pitch-runs"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        group = XDIST_GROUPS.get(item.path.name)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(name=group))

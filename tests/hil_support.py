@@ -198,6 +198,23 @@ def socketcan_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=()):
 RIG_FACTORIES = {"virtual": virtual_rig, "socketcan": socketcan_rig}
 
 
+def log_groups(path):
+    """Signal groups of an MCAP run log (topic -> SignalGroup)."""
+    from wdpr_hil.log.mcap_log import read_run_mcap
+    return read_run_mcap(path)[0]
+
+
+def assert_log_complete_until(log, result, rig):
+    """Every period up to a run's stop is in its MCAP log groups ``log``, in order."""
+    import numpy as np
+    n_expected = int(round(result.simulated_s / rig.period_s)) + 1
+    for topic, group in log.items():
+        if topic.startswith("/run"):
+            continue
+        assert abs(len(group.times_s) - n_expected) <= 1, (topic, len(group.times_s))
+        assert np.all(np.diff(group.times_s) > 0), topic
+
+
 def rig_file_variant(tmp_path, bus_name=None, **sections):
     """A copy of the shipped rig file in ``tmp_path`` with fields changed, e.g.
     ``sensor={"latency_periods": 1}``; ``bus_name`` (a bundled bus, e.g. ``cia402_4x2``)

@@ -24,7 +24,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from hil_support import HIL_CONNECT_TIMEOUT_S, RIG_FACTORIES, ROOT, shared_pitch_run
+from hil_support import (HIL_CONNECT_TIMEOUT_S, RIG_FACTORIES, ROOT,
+                         assert_log_complete_until, log_groups, shared_pitch_run)
 from wdpr_hil.cli import app as cli
 from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
 from drake_systems.simulation_diagram import home_tensions
@@ -33,7 +34,6 @@ from wdpr_hil.can.protocol import FaultReason, ImacProtocol, RigState
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.runs.hil import HilSettings, run_hil
 from wdpr_hil.can.host_link import FaultPlan, HostLink
-from wdpr_hil.log.mcap_log import read_run_mcap
 from wdpr_hil.config.rig import load_rig
 from wdpr_hil.runs.outputs import write_run_outputs
 from wdpr_hil.runs.summary import summarize
@@ -44,11 +44,6 @@ GAINS = ROOT / "rigs" / "gains" / "designed_sampled.yaml"
 PITCH = ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"
 ACCEPTANCE = ROOT / "rigs" / "acceptance" / "paper_section6.yaml"
 CONNECT_TIMEOUT_S = HIL_CONNECT_TIMEOUT_S  # the emulator process imports Drake first
-
-
-def _groups(path):
-    """Signal groups of an MCAP run log (topic -> SignalGroup)."""
-    return read_run_mcap(path)[0]
 
 
 def _wait_for_closed_mcap(path, timeout_s=60.0):
@@ -83,7 +78,7 @@ def sim_pitch_run(tmp_path_factory):
     else:
         out = tmp_path_factory.mktemp("sim_pitch")
         assert cli.main(["pitch-test", "--target", "sim", "--out", str(out), "--quiet"]) == 0
-    return json.loads((out / "summary.json").read_text()), _groups(out / "run.mcap")
+    return json.loads((out / "summary.json").read_text()), log_groups(out / "run.mcap")
 
 
 @pytest.fixture(scope="module")
@@ -97,8 +92,8 @@ def hil_pitch_run_dir(hil_transport, hil_bus, tmp_path_factory):
 
 def _read_pitch_run(run_dir):
     out, rig_log_path, emulator_output = run_dir[:3]
-    return (json.loads((out / "summary.json").read_text()), _groups(out / "run.mcap"),
-            _groups(rig_log_path), emulator_output)
+    return (json.loads((out / "summary.json").read_text()), log_groups(out / "run.mcap"),
+            log_groups(rig_log_path), emulator_output)
 
 
 @pytest.fixture(scope="module")
@@ -415,18 +410,8 @@ def _run_with_fault(hil_transport, tmp_path, plan=None, kill_at_s=None, duration
                             target="hil")
         summary["bus"] = bus
         write_run_outputs(tmp_path / "out", result, rig, summary, {"test": "fault"})
-    log = _groups(tmp_path / "out" / "run.mcap")
+    log = log_groups(tmp_path / "out" / "run.mcap")
     return result, summary, log, rig_handle
-
-
-def _assert_log_complete_until(log, result, rig):
-    """Every period up to the stop is in the MCAP log, in order."""
-    n_expected = int(round(result.simulated_s / rig.period_s)) + 1
-    for topic, group in log.items():
-        if topic.startswith("/run"):
-            continue
-        assert abs(len(group.times_s) - n_expected) <= 1, (topic, len(group.times_s))
-        assert np.all(np.diff(group.times_s) > 0), topic
 
 
 def _assert_no_traceback(rig_handle):
@@ -435,7 +420,7 @@ def _assert_no_traceback(rig_handle):
 
 
 def _emulator_final_status(rig_handle):
-    status = _groups(rig_handle.log_path)["/rig/status"].values
+    status = log_groups(rig_handle.log_path)["/rig/status"].values
     return RigState(int(status[-1, 0])), FaultReason(int(status[-1, 1])), status[-1]
 
 
@@ -448,12 +433,12 @@ def test_fault_emulator_killed_mid_run(hil_transport, tmp_path):
     assert "drives disabled" in result.stop_reason
     assert FAULT_AT_S <= result.simulated_s <= FAULT_AT_S + 0.1
     assert not summary["pass"]
-    _assert_log_complete_until(log, result, rig)
+    assert_log_complete_until(log, result, rig)
     # the killed emulator's log is readable up to the kill, once its writer process
     # (which outlives the emulator) has written what it was handed and closed the file;
     # on a one-CPU host (user-mode-linux) it runs behind the loops, so wait for it
     _wait_for_closed_mcap(rig_handle.log_path)
-    assert _groups(rig_handle.log_path)["/rig/pose"].times_s[-1] >= FAULT_AT_S - 0.3
+    assert log_groups(rig_handle.log_path)["/rig/pose"].times_s[-1] >= FAULT_AT_S - 0.3
 
 
 def test_fault_command_frames_stopped(hil_transport, tmp_path):
@@ -463,7 +448,7 @@ def test_fault_command_frames_stopped(hil_transport, tmp_path):
     assert result.stop_reason.startswith("stopped: ")
     assert "drives disabled" in result.stop_reason
     assert FAULT_AT_S <= result.simulated_s <= FAULT_AT_S + 0.01
-    _assert_log_complete_until(log, result, load_rig(RIG))
+    assert_log_complete_until(log, result, load_rig(RIG))
     state, fault, _ = _emulator_final_status(rig_handle)
     assert state != RigState.ENABLED
 
@@ -497,7 +482,7 @@ def test_fault_five_percent_of_frames_dropped(hil_transport, tmp_path):
     pose_error = log["/pose_error"]
     if result.simulated_s > 1.0:
         assert np.max(np.abs(pose_error.values[pose_error.times_s >= 1.0, 4])) < 0.05
-    _assert_log_complete_until(log, result, load_rig(RIG))
+    assert_log_complete_until(log, result, load_rig(RIG))
 
 
 def test_fault_corrupted_checksums(hil_transport, tmp_path):
@@ -509,7 +494,7 @@ def test_fault_corrupted_checksums(hil_transport, tmp_path):
     state, fault, status = _emulator_final_status(rig_handle)
     assert fault == FaultReason.FRAME_ERRORS
     assert summary["bus"]["rig_checksum_errors"] >= load_rig(RIG).can.max_consecutive_frame_errors
-    _assert_log_complete_until(log, result, load_rig(RIG))
+    assert_log_complete_until(log, result, load_rig(RIG))
 
 
 def test_fault_unknown_id_and_wrong_length_frames(hil_transport, tmp_path):
@@ -525,7 +510,7 @@ def test_fault_unknown_id_and_wrong_length_frames(hil_transport, tmp_path):
     assert "rejected a frame of wrong length" in out
     state, _, _ = _emulator_final_status(rig_handle)
     assert state == RigState.DISABLED  # the harness disabled the drives at the end
-    _assert_log_complete_until(log, result, load_rig(RIG))
+    assert_log_complete_until(log, result, load_rig(RIG))
 
 
 def test_fault_emergency_stop(hil_transport, tmp_path):
@@ -536,7 +521,7 @@ def test_fault_emergency_stop(hil_transport, tmp_path):
     assert FAULT_AT_S <= result.simulated_s <= FAULT_AT_S + 0.01
     state, fault, _ = _emulator_final_status(rig_handle)
     assert (state, fault) == (RigState.FAULT, FaultReason.EMERGENCY_STOP)
-    _assert_log_complete_until(log, result, load_rig(RIG))
+    assert_log_complete_until(log, result, load_rig(RIG))
 
 
 def test_rig_turns_torque_off_when_the_host_goes_silent(hil_transport, tmp_path):
@@ -596,4 +581,4 @@ def test_fault_encoder_slip_stops_the_run(hil_transport, tmp_path):
     residual = log["/bus/link_status"].values[:, LINK_STATUS_FIELDS.index("pose_residual_m")]
     assert np.max(residual[log["/bus/link_status"].times_s >= 1.0 - 1e-9]) < \
         rig.pose_residual_max_m  # the bad solution never reached the controller
-    _assert_log_complete_until(log, result, rig)
+    assert_log_complete_until(log, result, rig)

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import BasicVector, DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from drake_systems.cable_plant import CablePlant

@@ -115,8 +115,10 @@ def test_socketcan_tests_pass_inside_user_mode_linux(tmp_path):
                      "--no-report", "--jacobian-table", str(table),
                      "--out", str(tmp_path / "warm")]) == 0
     report = tmp_path / "uml.xml"
+    # --durations: each guest case's time in the output (printed below), where the
+    # suite's time goes
     command = [sys.executable, "-m", "pytest", "-q", "-rA", "-p", "no:cacheprovider",
-               "-m", "socketcan", "--junitxml", str(report), *modules]
+               "-m", "socketcan", "--durations=0", "--junitxml", str(report), *modules]
     result = run_in_uml(command, cwd=ROOT, env={"WDPR_SIM_PITCH_RUN": str(sim)},
                         timeout_s=1200, channels=socketcan_channels())
     print(result.output[-6000:])

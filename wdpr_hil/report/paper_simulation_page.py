@@ -14,7 +14,6 @@ import math
 
 import numpy as np
 
-from wdpr_hil.log.channels import D_FIELDS, POSE_RATE_FIELDS
 from wdpr_hil.report import html as H
 from wdpr_hil.report.compare import identity_table
 from wdpr_hil.report.run_figures import AXIS_LABELS, simulation_figures

@@ -254,9 +254,18 @@ class CanopenDriveLink:
                 network.connect()  # canopen's notifier thread on the bus given
             network.nmt.send_command(0x80)  # all nodes: enter Pre-operational
         for drive in self.drives:
-            for _attempt in range(max(1, int(timeout_s / drive.node.sdo.RESPONSE_TIMEOUT))):
+            for attempt in range(max(1, int(timeout_s / drive.node.sdo.RESPONSE_TIMEOUT))):
                 try:
+                    asked_at = time.perf_counter()
                     device_type = drive.node.sdo[od.DEVICE_TYPE].raw
+                    # a drive that came up while polled may still answer a poll the
+                    # library gave up on (an earlier attempt, or the library's own
+                    # retry: an answer slower than its timeout): let those arrive
+                    # before the next request, which clears the library's queue of
+                    # answers, so that none is taken for the answer to another object
+                    if attempt or time.perf_counter() - asked_at > \
+                            drive.node.sdo.RESPONSE_TIMEOUT:
+                        time.sleep(drive.node.sdo.RESPONSE_TIMEOUT)
                     break
                 except canopen.SdoCommunicationError:
                     continue

@@ -39,10 +39,16 @@ emulator holds it.  Modes:
     period's end is published as the period starts).  SYNC lost means none for
     ``bus.command_timeout_periods`` periods.
 
-Every channel's frames are read by canopen's notifier thread of that channel; one lock
-guards the drives and the mechanism.
+Every channel's frames are read by python-can's ``Notifier`` into canopen's listeners.
+Where the buses have file descriptors (SocketCAN) all channels are read by one thread,
+an asyncio event loop watching every bus (``Notifier(..., loop=...)``): a thread per
+channel hands the GIL back and forth for every frame, some 20 a period, which on a
+one-CPU guest costs more than the frames themselves.  Buses without one (python-can's
+``virtual``) get a reader thread each, as canopen's own ``Network.connect`` gives them.
+One lock guards the drives and the mechanism.
 """
 
+import asyncio
 import functools
 import sys
 import threading
@@ -452,6 +458,8 @@ class EmulatedDrives:
         self.overruns = 0
         self._stop = threading.Event()
         self._clock = None
+        self._loop = None    # the event loop reading every channel (SocketCAN), or None
+        self._reader = None  # its thread
         if mode == PACED:
             self.sync_limit_s = bus_config.command_timeout_periods * rig.period_s
         else:
@@ -460,9 +468,12 @@ class EmulatedDrives:
     # ---- life -----------------------------------------------------------------------
     def start(self):
         """Start reading the buses, boot every drive (boot-up message, Pre-operational)
-        and start the clock thread."""
-        for network in self.networks:
-            network.connect()
+        and start the clock thread.  What the buses queued before (a host polling while
+        the emulator started) is dropped, as a drive not yet powered never sees it."""
+        for bus in (network.bus for network in self.networks):
+            while bus.recv(0.0) is not None:
+                pass
+        self._start_readers()
         for drive in self.drives:
             drive.node.nmt.send_command(0x81)  # reset: the boot-up message
             drive.node.nmt.send_command(0x80)  # to Pre-operational (heartbeat from 0x1017)
@@ -478,10 +489,48 @@ class EmulatedDrives:
             self._clock.join(timeout=2.0)
         for drive in self.drives:
             drive.node.nmt.stop_heartbeat()
+        self._stop_readers()
+
+    def _start_readers(self):
+        """One python-can Notifier per channel into that network's listeners (canopen's
+        dispatch and the frame clock), all on one event loop thread where every bus has
+        a file descriptor."""
+        try:
+            for network in self.networks:
+                network.bus.fileno()
+            self._loop = asyncio.new_event_loop()
+        except NotImplementedError:
+            self._loop = None
         for network in self.networks:
-            if network.notifier is not None:
-                network.notifier.stop(timeout=2.0)
-                network.notifier = None
+            network.notifier = can.Notifier(network.bus, network.listeners,
+                                            NOTIFIER_CYCLE_S, loop=self._loop)
+        if self._loop is not None:
+            self._reader = threading.Thread(target=self._loop.run_forever,
+                                            name="cia402-drives-reader", daemon=True)
+            self._reader.start()
+
+    def _stop_readers(self):
+        """Stop the Notifiers (in the loop's thread: asyncio's readers are not thread
+        safe), then the loop."""
+        def stop_all():
+            for network in self.networks:
+                if network.notifier is not None:
+                    network.notifier.stop(timeout=2.0)
+                    network.notifier = None
+        if self._loop is None:
+            stop_all()
+            return
+        if self._reader is not None and self._reader.is_alive():
+            def stop_in_loop():
+                stop_all()
+                self._loop.stop()
+            self._loop.call_soon_threadsafe(stop_in_loop)
+            self._reader.join(timeout=2.0)
+        else:
+            stop_all()
+        if not self._loop.is_running():
+            self._loop.close()
+        self._loop = self._reader = None
 
     def __enter__(self):
         return self.start()
