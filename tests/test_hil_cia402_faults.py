@@ -13,6 +13,8 @@ The five faults run once per transport of ``hil_transport`` (see conftest): pyth
 same faults are in tests/test_cia402.py.
 """
 
+import re
+
 import pytest
 
 from hil_support import (GAINS, HIL_CONNECT_TIMEOUT_S, PITCH, RIG_FACTORIES, ROOT,
@@ -93,15 +95,23 @@ def _run(rig_path, tmp_path, transport="virtual", plan=None, drive_faults=(),
 
 def _assert_every_drive_off(summary, handle):
     """Both ends agree: the harness read every drive's statusword after disabling and
-    found none on, and the emulator's last logged period has none on either."""
+    found none on, the emulator's last logged period has none enabled, and the states it
+    printed at its end none on (a quick stop still running in the last logged period,
+    of a drive that gets no more SYNC, has ended by then).  Returns the last logged
+    period's states."""
     bus = summary["bus"]
     assert bus["drives_disabled"].startswith("all 8 disabled"), bus["drives_disabled"]
     assert all(s is not None and PowerState[s] not in ON for s in bus["drive_states"].values())
     rig_log = log_groups(handle.log_path)
     last = [PowerState(int(v)) for v in rig_log["/rig/drive_state"].values[-1]]
-    assert not any(s in ON for s in last), last
+    assert PowerState.OPERATION_ENABLED not in last, last
     assert rig_log["/rig/status"].values[-1, 0] != 1   # not ENABLED
-    assert "Traceback" not in handle.output(), handle.output()
+    out = handle.output()
+    assert "Traceback" not in out, out
+    at_end = re.search(r"stopped after \d+ periods: (.*)$", out, re.M)
+    assert at_end, out
+    final = dict(re.findall(r"node (\d+) (\w+)", at_end.group(1)))
+    assert len(final) == 8 and not any(PowerState[s] in ON for s in final.values()), final
     return last
 
 

@@ -135,6 +135,20 @@ class LinkStatistics:
         self.last_period_wall_s = wall_s
         self.period_jitter.add(abs(wall_s - period_s))
 
+    def start_period(self, now, last_period_wall, wall_start, t, period_s, paced):
+        """Count a period that starts at wall time ``now`` (perf_counter, s) for run time
+        ``t`` (s): its wall time since the last one's start ``last_period_wall`` (None:
+        the first, timed from the enable at ``wall_start``), and, paced, a missed
+        deadline when it starts more than 1.5 periods after ``t`` (the bridge's event
+        runs half a period after the sample t: late by more than a period after that)."""
+        if last_period_wall is not None:
+            self.add_period_wall(now - last_period_wall, period_s)
+        else:
+            self.enable_to_first_period_s = now - wall_start
+        self.periods += 1
+        if paced and now - wall_start > t + 1.5 * period_s:
+            self.deadline_misses += 1
+
     def as_dict(self, period_s):
         """Counts plus median / p99 / max of the period jitter and round trip (s; to
         the histograms' 1 us bins)."""
@@ -492,16 +506,9 @@ class HostLink:
         if self._offline:
             return self.last_feedback
         now = time.perf_counter()
-        if self._last_period_wall is not None:
-            self.stats.add_period_wall(now - self._last_period_wall, self.period_s)
-        else:
-            self.stats.enable_to_first_period_s = now - self._wall_start
+        self.stats.start_period(now, self._last_period_wall, self._wall_start, t,
+                                self.period_s, self.mode == PACED)
         self._last_period_wall = now
-        self.stats.periods += 1
-        # the bridge's event runs half a period after the sample t: late by more than a
-        # period after that is a missed deadline
-        if self.mode == PACED and now - self._wall_start > t + 1.5 * self.period_s:
-            self.stats.deadline_misses += 1
         self.last_torque = np.asarray(torque, float)
         self._send_heartbeat_if_due(RigState.ENABLED)
         self._inject_events(t)

@@ -21,7 +21,6 @@ import signal
 import sys
 import time
 
-import numpy as np
 
 from drake_systems.simulation_diagram import home_tensions
 from wdpr_hil.can.cia402 import power_state as ps
@@ -167,16 +166,8 @@ class Cia402RigEmulator:
         if self._log is None:
             return
         t = drives.period_index * self.rig.period_s
-        m, log = self.mechanism, self._log
-        st = m.state()
-        log.write("/rig/pose", t, st["pose"])
-        log.write("/rig/pose_rate", t, st["pose_rate"])
-        log.write("/rig/wire_tension", t, st["tensions"])
-        log.write("/rig/wire_length", t, st["wire_lengths"])
-        log.write("/rig/torque_command", t, applied_torque_N_m)
-        log.write("/rig/torque_applied", t,
-                  m.applied_torque if stepped else np.zeros(NUM_AXES))
-        log.write("/rig/encoder", t, m.encoder_counts())
+        log = self._log
+        self.mechanism.write_log(log, t, applied_torque_N_m, stepped)
         faulted = [d for d in drives.drives if d.state in (PowerState.FAULT,
                                                            PowerState.FAULT_REACTION_ACTIVE)]
         log.write("/rig/status", t, [

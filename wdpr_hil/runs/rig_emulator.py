@@ -130,6 +130,20 @@ class RigMechanism:
                 "wire_lengths": p.wire_lengths_output.Eval(c),
                 "motor_velocity": p.motor_velocity_output.Eval(c)}
 
+    def write_log(self, log, t, commanded_torque_N_m, torque_on):
+        """The mechanism's groups of the emulator's log at run time ``t`` (s): the true
+        pose, its rate, tensions, wire lengths, the torques commanded (8,) N m and
+        applied (zero while ``torque_on`` is False: drives off, brakes on), encoders."""
+        st = self.state()
+        log.write("/rig/pose", t, st["pose"])
+        log.write("/rig/pose_rate", t, st["pose_rate"])
+        log.write("/rig/wire_tension", t, st["tensions"])
+        log.write("/rig/wire_length", t, st["wire_lengths"])
+        log.write("/rig/torque_command", t, commanded_torque_N_m)
+        log.write("/rig/torque_applied", t,
+                  self.applied_torque if torque_on else np.zeros(NUM_AXES))
+        log.write("/rig/encoder", t, self.encoder_counts())
+
 
 @dataclasses.dataclass
 class SafetyState:
@@ -412,16 +426,8 @@ class RigEmulator:
         if self._log is None:
             return
         t = self.period_index * self.rig.period_s
-        st = self.mechanism.state()
         log = self._log
-        log.write("/rig/pose", t, st["pose"])
-        log.write("/rig/pose_rate", t, st["pose_rate"])
-        log.write("/rig/wire_tension", t, st["tensions"])
-        log.write("/rig/wire_length", t, st["wire_lengths"])
-        log.write("/rig/torque_command", t, command)
-        log.write("/rig/torque_applied", t,
-                  self.mechanism.applied_torque if on else np.zeros(NUM_AXES))
-        log.write("/rig/encoder", t, self.mechanism.encoder_counts())
+        self.mechanism.write_log(log, t, command, on)
         now = time.perf_counter()
         log.write("/rig/timing", t, [now - self._last_period_wall, now - self._period_start_wall,
                                      self.overruns])

@@ -649,14 +649,9 @@ class CanopenDriveLink:
         if self._offline:
             return self.last_feedback
         now = time.perf_counter()
-        if self._last_period_wall is not None:
-            self.stats.add_period_wall(now - self._last_period_wall, self.period_s)
-        else:
-            self.stats.enable_to_first_period_s = now - self._wall_start
+        self.stats.start_period(now, self._last_period_wall, self._wall_start, t,
+                                self.period_s, self.mode == PACED)
         self._last_period_wall = now
-        self.stats.periods += 1
-        if self.mode == PACED and now - self._wall_start > t + 1.5 * self.period_s:
-            self.stats.deadline_misses += 1
         self.last_torque = np.asarray(torque, float)
         plan = self.fault_plan
         if self._due("heartbeat", plan.stop_heartbeat_at_s, t):
