@@ -21,7 +21,6 @@ import signal
 import sys
 import time
 
-
 from drake_systems.simulation_diagram import home_tensions
 from wdpr_hil.can.cia402 import power_state as ps
 from wdpr_hil.can.cia402.buses import open_buses
