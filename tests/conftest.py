@@ -49,10 +49,9 @@ COLLECT_SOCKETCAN_ENV = "WDPR_COLLECT_SOCKETCAN"
 def _socketcan_collected():
     """True where this kernel has vcan0 (and vcan1..vcan3 for the CiA 402 bus of the
     shared HIL body), or where COLLECT_SOCKETCAN_ENV asks for it."""
-    from wdpr_hil.testing.uml_vcan import host_has_vcan
-    from hil_support import socketcan_channels
-    return os.environ.get(COLLECT_SOCKETCAN_ENV) == "1" or all(
-        host_has_vcan(channel) for channel in socketcan_channels())
+    from hil_support import host_has_socketcan_channels
+    return (os.environ.get(COLLECT_SOCKETCAN_ENV) == "1"
+            or host_has_socketcan_channels())
 
 
 def _hil_transports():

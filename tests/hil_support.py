@@ -111,6 +111,26 @@ class _ProcessRig(RigHandle):
 
 
 @contextlib.contextmanager
+def _emulator_thread(emulator, channel, log_path, stream):
+    """``emulator.run`` (until its session ends) in a thread, as a RigHandle; stopped on
+    leaving."""
+    thread = threading.Thread(target=emulator.run, kwargs={"once": True, "idle_exit_s": 600},
+                              daemon=True)
+    thread.start()
+    handle = _ThreadRig(emulator, thread, channel, log_path, stream)
+    try:
+        yield handle
+    finally:
+        handle.kill()
+
+
+def host_has_socketcan_channels():
+    """True where this kernel has every vcan the socketcan tests use."""
+    from wdpr_hil.testing.uml_vcan import host_has_vcan
+    return all(host_has_vcan(channel) for channel in socketcan_channels())
+
+
+@contextlib.contextmanager
 def virtual_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=()):
     """The emulator in a thread on a fresh virtual channel (per channel of a CiA 402
     bus; ``drive_faults``: ``emulate-rig --inject-fault`` kinds of the drives there)."""
@@ -127,14 +147,10 @@ def virtual_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=()):
     with IncrementalRunLog(log_path, {"role": "rig emulator"}) as log:
         emulator = RigEmulator(rig, home_tensions(rig, load_gains(GAINS)), bus, mode, log,
                                stream=stream)
-        thread = threading.Thread(target=emulator.run, kwargs={"once": True, "idle_exit_s": 600},
-                                  daemon=True)
-        thread.start()
-        handle = _ThreadRig(emulator, thread, channel, log_path, stream)
         try:
-            yield handle
+            with _emulator_thread(emulator, channel, log_path, stream) as handle:
+                yield handle
         finally:
-            handle.kill()
             bus.shutdown()
 
 
@@ -156,14 +172,8 @@ def _virtual_cia402_drives(rig, tmp_path, mode, drive_faults):
                                          mode, log, faults=DriveFaults.parse(drive_faults,
                                                                              rig.bus),
                                          stream=stream)
-            thread = threading.Thread(target=emulator.run,
-                                      kwargs={"once": True, "idle_exit_s": 600}, daemon=True)
-            thread.start()
-            handle = _ThreadRig(emulator, thread, ",".join(channels), log_path, stream)
-            try:
+            with _emulator_thread(emulator, ",".join(channels), log_path, stream) as handle:
                 yield handle
-            finally:
-                handle.kill()
     finally:
         for bus in buses:
             bus.shutdown()
@@ -215,6 +225,51 @@ def assert_log_complete_until(log, result, rig):
         assert np.all(np.diff(group.times_s) > 0), topic
 
 
+def run_pitch_against_emulator(transport, rig_path, tmp_path, plan=None, duration_s=2.0,
+                               drive_faults=(), reset_faults=True, kill_at_s=None,
+                               wait_for_emulator_s=None):
+    """The lock-step pitch test through ``run_hil`` for ``duration_s`` s over
+    ``transport`` against the emulator of ``rig_path``'s bus, its outputs written to
+    ``tmp_path / "out"``: (result, summary, the harness's log groups, the emulator's
+    handle).
+
+    ``plan``: the harness's fault plan; ``drive_faults``: ``emulate-rig --inject-fault``
+    kinds of CiA 402 drives; ``reset_faults``: HilSettings' (CiA 402); ``kill_at_s``:
+    the emulator is killed at that run time; ``wait_for_emulator_s``: wait that long for
+    the emulator to end by itself once the link is closed, and fail if it does not
+    (None: leave it to the factory).
+    """
+    from wdpr_hil.config.acceptance import load_acceptance
+    from wdpr_hil.config.trajectory import load_trajectory
+    from wdpr_hil.runs.hil import HilSettings, run_hil
+    from wdpr_hil.runs.outputs import write_run_outputs
+    from wdpr_hil.runs.summary import summarize
+    rig, gains = load_rig(rig_path), load_gains(GAINS)
+    trajectory, acceptance = load_trajectory(PITCH), load_acceptance(ACCEPTANCE)
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    with RIG_FACTORIES[transport](rig_path, tmp_path, "lockstep",
+                                  drive_faults=drive_faults) as handle:
+        settings = HilSettings(interface=handle.interface, channel=handle.channel,
+                               mode="lockstep", connect_timeout_s=HIL_CONNECT_TIMEOUT_S,
+                               reset_faults=reset_faults)
+        on_check = None
+        if kill_at_s is not None:
+            def on_check(t):
+                if t >= kill_at_s:
+                    handle.kill()
+        try:
+            result, bus = run_hil(rig, gains, trajectory, duration_s, acceptance, settings,
+                                  plan, progress=None, on_check=on_check)
+        finally:
+            ended = wait_for_emulator_s is None or handle.wait(wait_for_emulator_s)
+        assert ended, handle.output()
+    summary = summarize(result, rig, gains, trajectory, acceptance, duration_s, "rig",
+                        target="hil")
+    summary["bus"] = bus
+    write_run_outputs(tmp_path / "out", result, rig, summary, {"test": "fault"})
+    return result, summary, log_groups(tmp_path / "out" / "run.mcap"), handle
+
+
 def rig_file_variant(tmp_path, bus_name=None, **sections):
     """A copy of the shipped rig file in ``tmp_path`` with fields changed, e.g.
     ``sensor={"latency_periods": 1}``; ``bus_name`` (a bundled bus, e.g. ``cia402_4x2``)
@@ -246,6 +301,7 @@ def rig_file_variant(tmp_path, bus_name=None, **sections):
 # The 10-s lock-step pitch test of each transport and profile, run once a session
 # ---------------------------------------------------------------------------------
 PITCH = ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"
+ACCEPTANCE = ROOT / "rigs" / "acceptance" / "paper_section6.yaml"
 # The buses the shared HIL body runs the pitch test over: both profiles.
 PITCH_BUSES = ("imac_fd", "cia402_4x2")
 HIL_CONNECT_TIMEOUT_S = 60.0  # the emulator process imports Drake first (slow in UML)

@@ -25,24 +25,18 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from hil_support import (HIL_CONNECT_TIMEOUT_S, RIG_FACTORIES, ROOT,
-                         assert_log_complete_until, log_groups, shared_pitch_run)
+                         assert_log_complete_until, log_groups, run_pitch_against_emulator,
+                         shared_pitch_run)
 from wdpr_hil.cli import app as cli
 from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
 from drake_systems.simulation_diagram import home_tensions
-from wdpr_hil.config.acceptance import load_acceptance
 from wdpr_hil.can.protocol import FaultReason, ImacProtocol, RigState
 from wdpr_hil.config.gains import load_gains
-from wdpr_hil.runs.hil import HilSettings, run_hil
 from wdpr_hil.can.host_link import FaultPlan, HostLink
 from wdpr_hil.config.rig import load_rig
-from wdpr_hil.runs.outputs import write_run_outputs
-from wdpr_hil.runs.summary import summarize
-from wdpr_hil.config.trajectory import load_trajectory
 
 RIG = ROOT / "rigs" / "wind_tunnel_8w.yaml"
 GAINS = ROOT / "rigs" / "gains" / "designed_sampled.yaml"
-PITCH = ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"
-ACCEPTANCE = ROOT / "rigs" / "acceptance" / "paper_section6.yaml"
 CONNECT_TIMEOUT_S = HIL_CONNECT_TIMEOUT_S  # the emulator process imports Drake first
 
 
@@ -392,26 +386,8 @@ FAULT_AT_S = 1.0
 
 
 def _run_with_fault(hil_transport, tmp_path, plan=None, kill_at_s=None, duration=FAULT_RUN_S):
-    rig = load_rig(RIG)
-    gains = load_gains(GAINS)
-    trajectory = load_trajectory(PITCH)
-    acceptance = load_acceptance(ACCEPTANCE)
-    with RIG_FACTORIES[hil_transport](RIG, tmp_path, "lockstep") as rig_handle:
-        settings = HilSettings(interface=rig_handle.interface, channel=rig_handle.channel,
-                               mode="lockstep", connect_timeout_s=CONNECT_TIMEOUT_S)
-        on_check = None
-        if kill_at_s is not None:
-            def on_check(t):
-                if t >= kill_at_s:
-                    rig_handle.kill()
-        result, bus = run_hil(rig, gains, trajectory, duration, acceptance, settings,
-                              plan, progress=None, on_check=on_check)
-        summary = summarize(result, rig, gains, trajectory, acceptance, duration, "rig",
-                            target="hil")
-        summary["bus"] = bus
-        write_run_outputs(tmp_path / "out", result, rig, summary, {"test": "fault"})
-    log = log_groups(tmp_path / "out" / "run.mcap")
-    return result, summary, log, rig_handle
+    return run_pitch_against_emulator(hil_transport, RIG, tmp_path, plan, duration,
+                                      kill_at_s=kill_at_s)
 
 
 def _assert_no_traceback(rig_handle):

@@ -17,23 +17,15 @@ import re
 
 import pytest
 
-from hil_support import (GAINS, HIL_CONNECT_TIMEOUT_S, PITCH, RIG_FACTORIES, ROOT,
-                         assert_log_complete_until, log_groups, rig_file_variant,
-                         virtual_rig)
+from hil_support import (HIL_CONNECT_TIMEOUT_S, assert_log_complete_until, log_groups,
+                         rig_file_variant, run_pitch_against_emulator, virtual_rig)
 from wdpr_hil.can.cia402.drive_link import DriveLinkFaults, HEARTBEAT_TIMEOUT_PERIODS
 from wdpr_hil.can.cia402.power_state import PowerState
 from wdpr_hil.cli import app as cli
-from wdpr_hil.config.acceptance import load_acceptance
-from wdpr_hil.config.gains import load_gains
 from wdpr_hil.config.rig import load_rig
-from wdpr_hil.config.trajectory import load_trajectory
 from wdpr_hil.errors import RigLinkError
 from wdpr_hil.log.mcap_log import read_run_mcap
-from wdpr_hil.runs.hil import HilSettings, run_hil
-from wdpr_hil.runs.outputs import write_run_outputs
-from wdpr_hil.runs.summary import summarize
 
-ACCEPTANCE = ROOT / "rigs" / "acceptance" / "paper_section6.yaml"
 # Run time of the fault runs, and when the fault comes, s: early, because a CiA 402
 # period costs the one-CPU guest some 10 ms of wall time (the drives are in Operation
 # enabled and the platform moving by then); the runs stop at the fault, the run time
@@ -69,28 +61,12 @@ def fault_rig(tmp_path, hil_transport):
 def _run(rig_path, tmp_path, transport="virtual", plan=None, drive_faults=(),
          reset_faults=True, duration=FAULT_RUN_S):
     """The pitch test for ``duration`` s over ``transport`` against the emulated drives:
-    (result, summary, the harness's log groups, the emulator's handle)."""
-    rig = load_rig(rig_path)
-    tmp_path.mkdir(parents=True, exist_ok=True)
-    with RIG_FACTORIES[transport](rig_path, tmp_path, "lockstep",
-                                  drive_faults=drive_faults) as handle:
-        settings = HilSettings(interface=handle.interface, channel=handle.channel,
-                               mode="lockstep",
-                               connect_timeout_s=HIL_CONNECT_TIMEOUT_S,
-                               reset_faults=reset_faults)
-        try:
-            result, bus = run_hil(rig, load_gains(GAINS), load_trajectory(PITCH), duration,
-                                  load_acceptance(ACCEPTANCE), settings, plan, progress=None)
-        finally:
-            # the emulator ends by itself once the link is closed (as a process in the
-            # guest it closes its log first: seconds there)
-            ended = handle.wait(60.0)
-        assert ended, handle.output()
-    summary = summarize(result, rig, load_gains(GAINS), load_trajectory(PITCH),
-                        load_acceptance(ACCEPTANCE), duration, "rig", target="hil")
-    summary["bus"] = bus
-    write_run_outputs(tmp_path / "out", result, rig, summary, {"test": "cia402 fault"})
-    return result, summary, log_groups(tmp_path / "out" / "run.mcap"), handle
+    (result, summary, the harness's log groups, the emulator's handle).  The emulator
+    ends by itself once the link is closed (as a process in the guest it closes its log
+    first: seconds there); its last line says the drives' final states."""
+    return run_pitch_against_emulator(transport, rig_path, tmp_path, plan, duration,
+                                      drive_faults=drive_faults, reset_faults=reset_faults,
+                                      wait_for_emulator_s=60.0)
 
 
 def _assert_every_drive_off(summary, handle):

@@ -25,12 +25,12 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from conftest import COLLECT_SOCKETCAN_ENV
-from hil_support import ROOT, socketcan_channels
+from hil_support import ROOT, host_has_socketcan_channels, socketcan_channels
 from wdpr_hil.cli import app as cli
-from wdpr_hil.testing.uml_vcan import host_has_vcan, run_in_uml, running_inside_uml
+from wdpr_hil.testing.uml_vcan import run_in_uml, running_inside_uml
 
 pytestmark = pytest.mark.skipif(
-    running_inside_uml() or all(host_has_vcan(c) for c in socketcan_channels()),
+    running_inside_uml() or host_has_socketcan_channels(),
     reason="this kernel has vcan: the socketcan tests run natively here")
 
 

@@ -185,7 +185,7 @@ def _run_hil(args, rig, gains, trajectory, duration, acceptance, table, progress
     from wdpr_hil.runs.hil import HilSettings, run_hil
     channels = can_channels(rig.bus, args.can_channel)  # one per channel of the bus file
     settings = HilSettings(interface=args.can_interface, channel=",".join(channels),
-                           channels=channels, mode=args.mode,
+                           mode=args.mode,
                            connect_timeout_s=args.connect_timeout,
                            realtime_priority=args.realtime_priority,
                            reset_faults=not args.no_fault_reset)

@@ -40,21 +40,18 @@ class HilSettings:
     """How to reach the rig and how to run against it."""
 
     interface: str                # python-can interface, e.g. "socketcan", "virtual"
-    channel: str                  # e.g. "vcan0" (several: "vcan0,vcan1,...", for the summary)
+    channel: str                  # e.g. "vcan0"; one per channel of the bus file: "vcan0,vcan1,..."
     mode: str = LOCKSTEP          # "lockstep" or "paced"
     connect_timeout_s: float = 10.0
     compensate_stretch: bool = True  # wire stretch from the commanded tensions (else home's)
     realtime_priority: int = 0    # SCHED_FIFO priority of the loop while the drives are on (0: none)
-    # one python-can channel per channel of the bus file, in its order (empty: ``channel``,
-    # split at its commas)
-    channels: tuple = ()
     # CiA 402: a drive in Fault gets a fault reset before the enable (False: refused)
     reset_faults: bool = True
 
     @property
     def all_channels(self):
         """The python-can channel of each bus channel, in the bus file's order."""
-        return tuple(self.channels) or tuple(c.strip() for c in self.channel.split(","))
+        return tuple(c.strip() for c in self.channel.split(","))
 
 
 def build_hil_diagram(rig, gains, trajectory, link, first_feedback, jacobian_table=None,

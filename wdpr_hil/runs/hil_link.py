@@ -96,8 +96,8 @@ def drives_side_statistics(link):
     the EMCYs it received.
     """
     if isinstance(link, CanopenDriveLink):
-        return {"drive_states": {str(d.node_id): (None if link.final_states.get(d.index) is None
-                                                  else link.final_states[d.index].name)
+        return {"drive_states": {str(d.node_id): getattr(link.final_states.get(d.index), "name",
+                                                         None)
                                  for d in link.drives},
                 "drives_disabled": link.disabled_text(),
                 "emcy": [{"node": d.node_id, "code": f"0x{e.code:04X}"}

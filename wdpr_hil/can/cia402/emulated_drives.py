@@ -510,27 +510,25 @@ class EmulatedDrives:
             self._reader.start()
 
     def _stop_readers(self):
-        """Stop the Notifiers (in the loop's thread: asyncio's readers are not thread
-        safe), then the loop."""
+        """Stop the Notifiers, then the loop: in the loop's thread (asyncio's readers
+        are not thread safe) while it runs."""
         def stop_all():
             for network in self.networks:
                 if network.notifier is not None:
                     network.notifier.stop(timeout=2.0)
                     network.notifier = None
-        if self._loop is None:
+        loop, reader = self._loop, self._reader
+        self._loop = self._reader = None
+        if loop is None or not reader.is_alive():
             stop_all()
-            return
-        if self._reader is not None and self._reader.is_alive():
+        else:
             def stop_in_loop():
                 stop_all()
-                self._loop.stop()
-            self._loop.call_soon_threadsafe(stop_in_loop)
-            self._reader.join(timeout=2.0)
-        else:
-            stop_all()
-        if not self._loop.is_running():
-            self._loop.close()
-        self._loop = self._reader = None
+                loop.stop()
+            loop.call_soon_threadsafe(stop_in_loop)
+            reader.join(timeout=2.0)
+        if loop is not None and not loop.is_running():
+            loop.close()
 
     def __enter__(self):
         return self.start()
