@@ -170,13 +170,17 @@ def controller_step_time(rig, gains, trajectory, repeats=2000):
     """Median wall time (s) of one control-law evaluation at points of the trajectory."""
     from drake_systems.controller import BacksteppingSmcController, _model_args
     ctrl = BacksteppingSmcController(rig, gains, simulation_diagram.home_tensions(rig, gains))
-    friction = np.full(8, gains.friction_compensation_N_m)
+    # the identified friction parameters the observer hands the law: [Coulomb level N m,
+    # viscous correction N m s/rad], as at the start of a run
+    friction = np.array([gains.friction_compensation_N_m, 0.0])
+    D_hat, theta_dot = np.zeros(6), np.zeros(8)
     times = []
     for k in range(repeats):
         X, Xd, Xdd = trajectory.evaluate(k * rig.period_s)
         start = time.perf_counter()
-        law.controller_step(X, Xd, X, Xd, Xdd, np.zeros(6), np.zeros(8), friction,
-                            np.zeros(9), *_model_args(rig), *ctrl._args)
+        # the arguments of BacksteppingSmcController._compute_torques' call, in its order
+        law.controller_step(X, Xd, X, Xd, Xdd, D_hat, theta_dot, friction,
+                            *_model_args(rig), *ctrl._args)
         times.append(time.perf_counter() - start)
     return statistics.median(times)
 
