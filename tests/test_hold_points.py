@@ -1,0 +1,116 @@
+"""The hold-point table of a test program (wdpr_hil.runs.hold_points): settling time,
+window statistics, the balance's coefficients, and blocks that split a hold anywhere."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from wdpr_hil.runs.hold_points import HoldPointAccumulator, settling_time
+
+
+@dataclasses.dataclass(frozen=True)
+class Hold:
+    index: int
+    segment: int
+    start_s: float
+    end_s: float
+    window_start_s: float
+    window_end_s: float
+    pose: np.ndarray
+    q_Pa: float
+
+
+PERIOD_S = 0.001
+HOME = np.array([0.0, 0.0, -0.582, 0.0, 0.0, 0.0])
+
+
+def _hold(index, start, end, window, pitch_deg, q=150.0):
+    pose = HOME.copy()
+    pose[4] = math.radians(pitch_deg)
+    return Hold(index, 2 * index + 1, start, end, end - window, end, pose, q)
+
+
+def _run(holds, duration_s, rng):
+    """A synthetic run: at each hold the pitch settles exponentially (time constant
+    0.1 s) onto the commanded angle from 0.2 deg off, with 0.001-deg noise."""
+    t = np.arange(0.0, duration_s + PERIOD_S / 2, PERIOD_S)
+    desired = np.tile(HOME, (len(t), 1))
+    pose = desired.copy()
+    for h in holds:
+        inside = (t >= h.start_s) & (t <= h.end_s)
+        desired[inside] = h.pose
+        tau = t[inside] - h.start_s
+        pose[inside] = h.pose
+        pose[inside, 4] += math.radians(0.2) * np.exp(-tau / 0.1)
+    pose[:, 4] += math.radians(0.001) * rng.standard_normal(len(t))
+    wrench = np.tile([0.0, 0.0, -1.5, 0.0, 0.02, 0.0], (len(t), 1))
+    return t, pose, desired, wrench
+
+
+def _coefficients(X, wrench, q):
+    # stands in for the aero model's inverse: lift and pitching moment per q
+    return {"C_L": -wrench[2] / q, "C_m": wrench[4] / q}
+
+
+def test_settling_time_is_the_last_exit_from_the_band():
+    t = np.arange(10) * 0.1
+    err = np.array([1, 1, 0, 0, 1, 0, 0, 0, 0, 0], dtype=float)
+    # the error is last outside 0.5 at sample 4 (t = 0.4): settled from t = 0.5
+    assert settling_time(t, err, 0.5, 0.0) == pytest.approx(0.5)
+    assert settling_time(t, np.zeros(10), 0.5, 0.0) == 0.0
+    assert math.isnan(settling_time(t, np.ones(10), 0.5, 0.0))
+
+
+def test_rows_split_into_blocks_equal_one_block(rng):
+    holds = [_hold(0, 1.0, 3.0, 1.0, 4.0), _hold(1, 3.5, 5.5, 1.0, 6.0)]
+    t, pose, desired, wrench = _run(holds, 6.0, rng)
+    whole = HoldPointAccumulator(holds, 0.05, _coefficients)
+    whole.add(t, pose, desired, wrench)
+    split = HoldPointAccumulator(holds, 0.05, _coefficients)
+    for cut in np.split(np.arange(len(t)), [137, 2222, 2223, 4500]):
+        split.add(t[cut], pose[cut], desired[cut], wrench[cut])
+    assert split.rows() == whole.rows()
+
+
+def test_hold_figures_of_a_known_settling(rng):
+    holds = [_hold(0, 1.0, 3.0, 1.0, 4.0)]
+    t, pose, desired, wrench = _run(holds, 3.5, rng)
+    acc = HoldPointAccumulator(holds, 0.05, _coefficients)
+    acc.add(t, pose, desired, wrench)
+    (row,) = acc.rows()
+    assert row["reached"] and row["samples"] == 1001
+    # 0.2 exp(-t / 0.1) = 0.05 at t = 0.1 ln 4 = 0.139 s; the noise (0.001 deg, 5 sigma
+    # 0.005 deg) moves the crossing by at most 0.005 / (0.05 / 0.1) s = 0.01 s
+    assert row["settling_time_s"] == pytest.approx(0.1 * math.log(4.0), abs=0.011)
+    assert row["commanded_pose"]["pitch_deg"] == pytest.approx(4.0)
+    # over the window the exponential is below 0.2 exp(-10) deg: the mean is the command
+    # to within the noise's standard error (0.001 / sqrt(1001) deg, 5 sigma)
+    assert row["mean_pose"]["pitch_deg"] == pytest.approx(4.0, abs=5 * 0.001 / math.sqrt(1001))
+    assert row["pose_std"]["pitch_deg"] == pytest.approx(0.001, rel=0.1)
+    assert_allclose(row["estimated_coefficients"]["C_L"], 1.5 / 150.0, rtol=1e-12)
+    assert_allclose(row["estimated_coefficients"]["C_m"], 0.02 / 150.0, rtol=1e-12)
+
+
+def test_a_hold_the_run_did_not_finish_is_not_reached(rng):
+    holds = [_hold(0, 1.0, 3.0, 1.0, 4.0)]
+    t, pose, desired, wrench = _run(holds, 2.5, rng)
+    acc = HoldPointAccumulator(holds, 0.05, _coefficients)
+    acc.add(t, pose, desired, wrench)
+    (row,) = acc.rows()
+    assert not row["reached"]
+
+
+def test_applied_coefficients_and_differences(rng):
+    holds = [_hold(0, 0.5, 1.5, 0.5, 2.0)]
+    t, pose, desired, wrench = _run(holds, 2.0, rng)
+    applied = {"wrench": wrench * 1.1,
+               "coefficients": {"C_L": np.full(len(t), 0.011), "C_m": np.full(len(t), 0.0)}}
+    acc = HoldPointAccumulator(holds, 0.05, _coefficients)
+    acc.add(t, pose, desired, wrench, applied)
+    (row,) = acc.rows()
+    assert_allclose(row["applied_coefficients"]["C_L"], 0.011, rtol=1e-12)
+    assert_allclose(row["coefficient_difference"]["C_L"], 0.01 - 0.011, rtol=1e-9)
+    assert_allclose(row["applied_wrench"], [0.0, 0.0, -1.65, 0.0, 0.022, 0.0], rtol=1e-12)
