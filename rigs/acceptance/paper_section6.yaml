@@ -25,3 +25,11 @@ tension_floor_N: 0.0
 divergence_position_error_m: 0.05
 # Stop a run as diverged beyond this attitude error, rad (20 deg).
 divergence_attitude_error_rad: 0.35
+# Test programs (rigs/programs): limit on the attitude error over a hold's averaging window,
+# and the band of its settling time, deg (the paper's 0.05 deg, held where the balance reads).
+hold_attitude_error_max_deg: 0.05
+# Test programs: limit on the position error over a hold's averaging window, m (as above).
+hold_position_error_max_m: 0.0005
+# Test programs: longest settling time at a hold, s (estimate: a pitch-pause sweep holds each
+# angle 2 s and averages over the last 1 s; settled within 1 s leaves the window clean).
+hold_settling_time_max_s: 1.0

@@ -1,6 +1,7 @@
 """Acceptance criteria of a run: schema of ``rigs/acceptance/*.yaml``."""
 
 import dataclasses
+import typing
 from pathlib import Path
 
 from wdpr_hil.config.loading import ConfigError, load_typed
@@ -35,6 +36,19 @@ class AcceptanceConfig:
     divergence_position_error_m: float = 0.05
     # Attitude error beyond which a run is stopped as diverged, rad.
     divergence_attitude_error_rad: float = 0.35
+    # Test programs: limit on the attitude error at a hold, over its averaging window, and
+    # the band its settling time is measured to, deg (the paper's 0.05 deg).
+    hold_attitude_error_max_deg: float = 0.05
+    # Test programs: limit on the position error over a hold's averaging window, m.
+    hold_position_error_max_m: float = 0.0005
+    # Test programs: longest time from the start of a hold until the attitude error stays
+    # within hold_attitude_error_max_deg, s.
+    hold_settling_time_max_s: float = 1.0
+
+    # Acceptance files written before test programs existed load with the defaults above.
+    OPTIONAL_FIELDS: typing.ClassVar = ("hold_attitude_error_max_deg",
+                                        "hold_position_error_max_m",
+                                        "hold_settling_time_max_s")
 
 
 def load_acceptance(path) -> AcceptanceConfig:
