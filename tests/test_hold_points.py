@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wdpr_hil.runs.hold_points import HoldPointAccumulator, settling_time
+from wdpr_hil.runs.hold_points import HoldPointAccumulator, holds_from_rows, settling_time
 
 
 @dataclasses.dataclass(frozen=True)
@@ -20,7 +20,7 @@ class Hold:
     window_start_s: float
     window_end_s: float
     pose: np.ndarray
-    q_Pa: float
+    dynamic_pressure_Pa: float
 
 
 PERIOD_S = 0.001
@@ -50,9 +50,11 @@ def _run(holds, duration_s, rng):
     return t, pose, desired, wrench
 
 
-def _coefficients(X, wrench, q):
-    # stands in for the aero model's inverse: lift and pitching moment per q
-    return {"C_L": -wrench[2] / q, "C_m": wrench[4] / q}
+def _loads(wrench, q=150.0):
+    """Per-sample loads as the log holds them; the coefficients stand in for the aero
+    model's inverse: lift and pitching moment per q."""
+    return {"wrench": wrench, "coefficients": {"C_L": -wrench[:, 2] / q,
+                                               "C_m": wrench[:, 4] / q}}
 
 
 def test_settling_time_is_the_last_exit_from_the_band():
@@ -67,19 +69,19 @@ def test_settling_time_is_the_last_exit_from_the_band():
 def test_rows_split_into_blocks_equal_one_block(rng):
     holds = [_hold(0, 1.0, 3.0, 1.0, 4.0), _hold(1, 3.5, 5.5, 1.0, 6.0)]
     t, pose, desired, wrench = _run(holds, 6.0, rng)
-    whole = HoldPointAccumulator(holds, 0.05, _coefficients)
-    whole.add(t, pose, desired, wrench)
-    split = HoldPointAccumulator(holds, 0.05, _coefficients)
+    whole = HoldPointAccumulator(holds, 0.05)
+    whole.add(t, pose, desired, _loads(wrench))
+    split = HoldPointAccumulator(holds, 0.05)
     for cut in np.split(np.arange(len(t)), [137, 2222, 2223, 4500]):
-        split.add(t[cut], pose[cut], desired[cut], wrench[cut])
+        split.add(t[cut], pose[cut], desired[cut], _loads(wrench[cut]))
     assert split.rows() == whole.rows()
 
 
 def test_hold_figures_of_a_known_settling(rng):
     holds = [_hold(0, 1.0, 3.0, 1.0, 4.0)]
     t, pose, desired, wrench = _run(holds, 3.5, rng)
-    acc = HoldPointAccumulator(holds, 0.05, _coefficients)
-    acc.add(t, pose, desired, wrench)
+    acc = HoldPointAccumulator(holds, 0.05)
+    acc.add(t, pose, desired, _loads(wrench))
     (row,) = acc.rows()
     assert row["reached"] and row["samples"] == 1001
     # 0.2 exp(-t / 0.1) = 0.05 at t = 0.1 ln 4 = 0.139 s; the noise (0.001 deg, 5 sigma
@@ -97,8 +99,8 @@ def test_hold_figures_of_a_known_settling(rng):
 def test_a_hold_the_run_did_not_finish_is_not_reached(rng):
     holds = [_hold(0, 1.0, 3.0, 1.0, 4.0)]
     t, pose, desired, wrench = _run(holds, 2.5, rng)
-    acc = HoldPointAccumulator(holds, 0.05, _coefficients)
-    acc.add(t, pose, desired, wrench)
+    acc = HoldPointAccumulator(holds, 0.05)
+    acc.add(t, pose, desired, _loads(wrench))
     (row,) = acc.rows()
     assert not row["reached"]
 
@@ -108,9 +110,27 @@ def test_applied_coefficients_and_differences(rng):
     t, pose, desired, wrench = _run(holds, 2.0, rng)
     applied = {"wrench": wrench * 1.1,
                "coefficients": {"C_L": np.full(len(t), 0.011), "C_m": np.full(len(t), 0.0)}}
-    acc = HoldPointAccumulator(holds, 0.05, _coefficients)
-    acc.add(t, pose, desired, wrench, applied)
+    acc = HoldPointAccumulator(holds, 0.05)
+    acc.add(t, pose, desired, _loads(wrench), applied)
     (row,) = acc.rows()
     assert_allclose(row["applied_coefficients"]["C_L"], 0.011, rtol=1e-12)
     assert_allclose(row["coefficient_difference"]["C_L"], 0.01 - 0.011, rtol=1e-9)
     assert_allclose(row["applied_wrench"], [0.0, 0.0, -1.65, 0.0, 0.022, 0.0], rtol=1e-12)
+
+
+def test_the_table_is_made_again_from_its_rows(rng):
+    """A report rebuilds the holds from the summary's rows (the log alone): the same
+    definitions give the same table."""
+    holds = [_hold(0, 1.0, 3.0, 1.0, 4.0), _hold(1, 3.5, 5.5, 1.0, -6.0, q=90.0)]
+    t, pose, desired, wrench = _run(holds, 6.0, rng)
+    first = HoldPointAccumulator(holds, 0.05)
+    first.add(t, pose, desired, _loads(wrench))
+    again = HoldPointAccumulator(holds_from_rows(first.rows()), 0.05)
+    again.add(t, pose, desired, _loads(wrench))
+    for a, b in zip(again.rows(), first.rows()):
+        # the pose goes through deg and back: rad -> deg -> rad rounds at 1e-16
+        assert a.keys() == b.keys()
+        assert_allclose(list(a["commanded_pose"].values()), list(b["commanded_pose"].values()),
+                        rtol=1e-14)
+        assert a["settling_time_s"] == b["settling_time_s"] and a["samples"] == b["samples"]
+        assert a["estimated_coefficients"] == b["estimated_coefficients"]

@@ -14,7 +14,8 @@ from wdpr_hil.config.acceptance import load_acceptance
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.config.trajectory import load_trajectory
 from wdpr_hil.model.kinematics import wire_jacobian, wire_jacobian_kernel
-from wdpr_hil.model.load_balance import (balance_reading, external_wrench_from_observer,
+from wdpr_hil.model.load_balance import (balance_reading, balance_reading_of_samples,
+                                         external_wrench_from_observer,
                                          observer_settling_time, static_friction_bound,
                                          window_mean_bound)
 from wdpr_hil.model.nominal_model import platform_coriolis
@@ -83,6 +84,10 @@ def _mean_reading(rig, gains, trajectory, plant_rig):
     reading = balance_reading(s["disturbance_estimate"][window], ms[:, :6], ms[:, 6:],
                               s["torque_command"][window], s["model_torque"][window], J,
                               rig.mu, rig.inertia_P_kg_m2)
+    # the run's own reading (the log's /aero/estimated) is the same computation
+    assert_allclose(balance_reading_of_samples(
+        rig, s["disturbance_estimate"][window], ms, s["torque_command"][window],
+        s["model_torque"][window]), reading, rtol=0, atol=1e-12)
     D, y = s["disturbance_estimate"], s["measured_state"]
     speeds = np.abs(s["motor_velocity_true"][[i0, i1]])
     bound = window_mean_bound(

@@ -52,7 +52,7 @@ friction within it plus (B2).
 import numpy as np
 from numba import njit
 
-from wdpr_hil.model.kinematics import CACHE
+from wdpr_hil.model.kinematics import CACHE, wire_jacobian_kernel
 from wdpr_hil.model.nominal_model import model_matrices, platform_coriolis
 
 
@@ -110,6 +110,42 @@ def balance_reading(D_hat, X, X_dot, torque_command, model_torque, J, mu, I_P):
     """
     extra = np.einsum("nij,ni->nj", J, np.asarray(torque_command) - np.asarray(model_torque))
     return external_wrench_from_observer(D_hat, X, X_dot, mu, I_P) + extra / mu
+
+
+@njit(cache=CACHE)
+def twist_jacobians(p_PA, p_WB, X):
+    """The twist Jacobian (8, 6) at each pose of X (n, 6) m and rad: (n, 8, 6) (NaN where
+    a pose is not finite)."""
+    n = X.shape[0]
+    out = np.empty((n, p_PA.shape[0], 6))
+    for k in range(n):
+        if np.all(np.isfinite(X[k])):
+            out[k] = wire_jacobian_kernel(p_PA, p_WB, np.ascontiguousarray(X[k]))
+        else:
+            out[k] = np.nan
+    return out
+
+
+def balance_reading_of_samples(rig, D_hat, measured_state, torque_command, model_torque):
+    """:func:`balance_reading` of a run's samples, with J at the measured poses.
+
+    Parameters
+    ----------
+    rig : wdpr_hil.config.rig.Rig, the nominal model (geometry, mu, I_P)
+    D_hat : (n, 6) observer estimates (see :func:`external_wrench_from_observer`)
+    measured_state : (n, 12) the pose (m, rad) and pose rate (m/s, rad/s) the
+        controller was given
+    torque_command, model_torque : (n, 8) N m
+
+    Returns
+    -------
+    (n, 6) ``[f; m about P]`` in W, N and N m
+    """
+    y = np.ascontiguousarray(measured_state, dtype=float)
+    X, X_dot = np.ascontiguousarray(y[:, :6]), np.ascontiguousarray(y[:, 6:12])
+    J = twist_jacobians(rig.p_PA, rig.p_WB, X)
+    return balance_reading(np.ascontiguousarray(D_hat, dtype=float), X, X_dot,
+                           torque_command, model_torque, J, rig.mu, rig.inertia_P_kg_m2)
 
 
 def window_mean_bound(rig, P, X, dD_hat, dX_dot, rotor_speeds, dtheta, dtorque, window_s):

@@ -11,13 +11,14 @@ window at the end of the hold.  For each hold this gathers, from the samples of 
 - the largest attitude and position errors inside the window;
 - the external wrench the observer read as a balance (``/aero/estimated``) and, where
   the run knows it (a simulation; the emulated rig's own log in HIL), the wrench and the
-  coefficients applied (``/aero/applied``), averaged over the window, with the
-  coefficients of the mean estimated wrench and their differences.
+  coefficients applied (``/aero/applied``), each with its coefficients, averaged over
+  the window, and the coefficients' differences.
 
 Blocks may split a hold anywhere: the accumulator keeps only the samples of the holds
 (a few seconds each), never the whole run.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -36,21 +37,20 @@ class HoldPointAccumulator:
     ----------
     holds : sequence of hold points, each with ``index``, ``segment``, ``start_s``,
         ``end_s``, ``window_start_s``, ``window_end_s`` (s of run time), ``pose`` (6,)
-        m and rad, ``q_Pa`` (the tunnel's dynamic pressure there, Pa)
+        m and rad, ``dynamic_pressure_Pa`` (the tunnel's dynamic pressure there, Pa)
     attitude_tolerance_deg : float, the settling band of the attitude error, deg
-    coefficients : callable or None
-        ``coefficients(X (6,), wrench_W (6,), q_Pa) -> dict`` of the aerodynamic
-        coefficients a wrench [f; m about P] in W (N, N m) gives at pose X: how the
-        balance reading turns into coefficients (None: the run has no aero model).
+
+    The loads come per sample, as the log holds them: ``{"wrench": (n, 6), "coefficients":
+    {name: (n,)}}``, the wrench [f; m about P] in W (N, N m) and the dimensionless
+    coefficients; a row's are their means over the window.
     """
 
-    def __init__(self, holds, attitude_tolerance_deg, coefficients=None):
+    def __init__(self, holds, attitude_tolerance_deg):
         self._holds = list(holds)
         self._tolerance = float(attitude_tolerance_deg)
-        self._coefficients = coefficients
         self._parts = [[] for _ in self._holds]
 
-    def add(self, times, pose, desired_pose, estimated_wrench=None, applied=None):
+    def add(self, times, pose, desired_pose, estimated=None, applied=None):
         """Take one block.
 
         Parameters
@@ -59,9 +59,8 @@ class HoldPointAccumulator:
         pose : (n, 6) achieved pose, m and rad (as judged: the plant's, or on the rig the
             encoder estimate)
         desired_pose : (n, 6) X_d, m and rad
-        estimated_wrench : (n, 6) or None, the balance reading [f; m about P] in W
-        applied : dict or None, {"wrench": (n, 6), "coefficients": {name: (n,)}} of the
-            aerodynamic load the plant got
+        estimated : dict or None, the balance reading (``/aero/estimated``)
+        applied : dict or None, the aerodynamic load the plant got (``/aero/applied``)
         """
         times = np.asarray(times, dtype=float)
         if len(times) == 0:
@@ -73,12 +72,12 @@ class HoldPointAccumulator:
             part = {"t": times[inside], "pose": np.asarray(pose)[inside],
                     "error": pose_error_in_report_units(np.asarray(pose)[inside],
                                                         np.asarray(desired_pose)[inside])}
-            if estimated_wrench is not None:
-                part["estimated"] = np.asarray(estimated_wrench)[inside]
-            if applied is not None:
-                part["applied_wrench"] = np.asarray(applied["wrench"])[inside]
-                part["applied_coefficients"] = {
-                    name: np.asarray(v)[inside] for name, v in applied["coefficients"].items()}
+            for kind, loads in (("estimated", estimated), ("applied", applied)):
+                if loads is not None:
+                    part[f"{kind}_wrench"] = np.asarray(loads["wrench"])[inside]
+                    part[f"{kind}_coefficients"] = {
+                        name: np.asarray(v)[inside]
+                        for name, v in loads["coefficients"].items()}
             self._parts[k].append(part)
 
     def rows(self):
@@ -91,12 +90,12 @@ class HoldPointAccumulator:
         if not parts:
             return None
         out = {key: np.concatenate([p[key] for p in parts])
-               for key in ("t", "pose", "error", "estimated", "applied_wrench")
+               for key in ("t", "pose", "error", "estimated_wrench", "applied_wrench")
                if key in parts[0]}
-        if "applied_coefficients" in parts[0]:
-            out["applied_coefficients"] = {
-                name: np.concatenate([p["applied_coefficients"][name] for p in parts])
-                for name in parts[0]["applied_coefficients"]}
+        for key in ("estimated_coefficients", "applied_coefficients"):
+            if key in parts[0]:
+                out[key] = {name: np.concatenate([p[key][name] for p in parts])
+                            for name in parts[0][key]}
         return out
 
     def _row(self, hold, data):
@@ -104,7 +103,7 @@ class HoldPointAccumulator:
         row = {"index": int(hold.index), "segment": int(hold.segment),
                "start_s": float(hold.start_s), "end_s": float(hold.end_s),
                "window_s": [float(hold.window_start_s), float(hold.window_end_s)],
-               "q_Pa": float(hold.q_Pa),
+               "q_Pa": float(hold.dynamic_pressure_Pa),
                "commanded_pose": _pose_dict(np.asarray(hold.pose, dtype=float)),
                "reached": False, "samples": 0, "mean_pose": None, "pose_std": None,
                "settling_time_s": nan, "attitude_error_max_deg": nan,
@@ -126,19 +125,13 @@ class HoldPointAccumulator:
         row["attitude_error_max_deg"] = float(np.max(attitude[window]))
         row["position_error_max_m"] = float(np.max(np.abs(error[window][:, _POSITION])))
         row["settling_time_s"] = settling_time(t, attitude, self._tolerance, hold.start_s)
-        if "estimated" in data:
-            estimated = data["estimated"][window].mean(axis=0)
-            row["estimated_wrench"] = [float(v) for v in estimated]
-            if self._coefficients is not None:
-                row["estimated_coefficients"] = {
-                    k: float(v) for k, v in self._coefficients(
-                        pose_w.mean(axis=0), estimated, hold.q_Pa).items()}
-        if "applied_wrench" in data:
-            row["applied_wrench"] = [float(v) for v in
-                                     data["applied_wrench"][window].mean(axis=0)]
-            row["applied_coefficients"] = {
-                name: float(np.mean(v[window]))
-                for name, v in data["applied_coefficients"].items()}
+        for kind in ("estimated", "applied"):
+            if f"{kind}_wrench" in data:
+                row[f"{kind}_wrench"] = [float(v) for v in
+                                         data[f"{kind}_wrench"][window].mean(axis=0)]
+                row[f"{kind}_coefficients"] = {
+                    name: float(np.mean(v[window]))
+                    for name, v in data[f"{kind}_coefficients"].items()}
         if "estimated_coefficients" in row and "applied_coefficients" in row:
             row["coefficient_difference"] = {
                 name: row["estimated_coefficients"][name] - value
@@ -164,3 +157,32 @@ def _pose_dict(X):
     """A pose (6,) m and rad as the report's units: {x_m, ..., pitch_deg, ...}."""
     values = [float(X[k]) if k < 3 else math.degrees(float(X[k])) for k in range(6)]
     return dict(zip(AXES, values))
+
+
+@dataclasses.dataclass(frozen=True)
+class HoldDefinition:
+    """A hold point as a run's summary keeps it (the fields a program's hold has)."""
+
+    index: int
+    segment: int
+    start_s: float
+    end_s: float
+    window_start_s: float
+    window_end_s: float
+    pose: np.ndarray      # (6,) commanded pose, m and rad
+    dynamic_pressure_Pa: float   # the tunnel's dynamic pressure there, Pa
+
+
+def holds_from_rows(rows):
+    """The hold definitions of a summary's ``holds`` rows (see :meth:`rows`), so the
+    table can be made again from the log alone."""
+    out = []
+    for r in rows:
+        pose = [r["commanded_pose"][a] for a in AXES]
+        pose = np.array([v if k < 3 else math.radians(v) for k, v in enumerate(pose)])
+        out.append(HoldDefinition(index=int(r["index"]), segment=int(r["segment"]),
+                                  start_s=float(r["start_s"]), end_s=float(r["end_s"]),
+                                  window_start_s=float(r["window_s"][0]),
+                                  window_end_s=float(r["window_s"][1]), pose=pose,
+                                  dynamic_pressure_Pa=float(r["q_Pa"])))
+    return out
