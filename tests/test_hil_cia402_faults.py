@@ -190,6 +190,12 @@ def test_an_over_speed_emcy_from_one_drive_disables_all_and_stops(fault_rig, tmp
         "controller (over-speed))"), result.stop_reason
     last = _assert_every_drive_off(summary, handle)
     assert last[1] == PowerState.FAULT and last.count(PowerState.SWITCH_ON_DISABLED) == 7
+    # the emulator counts run time as the harness does: the fault is in the run period
+    # that starts at FAULT_AT_S, not one before (which the harness could read, by the
+    # order the EMCY and the TPDOs happen to take, half a period before FAULT_AT_S)
+    fault_period = round(FAULT_AT_S / rig.period_s)
+    assert (f"injected at run period {fault_period} (t = {FAULT_AT_S:.3f} s)"
+            in handle.output()), handle.output()
 
 
 def test_nmt_stop_of_one_node_mid_run(fault_rig, tmp_path, hil_transport):

@@ -67,7 +67,7 @@ def add_emulate_rig_arguments(parser):
     parser.add_argument("--inject-fault", action="append", default=[], metavar="KIND",
                         help="cia402 bus: a fault of the drives themselves (repeatable): "
                              "drive-fault=NODE (in Fault from power-up), over-speed=NODE@T "
-                             "(its over-speed trips at T s after the drives were enabled)")
+                             "(its over-speed trips in the run period that starts at run time T s)")
     parser.set_defaults(handler=emulate_rig_main)
 
 

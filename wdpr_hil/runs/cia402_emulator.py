@@ -61,9 +61,10 @@ class DriveFaults:
 
     ``fault_at_power_up_node``: that node is in Fault from power-up (EMCY 0x5000): it
     refuses enable operation until a fault reset.  ``over_speed_node`` at run time
-    ``over_speed_at_s`` (s from the first period with every drive enabled): that
-    drive's over-speed threshold drops to 0 rad/s, so its next moving period trips it
-    (Fault, EMCY 0x8400), as a real over-speed would.
+    ``over_speed_at_s`` (the harness's run time, counted in SYNCs: see
+    :meth:`Cia402RigEmulator.run_period`): that drive's over-speed threshold drops to
+    0 rad/s at the SYNC of the run period that starts there, so the speed at that
+    period's end trips it (Fault, EMCY 0x8400), as a real over-speed would.
     """
 
     fault_at_power_up_node: int | None = None
@@ -138,7 +139,7 @@ class Cia402RigEmulator:
         self._log = log
         self._stream = stream
         self._stop = False
-        self._first_enabled_period = None
+        self._enable_period = None   # the period of the enable's SYNC (run_period)
         self._over_speed_done = False
         self._last_period_wall = time.perf_counter()
         self.drives = EmulatedDrives(buses, rig.bus, rig, self.mechanism, mode,
@@ -159,8 +160,8 @@ class Cia402RigEmulator:
         started = time.perf_counter()
         states = [d.state for d in drives.drives]
         state = summary_state(states)
-        if state == RigState.ENABLED and self._first_enabled_period is None:
-            self._first_enabled_period = drives.period_index
+        if state == RigState.ENABLED and self._enable_period is None:
+            self._enable_period = drives.period_index
         self._inject_over_speed(drives)
         if self._log is None:
             return
@@ -179,17 +180,44 @@ class Cia402RigEmulator:
                                      drives.overruns])
         self._last_period_wall = now
 
+    def run_period(self, period_index):
+        """The harness's run period (0, 1, ...) that the emulator's period
+        ``period_index`` is; None before the enable's period.
+
+        The harness enables the drives by SDO and reads every statusword back before
+        it sends any SYNC; then one period with the holding torque (the enable's
+        period: the first that finds every drive in Operation enabled, whatever the
+        speed of either end), then its run periods.  So run period k, whose torques the
+        harness computed at run time k h and which spans run time [k h, (k + 1) h], is
+        the k-th period after the enable's; the TPDOs answering its SYNC carry the state
+        at (k + 1) h.  Lock-step: one period a SYNC round, so this count is exact;
+        paced: the periods of wall time since the enable, which the harness's run time
+        also follows.  (-1: the enable's own period.)
+
+        Counting run time from the enable's period itself (as this emulator once did)
+        puts a fault one period early: in run period k - 1, which the harness may then
+        read, by the order of the EMCY and the TPDOs on the bus (which CiA 402 leaves
+        open), before run time k h.
+        """
+        if self._enable_period is None:
+            return None
+        return period_index - self._enable_period - 1
+
     def _inject_over_speed(self, drives):
+        """At the SYNC of the run period that starts at ``over_speed_at_s``: the drive's
+        threshold drops to 0 before the speed at that period's end is judged (in the
+        same period: EmulatedDrives watches right after this call)."""
         f = self.faults
-        if (f.over_speed_node is None or self._over_speed_done
-                or self._first_enabled_period is None):
+        k = self.run_period(drives.period_index)
+        if f.over_speed_node is None or self._over_speed_done or k is None or k < 0:
             return
-        run_time = (drives.period_index - self._first_enabled_period) * self.rig.period_s
-        if run_time + 1e-9 >= f.over_speed_at_s:
+        h = self.rig.period_s
+        if k * h + 1e-9 >= f.over_speed_at_s:
             self._over_speed_done = True
             i = next(d.index for d in drives.drives if d.node_id == f.over_speed_node)
             drives.max_speed_rad_s[i] = 0.0
-            drives.event(drives.drives[i], "injected: over-speed threshold now 0 rad/s")
+            drives.event(drives.drives[i], f"injected at run period {k} (t = {k * h:.3f} s): "
+                                           "over-speed threshold now 0 rad/s")
 
     # ---- life ---------------------------------------------------------------------------
     def stop(self, *_):
