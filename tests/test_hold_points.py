@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wdpr_hil.runs.hold_points import HoldPointAccumulator, holds_from_rows, settling_time
+from wdpr_hil.config.acceptance import AcceptanceConfig
+from wdpr_hil.runs.hold_points import (HoldPointAccumulator, hold_criteria, holds_from_rows,
+                                      loads_from_columns, settling_time)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,3 +136,59 @@ def test_the_table_is_made_again_from_its_rows(rng):
                         rtol=1e-14)
         assert a["settling_time_s"] == b["settling_time_s"] and a["samples"] == b["samples"]
         assert a["estimated_coefficients"] == b["estimated_coefficients"]
+
+
+def _verdicts(criteria):
+    return {c["id"]: c["pass"] for c in criteria}
+
+
+def test_hold_criteria_pass_fail_and_the_holds_a_short_run_skips(rng):
+    holds = [_hold(0, 1.0, 3.0, 1.0, 4.0), _hold(1, 3.5, 5.5, 1.0, 6.0)]
+    t, pose, desired, wrench = _run(holds, 6.0, rng)
+    acc = HoldPointAccumulator(holds, 0.05)
+    acc.add(t, pose, desired, _loads(wrench))
+    rows = acc.rows()
+    # settling 0.139 s, window errors ~0.005 deg (5 sigma of the noise), no position error
+    loose = AcceptanceConfig(hold_attitude_error_max_deg=0.05, hold_position_error_max_m=1e-4,
+                             hold_settling_time_max_s=0.5)
+    assert _verdicts(hold_criteria(rows, loose, 6.0)) == {
+        "holds_reached": True, "hold_attitude_error": True, "hold_position_error": True,
+        "hold_settling_time": True}
+    # a settling limit below 0.139 s fails that criterion only
+    strict = dataclasses.replace(loose, hold_settling_time_max_s=0.1)
+    assert _verdicts(hold_criteria(rows, strict, 6.0))["hold_settling_time"] is False
+    assert sum(not c["pass"] for c in hold_criteria(rows, strict, 6.0)) == 1
+    # a run of 4 s is judged on the first hold only; a run that stops inside hold 1
+    # (its rows as a 5-s run made them: hold 1 not reached) fails holds_reached
+    (reached,) = [c for c in hold_criteria(rows, loose, 4.0) if c["id"] == "holds_reached"]
+    assert reached["limit"] == 1 and reached["value"] == 1 and reached["pass"]
+    cut = HoldPointAccumulator(holds, 0.05)
+    keep = t <= 5.0
+    cut.add(t[keep], pose[keep], desired[keep])
+    verdicts = _verdicts(hold_criteria(cut.rows(), loose, 6.0))
+    assert verdicts["holds_reached"] is False
+    # nothing to judge: no criteria at all (a sine trajectory, or a run ended before
+    # the first hold's end)
+    assert hold_criteria(rows, loose, 2.0) == []
+    assert hold_criteria([], loose, 6.0) == []
+
+
+def test_a_hold_that_never_settles_fails_with_an_infinite_value(rng):
+    holds = [_hold(0, 1.0, 3.0, 1.0, 4.0)]
+    t, pose, desired, wrench = _run(holds, 3.5, rng)
+    pose[:, 4] += math.radians(0.1)      # 0.1 deg off for good: never within 0.05 deg
+    acc = HoldPointAccumulator(holds, 0.05)
+    acc.add(t, pose, desired)
+    (settling,) = [c for c in hold_criteria(acc.rows(), AcceptanceConfig(), 3.5)
+                   if c["id"] == "hold_settling_time"]
+    assert settling["value"] == math.inf and not settling["pass"]
+
+
+def test_loads_from_columns_splits_wrench_and_named_columns():
+    names = ["fx_N", "fy_N", "fz_N", "mx_N_m", "my_N_m", "mz_N_m", "alpha_rad", "C_L"]
+    values = np.arange(16.0).reshape(2, 8)
+    loads = loads_from_columns(names, values)
+    assert_allclose(loads["wrench"], values[:, :6], rtol=0)
+    assert set(loads["coefficients"]) == {"alpha_rad", "C_L"}
+    assert_allclose(loads["coefficients"]["C_L"], [7.0, 15.0], rtol=0)
+    assert loads_from_columns(names, None) is None

@@ -13,6 +13,7 @@ from pathlib import Path
 from wdpr_hil.files import atomic_write_text
 from wdpr_hil.report import html as H
 from wdpr_hil.report.bus_figures import bus_figures
+from wdpr_hil.report.hold_points_section import hold_points_section
 from wdpr_hil.report.run_figures import pitch_test_figures, simulation_figures
 from wdpr_hil.runs.record import load_run_record
 
@@ -220,6 +221,10 @@ def build_report(record):
         parts.append(H.section("Figures 3-11", *[H.figure(f) for f in main],
                                section_id="main-figures"))
         figures += main
+    holds, hold_figures = hold_points_section(record)
+    if holds is not None:
+        parts.append(holds)
+        figures += hold_figures
     if record.target == "hil":
         section, bus_figs = bus_section(record)
         parts.append(section)

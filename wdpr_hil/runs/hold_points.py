@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from wdpr_hil.runs.summary import AXES, pose_error_in_report_units
+from wdpr_hil.runs.pose_error import AXES, pose_error_in_report_units
 
 # The attitude columns of a pose error in report units (deg).
 _ATTITUDE = slice(3, 6)
@@ -140,6 +140,20 @@ class HoldPointAccumulator:
         return row
 
 
+def loads_from_columns(field_names, values):
+    """A load topic's columns (``/aero/applied``, ``/aero/estimated``:
+    :data:`wdpr_hil.log.channels.AERO_FIELDS`) as :meth:`HoldPointAccumulator.add` takes
+    them: the first six columns are the wrench [f; m about P] in W (N, N m), every other
+    column (the coefficients, and the flow angles, rad, and q, Pa, they hold at) by its
+    name.  None stays None (a run without loads)."""
+    if values is None:
+        return None
+    values = np.asarray(values, dtype=float)
+    return {"wrench": values[:, :6],
+            "coefficients": {name: values[:, k] for k, name in enumerate(field_names)
+                             if k >= 6}}
+
+
 def settling_time(times, attitude_error_deg, tolerance_deg, start_s):
     """Time from ``start_s`` until ``attitude_error_deg`` stays within ``tolerance_deg``
     to the last sample, s (0 when it never left the band; NaN when the last sample is
@@ -186,3 +200,51 @@ def holds_from_rows(rows):
                                   window_end_s=float(r["window_s"][1]), pose=pose,
                                   dynamic_pressure_Pa=float(r["q_Pa"])))
     return out
+
+
+def judged_rows(rows, duration_s):
+    """The rows of the holds a run of ``duration_s`` (s) had to reach: those that end
+    within it (a run cut short by ``--duration`` is not judged on the holds after it)."""
+    return [r for r in rows if r["end_s"] <= duration_s + 1e-9]
+
+
+def hold_criteria(rows, acceptance, duration_s):
+    """The hold criteria of a test program's run (list of dict, as
+    :func:`wdpr_hil.runs.summary.judge` gives its criteria; empty when the run had no
+    hold to reach): every hold reached, and over the holds the largest attitude and
+    position errors in the averaging windows and the longest settling time within the
+    acceptance file's ``hold_*`` limits.  A hold not reached, or one that never settles
+    (NaN), fails its criterion."""
+    judged = judged_rows(rows, duration_s)
+    if not judged:
+        return []
+    inf = float("inf")
+
+    def worst(key):
+        values = [r[key] for r in judged]
+        return inf if any(not math.isfinite(v) for v in values) else max(values)
+
+    reached = sum(bool(r["reached"]) for r in judged)
+    attitude, position = worst("attitude_error_max_deg"), worst("position_error_max_m")
+    settling = worst("settling_time_s")
+    item = _hold_criterion
+    return [
+        item("holds_reached", "holds reached (of those within the run)", len(judged),
+             reached, reached == len(judged)),
+        item("hold_attitude_error", "attitude error max over the holds' windows (deg)",
+             acceptance.hold_attitude_error_max_deg, attitude,
+             attitude <= acceptance.hold_attitude_error_max_deg),
+        item("hold_position_error", "position error max over the holds' windows (m)",
+             acceptance.hold_position_error_max_m, position,
+             position <= acceptance.hold_position_error_max_m),
+        item("hold_settling_time", f"settling time to {acceptance.hold_attitude_error_max_deg:g}"
+             " deg, longest hold (s)", acceptance.hold_settling_time_max_s, settling,
+             settling <= acceptance.hold_settling_time_max_s),
+    ]
+
+
+def _hold_criterion(ident, name, limit, value, passed):
+    """One hold criterion, with the keys of the run's other criteria (no paper bound:
+    the paper ran no test program)."""
+    return {"id": ident, "name": name, "limit": limit, "value": value, "pass": bool(passed),
+            "paper_limit": None}

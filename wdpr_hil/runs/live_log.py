@@ -281,7 +281,7 @@ def _writer_main(ring_path, doorbell, outbox, path, metadata, attachments, rig, 
 
     threading.Thread(target=receive, args=(ring_path, doorbell, take, _RING_POLL_S),
                      daemon=True, name="drain").start()
-    accumulator = SummaryAccumulator(rig, acceptance)
+    accumulator = SummaryAccumulator(rig, acceptance, getattr(trajectory, "holds", ()))
     deriver = BlockDeriver(rig)
     registered = set()
     last_t = 0.0

@@ -13,6 +13,8 @@ import numpy as np
 
 from wdpr_hil.config.acceptance import AcceptanceConfig
 from wdpr_hil.log.mcap_log import read_run_log
+from wdpr_hil.runs.hold_points import (HoldPointAccumulator, hold_criteria, holds_from_rows,
+                                      loads_from_columns)
 from wdpr_hil.runs.summary import AXES, JudgedSignals, judge, run_completed
 from wdpr_hil.errors import RunRecordError
 
@@ -121,10 +123,29 @@ class RunRecord:
             tensions=self.columns(self.tension_topic())[1], tensions_measured=measured)
 
     def criteria(self):
-        """The pass/fail criteria measured from the logged signals (list of dict)."""
-        _, criteria = judge(self.judged_signals(), self.acceptance(),
+        """The pass/fail criteria measured from the logged signals (list of dict): the
+        run's and, for a test program, its holds' (:meth:`hold_rows`)."""
+        acceptance = self.acceptance()
+        _, criteria = judge(self.judged_signals(), acceptance,
                             self.summary["rated_torque_N_m"], self.complete())
-        return criteria
+        return criteria + hold_criteria(self.hold_rows(), acceptance,
+                                        self.summary["duration_s"])
+
+    def hold_rows(self):
+        """The hold-point table (list of dict, as the summary's ``holds``) measured again
+        from the logged poses and loads, for the holds the summary names (none for a
+        sine trajectory, or a log older than test programs)."""
+        rows = self.summary.get("holds") or []
+        if not rows:
+            return []
+        accumulator = HoldPointAccumulator(holds_from_rows(rows),
+                                           self.acceptance().hold_attitude_error_max_deg)
+        loads = {kind: (loads_from_columns(*self.columns(f"/aero/{kind}"))
+                        if self.has(f"/aero/{kind}") else None)
+                 for kind in ("estimated", "applied")}
+        accumulator.add(self.times("/pose/actual"), self.columns("/pose/actual")[1],
+                        self.columns("/pose/desired")[1], **loads)
+        return accumulator.rows()
 
     def criteria_disagreements(self):
         """Names of the criteria whose value or verdict from the log differs from

@@ -7,8 +7,9 @@ import numpy as np
 
 from wdpr_hil.model.kinematics import pose_rate_matrix, wire_jacobian_kernel
 from wdpr_hil.model.nominal_model import model_matrices
+from wdpr_hil.runs.hold_points import HoldPointAccumulator, hold_criteria
+from wdpr_hil.runs.pose_error import AXES, pose_error_in_report_units
 
-AXES = ("x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg")
 
 
 def theoretical_motor_velocity(rig, desired_state):
@@ -40,13 +41,6 @@ def lumped_disturbance(rig, times, pose, pose_rate, torque):
                                     rig.M0, rig.C0, rig.mu, X, Xd)
         D[k] = A @ Xdd[k] + B @ Xd + cg + J.T @ torque[k]
     return D
-
-
-def pose_error_in_report_units(pose, desired_pose):
-    """Pose error (n, 6) in m and deg, columns named by :data:`AXES`."""
-    e = pose - desired_pose
-    e[:, 3:] = np.degrees(e[:, 3:])
-    return e
 
 
 def _criterion(ident, name, limit, value, passed, paper_limit=None):
@@ -246,9 +240,11 @@ class SummaryAccumulator:
     what the former whole-run code gave.
     """
 
-    def __init__(self, rig, acceptance):
+    def __init__(self, rig, acceptance, holds=()):
         self._rig = rig
         self._judge = JudgeAccumulator(acceptance.settle_s)
+        # a test program's hold points (its ``holds``; none for a sine trajectory)
+        self._holds = HoldPointAccumulator(holds, acceptance.hold_attitude_error_max_deg)
         self._command_max = float("nan")
         self._slack, self._infeasible, self._samples = 0, 0, 0
         self.tensions_measured = None
@@ -272,6 +268,8 @@ class SummaryAccumulator:
         finite = command[np.isfinite(command)]
         if finite.size:
             self._command_max = float(np.fmax(self._command_max, finite.max()))
+        self._holds.add(times, s["pose"], s["desired_state"][:, :6],
+                        estimated=s.get("aero_estimated"), applied=s.get("aero_applied"))
         self._slack += int(np.count_nonzero((tensions <= 0.0).any(axis=1)))
         self._infeasible += int(np.count_nonzero(s["tension_feasible"][:, 0] < 0.5))
         self._samples += len(times)
@@ -283,6 +281,8 @@ class SummaryAccumulator:
         rig = self._rig
         complete = run_completed(result.diverged, result.simulated_s, duration_s)
         figures, criteria = self._judge.judge(acceptance, rig.rated_torque_N_m, complete)
+        holds = self._holds.rows()
+        criteria += hold_criteria(holds, acceptance, duration_s)
         wall = result.wall_time_s
         n = self._samples
         return {
@@ -306,13 +306,14 @@ class SummaryAccumulator:
             "acceptance": dataclasses.asdict(acceptance),
             "criteria": criteria,
             "pass": all(c["pass"] for c in criteria),
+            "holds": holds,
         }
 
 
 def summarize(result, rig, gains, trajectory, acceptance, duration_s, wire_model,
               target="sim"):
     """The summary dict of a run whose signals ``result`` holds (see the README)."""
-    accumulator = SummaryAccumulator(rig, acceptance)
+    accumulator = SummaryAccumulator(rig, acceptance, getattr(trajectory, "holds", ()))
     accumulator.add_block(result.times, result.signals)
     return accumulator.summary(result, gains, trajectory, acceptance, duration_s,
                                wire_model, target)
