@@ -45,7 +45,7 @@ from wdpr_hil.config.gains import load_gains  # noqa: E402
 from wdpr_hil.model.jacobian_tables import build_jacobian_table, jacobian_table_lookup  # noqa: E402
 from wdpr_hil.model.nominal_model import jacobian_and_rate  # noqa: E402
 from wdpr_hil.config.rig import load_rig  # noqa: E402
-from wdpr_hil.config.trajectory import load_trajectory  # noqa: E402
+from wdpr_hil.config.desired_motion import load_desired_motion  # noqa: E402
 
 
 def online_jacobians(p_PA, p_WB, X, Xd):
@@ -127,7 +127,7 @@ def main():
     opts = parser.parse_args()
     rig = load_rig(ROOT / "rigs" / "wind_tunnel_8w.yaml")
     gains = load_gains(ROOT / "rigs" / "gains" / "designed_sampled.yaml")
-    trajectory = load_trajectory(ROOT / "rigs" / "trajectories" / "pitch_sine.yaml")
+    trajectory = load_desired_motion(ROOT / "rigs" / "trajectories" / "pitch_sine.yaml", rig)
     table = build_jacobian_table(rig, trajectory, points_per_axis=opts.points)
     print(f"table: {table.n_points[0]} points over pitch, spacing {table.grid_step[0]:.4g} rad")
     print(f"median time per call, us ({opts.batches} batches of {opts.calls} calls)")

@@ -37,7 +37,7 @@ from wdpr_hil.design.preflight import check_trajectory, sample_times, wire_segme
 from wdpr_hil.design.preflight import body_capsules_W  # noqa: E402
 from wdpr_hil.config.rig import load_rig  # noqa: E402
 from wdpr_hil.design.segment_distance import segment_distance  # noqa: E402
-from wdpr_hil.config.trajectory import load_trajectory  # noqa: E402
+from wdpr_hil.config.desired_motion import load_desired_motion  # noqa: E402
 from wdpr_hil.design.wrench_feasibility import (LP_BLOCK_SAMPLES, controller_tensions,  # noqa: E402
                                          max_margin_tensions, required_wrench,
                                          sample_kinematics)
@@ -103,7 +103,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     rig = load_rig(resolve_input("rig", args.rig))
     tension_reference = load_gains(resolve_input("gains", args.gains)).tension_reference_N
-    trajectories = [load_trajectory(resolve_input("trajectory", p)) for p in args.trajectories]
+    trajectories = [load_desired_motion(resolve_input("trajectory", p), rig)
+                    for p in args.trajectories]
     for trajectory in trajectories:
         result = check_trajectory(rig, trajectory, tension_reference)
         t = median_s(lambda: check_trajectory(rig, trajectory, tension_reference), args.repeats)

@@ -33,7 +33,7 @@ from drake_systems import simulation_diagram
 from wdpr_hil.config.acceptance import load_acceptance
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.config.rig import load_rig
-from wdpr_hil.config.trajectory import load_trajectory
+from wdpr_hil.config.desired_motion import load_desired_motion
 from wdpr_hil.defaults import (DEFAULT_ACCEPTANCE, DEFAULT_GAINS, DEFAULT_RIG,
                                PITCH_TRAJECTORY, resolve_input)
 from wdpr_hil.model import control_law as law
@@ -191,11 +191,15 @@ def main():
     parser.add_argument("--gains", default=DEFAULT_GAINS, help="bundled name or path")
     parser.add_argument("--duration", type=float, default=10.0,
                         help="simulated s of each realtime-factor run")
+    parser.add_argument("--trajectories", nargs="+", default=["pitch_sine", "six_dof_sine"],
+                        help="desired motions of the realtime-factor runs: bundled names or "
+                             "paths of sine trajectories or test programs (a program's "
+                             "desired state comes from Drake's C++ TrajectorySource)")
     args = parser.parse_args()
     rig = load_rig(resolve_input("rig", args.rig))
     gains = load_gains(resolve_input("gains", args.gains))
     acceptance = load_acceptance(resolve_input("acceptance", DEFAULT_ACCEPTANCE))
-    pitch = load_trajectory(resolve_input("trajectory", PITCH_TRAJECTORY))
+    pitch = load_desired_motion(resolve_input("trajectory", PITCH_TRAJECTORY), rig)
     print(f"control period {rig.period_s * 1e6:.0f} us; code: {drake_systems.__file__}")
 
     sd = simulation_diagram.build_simulation_diagram(rig, gains, pitch)
@@ -212,8 +216,8 @@ def main():
     print(f"  {'Drake, C++ systems, logger':32s} {(median - python_total) * 1e6:6.1f} us "
           "(loop median minus the above)")
 
-    for name in ("pitch_sine", "six_dof_sine"):
-        trajectory = load_trajectory(resolve_input("trajectory", name))
+    for name in args.trajectories:
+        trajectory = load_desired_motion(resolve_input("trajectory", name), rig)
         run_simulation(rig, gains, trajectory, 0.05, acceptance, progress=None)  # warm-up
         for model in ("elastic", "bilateral_rigid"):
             r = run_simulation(rig, gains, trajectory, args.duration, acceptance, model,

@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import TrajectorySource
 
 from drake_systems.cable_plant import CablePlant
 from drake_systems.controller import build_controller_subsystem
@@ -13,6 +14,7 @@ from drake_systems.motor_drives import MotorDrives
 from drake_systems.pose_sensor import add_pose_sensor
 from drake_systems.signal_logger import add_signal_logger
 from drake_systems.trajectory_source import DesiredTrajectorySource
+from wdpr_hil.config.motion_program import MotionProgram
 from wdpr_hil.log.block_layout import BlockLayout
 from wdpr_hil.model.kinematics import wire_jacobian
 from wdpr_hil.model.pose_estimation import EncoderPoseEstimator
@@ -48,12 +50,26 @@ class SimulationDiagram:
                            encoder_rad_per_count=self.drives.rad_per_count)
 
 
+def desired_state_source(trajectory):
+    """The system whose only output is the desired state (18) = [X_d; X_d_dot; X_d_ddot].
+
+    A test program (:class:`wdpr_hil.config.motion_program.MotionProgram`, whose ``pose``
+    is a 6-row Drake PiecewisePolynomial) gets Drake's C++ ``TrajectorySource`` with ``output_derivative_order=2``, which stacks
+    the value and its two derivatives the same way and costs no Python per period; a sine
+    trajectory keeps the Python :class:`DesiredTrajectorySource` (its docstring says why).
+    """
+    if isinstance(trajectory, MotionProgram):
+        return TrajectorySource(trajectory.pose, output_derivative_order=2)
+    return DesiredTrajectorySource(trajectory)
+
+
 def add_trajectory_and_controller(builder, rig, gains, trajectory, initial_tensions,
                                   jacobian_table=None):
-    """Add the trajectory source and the controller subsystem, connected; the part of
-    the loop that simulation and HIL share.  Returns (desired_state port, controller)."""
+    """Add the trajectory source (:func:`desired_state_source`, named ``trajectory``) and
+    the controller subsystem, connected; the part of the loop that simulation and HIL
+    share.  Returns (desired_state port, controller)."""
     desired_state = builder.AddNamedSystem(
-        "trajectory", DesiredTrajectorySource(trajectory)).desired_state_output
+        "trajectory", desired_state_source(trajectory)).get_output_port(0)
     controller = builder.AddSystem(build_controller_subsystem(
         rig, gains, initial_tensions, jacobian_table=jacobian_table))
     builder.Connect(desired_state, controller.GetInputPort("desired_state"))

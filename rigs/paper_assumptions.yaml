@@ -117,6 +117,23 @@ preflight:
   # Largest condition number of J allowed along a trajectory (as shipped, an estimate).
   max_jacobian_condition_number: 50.0
 
+motion_limits:
+  # What a wind-tunnel test program may command: as rigs/wind_tunnel_8w.yaml, whose comments
+  # give the reasons (the controller's known envelope with a margin; the drives are not what
+  # limits).
+  # Largest rate per axis, m/s x 3 and rad/s x 3 (as shipped).
+  rate_max: [0.1, 0.1, 0.1, 1.0, 1.0, 1.0]
+  # Largest acceleration per axis, m/s^2 x 3 and rad/s^2 x 3 (as shipped).
+  acceleration_max: [0.5, 0.5, 0.5, 3.0, 3.0, 3.0]
+  # Largest jerk per axis, m/s^3 x 3 and rad/s^3 x 3 (as shipped).
+  jerk_max: [5.0, 5.0, 5.0, 20.0, 20.0, 20.0]
+  # Lowest pose a program may command, m and rad (as shipped, about the home pose z = -0.582 m).
+  pose_min: [-0.02, -0.02, -0.622, -0.17453292519943295, -0.5235987755982988, -0.3490658503988659]
+  # Highest pose a program may command, m and rad (as shipped).
+  pose_max: [0.02, 0.02, -0.542, 0.17453292519943295, 0.5235987755982988, 0.3490658503988659]
+  # Wind-off ramp time when a program ends with the wind on and gives none, s (as shipped).
+  wind_off_ramp_s: 5.0
+
 sensor:
   # What measures the pose: the true pose and rate (the paper's assumption: ideal sensing).
   mode: ideal

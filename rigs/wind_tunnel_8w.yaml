@@ -118,6 +118,36 @@ preflight:
   # geometry has 18-27 along both trajectories of Section 6).
   max_jacobian_condition_number: 50.0
 
+motion_limits:
+  # What a wind-tunnel test program (rigs/programs/) may command; moves and sweeps are planned
+  # within these limits, and a program that needs more is refused. The drives are not what
+  # limits: a wire reaches the drives' 314 rad/s x mu = 2.47 m/s only at 2.9 m/s of heave or
+  # 14.8 rad/s of pitch (J at home). The limits are what the controller is known to track,
+  # with a margin.
+  # Largest rate per axis, m/s x 3 and rad/s x 3 (estimate: the pitch test's own peak
+  # pi/6 rad/s = 0.52 rad/s with a margin of about 2 on the angles, 7 % of the drives' pitch
+  # limit; translations twice yaw_heave's heave peak, 0.052 m/s).
+  rate_max: [0.1, 0.1, 0.1, 1.0, 1.0, 1.0]
+  # Largest acceleration per axis, m/s^2 x 3 and rad/s^2 x 3 (estimate: forced oscillation of
+  # +-3 deg at 1 Hz needs 2.07 rad/s^2, four times the pitch test's 0.52 rad/s^2; 3 rad/s^2
+  # covers it with a margin of 1.45, an inertial moment of I_yy x 3 = 0.054 N m; translations
+  # 0.5 m/s^2, an inertial force of 5 % of the model's weight).
+  acceleration_max: [0.5, 0.5, 0.5, 3.0, 3.0, 3.0]
+  # Largest jerk per axis, m/s^3 x 3 and rad/s^3 x 3 (estimate: the forced oscillation's
+  # A omega^3 = 13 rad/s^3 with a margin of 1.5, so a 2-deg step takes 0.38 s; translations
+  # reach their 0.5 m/s^2 in 0.1 s).
+  jerk_max: [5.0, 5.0, 5.0, 20.0, 20.0, 20.0]
+  # Lowest pose a program may command, m and rad (estimate: pitch -30 deg and yaw -20 deg, the
+  # ranges of pitch_sine and yaw_heave, which pass the pre-flight check; heave 0.04 m about
+  # home as yaw_heave; x, y and roll, which no checked trajectory moves, 0.02 m and 10 deg).
+  pose_min: [-0.02, -0.02, -0.622, -0.17453292519943295, -0.5235987755982988, -0.3490658503988659]
+  # Highest pose a program may command, m and rad (the same ranges on the other side).
+  pose_max: [0.02, 0.02, -0.542, 0.17453292519943295, 0.5235987755982988, 0.3490658503988659]
+  # Time the tunnel takes to bring the wind off when a program ends with the wind on and
+  # gives no wind_off_ramp_s of its own, s (estimate: a low-speed tunnel's fan run down; to be
+  # set from the tunnel's own figure).
+  wind_off_ramp_s: 5.0
+
 sensor:
   # What measures the pose, one of ideal / vision / encoders (encoders: the rig has no vision
   # system on its link; the HIL bridge solves the pose from the 8 encoder counts, and so does

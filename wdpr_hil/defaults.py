@@ -12,8 +12,11 @@ from pathlib import Path
 
 # Kinds of input file -> their folder inside the bundled rigs folder.
 BUNDLED_FOLDERS = {"rig": ".", "gains": "gains", "trajectory": "trajectories",
-                   "acceptance": "acceptance", "campaign": "campaigns", "design": "design",
-                   "bus": "can"}
+                   "program": "programs", "acceptance": "acceptance",
+                   "campaign": "campaigns", "design": "design", "bus": "can"}
+# Kinds whose bundled names are looked up in the folders of other kinds too, in order: a
+# desired motion (--trajectory) is a sine trajectory or a wind-tunnel test program.
+ALSO_BUNDLED_AS = {"trajectory": ("program",)}
 
 DEFAULT_RIG = "wind_tunnel_8w"                   # the paper's rig (Tables 1 and 2)
 DEFAULT_GAINS = "designed_sampled"               # LMI-designed, sampled at 1 kHz
@@ -50,10 +53,15 @@ def bundled_dir():
     raise FileNotFoundError(f"no bundled rig files beside {_PACKAGE_DIR}: reinstall wdpr-hil")
 
 
+def _bundled_folders(kind):
+    """The bundled folders a name of ``kind`` is looked up in, in order."""
+    return [bundled_dir() / BUNDLED_FOLDERS[k] for k in (kind, *ALSO_BUNDLED_AS.get(kind, ()))]
+
+
 def bundled_names(kind):
-    """Names (file stems) of the bundled files of ``kind``, sorted."""
-    folder = bundled_dir() / BUNDLED_FOLDERS[kind]
-    return sorted(p.stem for p in folder.glob("*.yaml"))
+    """Names (file stems) of the bundled files of ``kind``, sorted (for ``"trajectory"``
+    the test programs too)."""
+    return sorted({p.stem for folder in _bundled_folders(kind) for p in folder.glob("*.yaml")})
 
 
 def resolve_input(kind, name_or_path):
@@ -65,7 +73,9 @@ def resolve_input(kind, name_or_path):
         One of :data:`BUNDLED_FOLDERS` (``"rig"``, ``"gains"``, ``"trajectory"``, ...).
     name_or_path : str or os.PathLike
         An existing file (relative to the working folder, or absolute), or the name of
-        a bundled file of that kind, with or without ``.yaml``.  An existing file wins.
+        a bundled file of that kind, with or without ``.yaml``.  An existing file wins;
+        a ``"trajectory"`` name is looked up among the sine trajectories, then among the
+        test programs (``rigs/programs/``).
 
     Returns
     -------
@@ -84,9 +94,10 @@ def resolve_input(kind, name_or_path):
     name = os.fspath(name_or_path)
     if given.name == name:  # a bare name: look it up among the bundled files
         stem = name[:-5] if name.endswith(".yaml") else name
-        bundled = bundled_dir() / BUNDLED_FOLDERS[kind] / f"{stem}.yaml"
-        if bundled.is_file():
-            return bundled
+        for folder in _bundled_folders(kind):
+            bundled = folder / f"{stem}.yaml"
+            if bundled.is_file():
+                return bundled
     raise FileNotFoundError(
         f"{name}: no such file, nor a bundled {kind} "
         f"(bundled: {', '.join(bundled_names(kind)) or 'none'})")

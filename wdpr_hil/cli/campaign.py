@@ -63,13 +63,14 @@ def campaign_main(args):
     from wdpr_hil.config.campaign import load_campaign
     from wdpr_hil.config.gains import load_gains, observer_ablation_pairs
     from wdpr_hil.config.rig import file_sha256, load_rig
-    from wdpr_hil.config.trajectory import load_trajectory
+    from wdpr_hil.config.desired_motion import load_desired_motion
 
     rig = rig_with_bus_option(load_rig(args.rig), args)
     gain_sets = [load_gains(path) for path in gain_files(args)]
     names = [gain_set_name(g) for g in gain_sets]
     check_gain_set_names(names)
-    trajectory, acceptance = load_trajectory(args.trajectory), load_acceptance(args.acceptance)
+    trajectory = load_desired_motion(args.trajectory, rig)
+    acceptance = load_acceptance(args.acceptance)
     campaign = load_campaign(args.campaign)
     seed = campaign.seed if args.seed is None else args.seed
     duration = trajectory.duration_s if args.duration is None else args.duration

@@ -35,10 +35,10 @@ def check_trajectory_main(args) -> int:
     from wdpr_hil.config.gains import load_gains
     from wdpr_hil.design.preflight import check_trajectory
     from wdpr_hil.config.rig import load_rig
-    from wdpr_hil.config.trajectory import load_trajectory
+    from wdpr_hil.config.desired_motion import load_desired_motion
 
     rig = load_rig(args.rig)
-    trajectory = load_trajectory(args.trajectory)
+    trajectory = load_desired_motion(args.trajectory, rig)
     gains = load_gains(args.gains)
     result = check_trajectory(rig, trajectory, gains.tension_reference_N,
                               duration_s=args.duration, aero_wrench_W=args.aero_wrench)

@@ -8,7 +8,7 @@ from wdpr_hil import defaults
 from wdpr_hil.cli.arguments import input_file, positive_float
 from wdpr_hil.config.design_targets import load_design_targets
 from wdpr_hil.config.rig import load_rig
-from wdpr_hil.config.trajectory import load_trajectory
+from wdpr_hil.config.desired_motion import load_desired_motion
 from wdpr_hil.design.controller_gains import design_gains, write_designed_gains
 from wdpr_hil.json_values import json_safe
 
@@ -71,7 +71,7 @@ def _print_margins(m, out):
 def design_gains_main(args) -> int:
     """Run ``wdpr-hil design-gains``; returns 0 (the file is written) or 1 (no design)."""
     rig = load_rig(args.rig)
-    trajectory = load_trajectory(args.trajectory)
+    trajectory = load_desired_motion(args.trajectory, rig)
     targets = load_design_targets(args.targets)
     try:
         designed = design_gains(rig, trajectory, targets, args.period, args.name)

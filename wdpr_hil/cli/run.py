@@ -207,7 +207,7 @@ def run_simulation_command(args, target="sim"):
     from wdpr_hil.runs.live_log import LiveRunLog
     from wdpr_hil.runs.outputs import log_metadata, write_summary
     from wdpr_hil.runs.simulation import run_simulation
-    from wdpr_hil.config.trajectory import load_trajectory
+    from wdpr_hil.config.desired_motion import load_desired_motion
 
     rig = rig_with_bus_option(with_period(load_rig(args.rig), args.period), args)
     if target == "hil":   # refused before anything is built or sent
@@ -216,7 +216,7 @@ def run_simulation_command(args, target="sim"):
         can_channels(rig.bus, args.can_channel)
         hil_fault_plan(args, rig)
     gains = load_gains(args.gains)
-    trajectory = load_trajectory(args.trajectory)
+    trajectory = load_desired_motion(args.trajectory, rig)
     acceptance = load_acceptance(args.acceptance)
     duration = args.duration if args.duration is not None else trajectory.duration_s
     if args.wire_model is None:   # the rig's own, spelled out in the reproducing command

@@ -5,7 +5,7 @@ from pathlib import Path
 from wdpr_hil import defaults
 from wdpr_hil.cli.arguments import input_file, positive_float, positive_int
 from wdpr_hil.config.rig import load_rig
-from wdpr_hil.config.trajectory import load_trajectory
+from wdpr_hil.config.desired_motion import load_desired_motion
 from wdpr_hil.errors import JacobianTableError
 from wdpr_hil.model.jacobian_tables import (DEFAULT_TOLERANCE, INTERP_HERMITE,
                                             INTERP_MULTILINEAR, build_jacobian_table,
@@ -51,7 +51,7 @@ def tables_main(args) -> int:
     if args.tables_command != "build":
         raise JacobianTableError(f"unknown tables command {args.tables_command!r}")
     rig = load_rig(args.rig)
-    trajectory = load_trajectory(args.trajectory)
+    trajectory = load_desired_motion(args.trajectory, rig)
     table = build_jacobian_table(rig, trajectory, points_per_axis=args.points,
                                  tolerance=getattr(args, "tolerance", None))
     out = Path(args.out) if args.out else default_table_path(rig, trajectory)

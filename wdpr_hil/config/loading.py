@@ -75,23 +75,36 @@ def _check_variant(path, field, value, options):
                               + ", ".join(f"!{n}" for n in by_name if n not in ("float", "int",
                                                                                "str", "bool")))
         fields = _schema_fields(by_name[value.tag])
+        optional = getattr(by_name[value.tag], "OPTIONAL_FIELDS", ())
         for key in value:
             if key not in fields:
                 raise ConfigError(path, f"{field}.{key}",
                                   f"unknown field of !{value.tag} (fields: {', '.join(fields)})")
         for name, hint in fields.items():
             if name not in value:
+                if name in optional:
+                    continue
                 raise ConfigError(path, f"{field}.{name}", f"missing in !{value.tag}")
             _check_value_type(path, f"{field}.{name}", value[name], hint)
         return
     for option in options:
-        if option in (float, int, str, bool):
+        if option is type(None):   # typing.Optional: null
+            if value is None:
+                return
+        elif option in (float, int, str, bool) or typing.get_origin(option) is list:
             try:
                 _check_value_type(path, field, value, option)
             except ConfigError:
                 continue
             return
-    raise ConfigError(path, field, f"expected a number or a tagged distribution, got {value!r}")
+    tags = [f"!{o.__name__}" for o in options if isinstance(o, type)
+            and o not in (float, int, str, bool, type(None))]
+    if tags and float in options:
+        raise ConfigError(path, field, f"expected a number or a tagged distribution, got {value!r}")
+    expected = (f"a mapping tagged with one of {', '.join(tags)}" if tags else
+                " or ".join("null" if o is type(None) else getattr(o, "__name__", str(o))
+                            for o in options))
+    raise ConfigError(path, field, f"expected {expected}, got {value!r}")
 
 
 def _check_value_type(path, field, value, hint):
@@ -148,6 +161,24 @@ def _check_keys(path, raw, schema, prefix):
             _check_value_type(path, prefix + name, raw[name], sub)
 
 
+def load_raw(path):
+    """The YAML of ``path`` as PyYAML reads it, type tags kept (:class:`TaggedMapping`);
+    to tell kinds of file apart by their keys before a typed load.
+
+    Raises
+    ------
+    ConfigError
+        No such file, or not valid YAML; the message names the file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(path, "<file>", "no such file")
+    try:
+        return yaml.load(path.read_text(), Loader=_TagTolerantLoader)
+    except yaml.YAMLError as err:
+        raise ConfigError(path, "<file>", f"not valid YAML: {err}") from None
+
+
 def load_typed(path, schema):
     """Load ``path`` into an instance of the dataclass ``schema``.
 
@@ -161,12 +192,7 @@ def load_typed(path, schema):
         message names the file and the dotted field path.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(path, "<file>", "no such file")
-    try:
-        raw = yaml.load(path.read_text(), Loader=_TagTolerantLoader)
-    except yaml.YAMLError as err:
-        raise ConfigError(path, "<file>", f"not valid YAML: {err}") from None
+    raw = load_raw(path)
     _check_keys(path, raw, schema, "")
     try:
         # every field that is not optional was checked to be present above

@@ -18,7 +18,7 @@ from wdpr_hil import defaults
 from wdpr_hil.config.bus import Bus, bus_from_can_section, load_bus
 from wdpr_hil.config.loading import (ConfigError, load_typed, require_positive,
                                      require_shape)
-from wdpr_hil.model.kinematics import jacobian_from_geometry, wire_geometry
+from wdpr_hil.model.kinematics import POSE_AXES, jacobian_from_geometry, wire_geometry
 
 NUM_WIRES = 8
 # The plant's wire models: unilateral elastic wires, or the paper's rigid wires that push too.
@@ -182,6 +182,37 @@ class CanConfig:
 
 
 @dataclasses.dataclass
+class MotionLimitsConfig:
+    # Largest rate a test program may command per pose axis (x, y, z m/s; roll, pitch,
+    # yaw rad/s).
+    rate_max: list[float] = dataclasses.field(default_factory=list)
+    # Largest acceleration per pose axis (m/s^2 x 3, rad/s^2 x 3).
+    acceleration_max: list[float] = dataclasses.field(default_factory=list)
+    # Largest jerk per pose axis (m/s^3 x 3, rad/s^3 x 3).
+    jerk_max: list[float] = dataclasses.field(default_factory=list)
+    # Lowest pose a program may command (x, y, z m; roll, pitch, yaw rad).
+    pose_min: list[float] = dataclasses.field(default_factory=list)
+    # Highest pose a program may command (x, y, z m; roll, pitch, yaw rad).
+    pose_max: list[float] = dataclasses.field(default_factory=list)
+    # Time over which the tunnel brings the wind off when a program ends with it on and
+    # names no wind_off_ramp_s of its own, s.
+    wind_off_ramp_s: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class MotionLimits:
+    """The validated ``motion_limits`` section: arrays (6,) in the units of
+    :class:`MotionLimitsConfig`, and the wind-off ramp time (s)."""
+
+    rate_max: np.ndarray
+    acceleration_max: np.ndarray
+    jerk_max: np.ndarray
+    pose_min: np.ndarray
+    pose_max: np.ndarray
+    wind_off_ramp_s: float
+
+
+@dataclasses.dataclass
 class RigConfig:
     # Name of the rig.
     name: str = ""
@@ -206,11 +237,16 @@ class RigConfig:
     bus: str = ""
     # Rig files written before bus files: the CAN link to the IMAC-style controller.
     can: CanConfig = dataclasses.field(default_factory=CanConfig)
+    # What a wind-tunnel test program may command: per-axis rate, acceleration and jerk
+    # limits and the pose range (wdpr_hil.config.program_compiler).
+    motion_limits: MotionLimitsConfig = dataclasses.field(default_factory=MotionLimitsConfig)
 
     # A rig file names its bus, or (the schema before bus files) carries a can: section,
     # which loads as the IMAC-style bus it describes; with neither it has the default bus
     # (wdpr_hil.defaults.DEFAULT_BUS, what every rig file of that schema described).
-    OPTIONAL_FIELDS: typing.ClassVar = ("bus", "can")
+    # A rig file without motion_limits (written before test programs) loads; its Rig has
+    # motion_limits None and compiling a test program for it is refused.
+    OPTIONAL_FIELDS: typing.ClassVar = ("bus", "can", "motion_limits")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -252,6 +288,7 @@ class Rig:
     sensor: SensorConfig
     bus: Bus                    # the CAN bus of HIL runs (the file's, or --bus: with_bus)
     config: RigConfig
+    motion_limits: typing.Optional[MotionLimits] = None   # None: no motion_limits section
 
     @property
     def can(self):
@@ -420,7 +457,35 @@ def load_rig(path) -> Rig:
                body_capsules_P=capsules, aero_wrench_W=aero,
                period_s=pos["control.period_s"], plant_substeps=int(c.plant_substeps),
                pose_residual_max_m=pos["control.pose_residual_max_m"],
-               preflight=cfg.preflight, sensor=cfg.sensor, bus=bus, config=cfg)
+               preflight=cfg.preflight, sensor=cfg.sensor, bus=bus, config=cfg,
+               motion_limits=_validated_motion_limits(path, cfg.motion_limits, home))
+
+
+def _validated_motion_limits(path, section, home_pose):
+    """The ``motion_limits`` section as :class:`MotionLimits`, or None when the file has
+    none; limits must be > 0, pose_min below pose_max on every axis and the home pose
+    inside the range."""
+    if section == MotionLimitsConfig():
+        return None   # a given section has every field (load_typed), its lists not empty
+    arrays = {}
+    for field in ("rate_max", "acceleration_max", "jerk_max", "pose_min", "pose_max"):
+        arrays[field] = require_shape(path, f"motion_limits.{field}", getattr(section, field),
+                                      (6,))
+    for field in ("rate_max", "acceleration_max", "jerk_max"):
+        if np.any(arrays[field] <= 0):
+            raise ConfigError(path, f"motion_limits.{field}", "every limit must be > 0")
+    low, high = arrays["pose_min"], arrays["pose_max"]
+    if np.any(low >= high):
+        axes = [a for a, bad in zip(POSE_AXES, low >= high) if bad]
+        raise ConfigError(path, "motion_limits.pose_min",
+                          f"must be below motion_limits.pose_max on every axis ({', '.join(axes)})")
+    outside = (home_pose < low) | (home_pose > high)
+    if np.any(outside):
+        axes = [a for a, bad in zip(POSE_AXES, outside) if bad]
+        raise ConfigError(path, "motion_limits.pose_min",
+                          f"the range must hold geometry.home_pose (outside: {', '.join(axes)})")
+    ramp = require_positive(path, "motion_limits.wind_off_ramp_s", section.wind_off_ramp_s)
+    return MotionLimits(**arrays, wind_off_ramp_s=ramp)
 
 
 def _validated_sensor(path, sensor, period_s):

@@ -6,11 +6,18 @@ with a smooth ramp (quintic smoothstep on the amplitude) over ``ramp_s``.
 """
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
+from pydrake.trajectories import PiecewisePolynomial
 
 from wdpr_hil.config.loading import ConfigError, load_typed, require_shape
+
+# Sampling of pose_range: at most this step (s), and at least SAMPLES_PER_PERIOD samples
+# per period of the fastest axis (the Jacobian tables' margin covers what lies between).
+SAMPLE_STEP_S = 1e-3
+SAMPLES_PER_PERIOD = 200
 
 
 @dataclasses.dataclass
@@ -62,6 +69,35 @@ class Trajectory:
         """Arrays (n, 6) of X_d, X_d_dot, X_d_ddot at ``times`` (s)."""
         out = [self.evaluate(t) for t in np.asarray(times, dtype=float)]
         return tuple(np.array([o[k] for o in out]) for k in range(3))
+
+    def pose_range(self, duration_s=None):
+        """(lowest, highest) (6,) pose over 0 .. ``duration_s`` (s; default the
+        trajectory's), m and rad: sampled at most every SAMPLE_STEP_S and at least
+        SAMPLES_PER_PERIOD times per period of the fastest axis."""
+        duration = self.duration_s if duration_s is None else float(duration_s)
+        omega_max = float(np.max(np.abs(self.omega)))
+        step = SAMPLE_STEP_S
+        if omega_max > 0:
+            step = min(step, 2 * math.pi / omega_max / SAMPLES_PER_PERIOD)
+        n = int(math.ceil(duration / step)) + 1
+        X, _, _ = self.sample(np.linspace(0.0, duration, n))
+        return X.min(axis=0), X.max(axis=0)
+
+    def pose_centre_and_amplitude(self):
+        """(centre, amplitude) (6,): the pose the sine moves about and how far, m and rad
+        (its offset and |amplitude|)."""
+        return self.offset, np.abs(self.amplitude)
+
+    @property
+    def holds(self):
+        """A sine trajectory holds nowhere: () (a test program's are HoldPoints)."""
+        return ()
+
+    @property
+    def dynamic_pressure_Pa(self):
+        """The tunnel's dynamic pressure, Pa, as a 1-row Drake PiecewisePolynomial: 0 (a
+        sine trajectory runs with the wind off, as the paper)."""
+        return PiecewisePolynomial(np.zeros((1, 1)))
 
 
 def load_trajectory(path) -> Trajectory:

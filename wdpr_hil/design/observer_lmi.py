@@ -108,7 +108,7 @@ from ruamel.yaml.util import load_yaml_guess_indent
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.model.nominal_model import model_matrices
 from wdpr_hil.config.rig import load_rig
-from wdpr_hil.config.trajectory import load_trajectory
+from wdpr_hil.config.desired_motion import load_desired_motion
 from wdpr_hil.files import atomic_writer
 
 SAMPLING_CONSTRAINTS = ("auto", "inertia", "norm")
@@ -619,7 +619,7 @@ def design_observer_report(rig_path, gains_path, trajectory_path, bandwidth_max,
     """Everything ``design-observer`` prints, as a dict (nothing written)."""
     rig = load_rig(rig_path)
     gains = load_gains(gains_path)
-    traj = load_trajectory(trajectory_path)
+    traj = load_desired_motion(trajectory_path, rig)
     s = trajectory_model_samples(rig, traj)
     eta_m = _eta_from_samples(s)
     eta_design = float(eta_factor) * eta_m["eta"]

@@ -42,7 +42,7 @@ WORST_INSTANTS = 5
 # by this fraction of the tension range (T_max - T_min) between them.
 DIP_SEPARATION_FRACTION = 0.02
 # An axis is "near its extreme" when its excursion is at least this fraction of
-# its amplitude.
+# its amplitude (pose_centre_and_amplitude of the desired motion).
 NEAR_EXTREME_FRACTION = 0.9
 
 
@@ -120,8 +120,13 @@ def _wires(numbers):
 
 # ------------------------------------------------------------ wrench feasibility
 
-def _pose_words(trajectory, X):
+def _pose_words(X, centre, amplitude):
     """The pose X (6,) in words, and the axes at >= NEAR_EXTREME_FRACTION of their amplitude.
+
+    ``centre`` and ``amplitude`` (6,) are the desired motion's
+    ``pose_centre_and_amplitude()`` (for a sine: its offset and amplitude; for a test
+    program: the middle and half of the range its segments span); the excursion of an
+    axis is its distance from the centre.
 
     Returns
     -------
@@ -129,8 +134,8 @@ def _pose_words(trajectory, X):
     near : list of axis names near their extreme (with + or - for the side)
     fraction : (6,) excursion / amplitude (NaN for axes that do not move)
     """
-    excursion = X - trajectory.offset
-    amplitude = np.abs(trajectory.amplitude)
+    excursion = X - centre
+    amplitude = np.abs(amplitude)
     fraction = np.full(6, np.nan)
     moving = amplitude > 0
     fraction[moving] = excursion[moving] / amplitude[moving]
@@ -157,7 +162,7 @@ def _instant(k, sampled, lp, static_margin_N, rig, trajectory):
     s = float(lp.margin_N[k])
     lower, upper = (wires_at_bounds(lp.tensions_N[k], s, rig.tension_min_N, rig.tension_max_N)
                     if lp.solved[k] else ([], []))
-    pose_text, near, fraction = _pose_words(trajectory, X[k])
+    pose_text, near, fraction = _pose_words(X[k], *trajectory.pose_centre_and_amplitude())
     return {"index": int(k), "t_s": float(times[k]), "margin_N": s,
             "cause": _cause(lp.solved[k], s, static_margin_N),
             "pose": X[k], "pose_text": pose_text, "axes_near_extreme": near,
@@ -640,7 +645,9 @@ def check_trajectory(rig, trajectory, tension_reference_N, duration_s=None, aero
     Parameters
     ----------
     rig : wdpr_hil.config.rig.Rig
-    trajectory : wdpr_hil.config.trajectory.Trajectory
+    trajectory : wdpr_hil.config.trajectory.Trajectory or
+        wdpr_hil.config.motion_program.MotionProgram (anything with ``sample(times)`` and
+        ``pose_centre_and_amplitude()``)
     tension_reference_N : reference tension of the controller's distribution, N
     duration_s : checked span 0 .. duration_s, s (default: the trajectory's duration_s)
     aero_wrench_W : (6,) aerodynamic wrench [f; m about P] in W, N and N m

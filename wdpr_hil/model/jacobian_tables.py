@@ -9,8 +9,9 @@ call.
 
 What a table covers
 -------------------
-The trajectory is sampled densely over its duration.  The pose coordinates
-whose range exceeds ``VARYING_TOLERANCE`` are *gridded*: a regular grid over
+The trajectory's pose range over its duration is its ``pose_range()`` (a sine
+trajectory sampled densely, a test program's exact).  The pose coordinates whose range
+exceeds ``VARYING_TOLERANCE`` are *gridded*: a regular grid over
 the coordinate's range widened by a margin on both sides (``margin`` =
 (position m, attitude rad), default ``DEFAULT_MARGIN``).  The other
 coordinates are *held* at their constant trajectory value.  At each node the
@@ -68,7 +69,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -96,10 +96,6 @@ DEFAULT_MARGIN = (0.01, 0.05)
 DEFAULT_TOLERANCE = {INTERP_HERMITE: 1e-11, INTERP_MULTILINEAR: 1e-4}
 # A coordinate whose range along the trajectory is below this (m or rad) is held.
 VARYING_TOLERANCE = 1e-9
-# Trajectory sampling for the ranges: at most this step (s), and at least
-# SAMPLES_PER_PERIOD samples per period of the fastest axis.
-SAMPLE_STEP_S = 1e-3
-SAMPLES_PER_PERIOD = 200
 # The automatic spacing starts with this many points per gridded axis.
 INITIAL_POINTS = 5
 # Largest number of grid nodes the builder makes (768 (1 + n) bytes per node for
@@ -450,21 +446,6 @@ def node_poses(fixed_pose, axes, grid_min, grid_step, n_points):
     return poses
 
 
-def trajectory_pose_range(trajectory):
-    """(lowest, highest) (6,) pose coordinates of the trajectory over its duration.
-
-    Sampled at most every SAMPLE_STEP_S and at least SAMPLES_PER_PERIOD times
-    per period of its fastest axis (the margin covers what lies between).
-    """
-    omega_max = float(np.max(np.abs(trajectory.omega)))
-    step = SAMPLE_STEP_S
-    if omega_max > 0:
-        step = min(step, 2 * math.pi / omega_max / SAMPLES_PER_PERIOD)
-    n = int(math.ceil(trajectory.duration_s / step)) + 1
-    X, _, _ = trajectory.sample(np.linspace(0.0, trajectory.duration_s, n))
-    return X.min(axis=0), X.max(axis=0)
-
-
 def _margin_per_coordinate(margin):
     m_pos, m_att = (float(v) for v in margin)
     if not (m_pos >= 0 and m_att >= 0):
@@ -627,7 +608,8 @@ def build_jacobian_table(rig, trajectory, points_per_axis=None, spacing=None,
     Parameters
     ----------
     rig : wdpr_hil.config.rig.Rig
-    trajectory : wdpr_hil.config.trajectory.Trajectory
+    trajectory : wdpr_hil.config.trajectory.Trajectory or
+        wdpr_hil.config.motion_program.MotionProgram (anything with ``pose_range()``)
     points_per_axis : int or sequence, optional
         Nodes per gridded axis (>= 2).
     spacing : float or sequence, optional
@@ -650,7 +632,7 @@ def build_jacobian_table(rig, trajectory, points_per_axis=None, spacing=None,
     """
     if points_per_axis is not None and spacing is not None:
         raise JacobianTableError("give points_per_axis or spacing, not both")
-    lo, hi = trajectory_pose_range(trajectory)
+    lo, hi = trajectory.pose_range()
     axes = np.flatnonzero(hi - lo > VARYING_TOLERANCE).astype(np.int64)
     n_axes = len(axes)
     m = _margin_per_coordinate(margin)

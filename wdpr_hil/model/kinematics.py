@@ -32,6 +32,8 @@ import numpy as np
 from numba import njit
 
 CACHE = True
+# Names of the pose coordinates, in the order of X.
+POSE_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
 # ------------------------------------------- allocation-free building blocks

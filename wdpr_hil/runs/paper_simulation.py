@@ -25,7 +25,7 @@ from wdpr_hil import defaults
 from wdpr_hil.config.acceptance import load_acceptance
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.config.rig import load_rig
-from wdpr_hil.config.trajectory import load_trajectory
+from wdpr_hil.config.desired_motion import load_desired_motion
 from wdpr_hil.design.preflight import check_trajectory
 from wdpr_hil.runs.live_log import LiveRunLog
 from wdpr_hil.runs.outputs import log_metadata, write_summary
@@ -101,7 +101,7 @@ def run_one(run, out_dir, trajectory_path, acceptance_path, duration_s=None, com
     say = (lambda text: print(text, file=progress)) if progress is not None else (lambda _: None)
     rig = load_rig(defaults.resolve_input("rig", run.rig))
     gains = load_gains(defaults.resolve_input("gains", run.gains))
-    trajectory = load_trajectory(defaults.resolve_input("trajectory", trajectory_path))
+    trajectory = load_desired_motion(defaults.resolve_input("trajectory", trajectory_path), rig)
     acceptance_file = str(defaults.resolve_input("acceptance", acceptance_path))
     acceptance = load_acceptance(acceptance_file)
     duration = trajectory.duration_s if duration_s is None else float(duration_s)
