@@ -12,6 +12,9 @@ from pathlib import Path
 
 from wdpr_hil import defaults
 
+# What --trajectory takes, in every command's help.
+TRAJECTORY_KINDS = "a sine trajectory of rigs/trajectories or a test program of rigs/programs"
+
 
 def input_file(kind):
     """``type=`` callable for an input file of ``kind`` (``"rig"``, ``"gains"``, ...).
@@ -101,9 +104,9 @@ def add_input_arguments(parser, *, trajectory_default=None, gains_help="gain fil
                             help=f"{gains_help} ({bundled}; default {defaults.DEFAULT_GAINS})")
     parser.add_argument("--trajectory", type=input_file("trajectory"),
                         default=trajectory_default, required=trajectory_default is None,
-                        help=f"trajectory file ({bundled}"
+                        help=f"desired motion: {TRAJECTORY_KINDS} ({bundled}"
                              + (f"; default {trajectory_default})" if trajectory_default
-                                else ", e.g. pitch_sine)"))
+                                else ", e.g. pitch_sine or alpha_sweep_pitch_pause)"))
     if acceptance:
         parser.add_argument("--acceptance", type=input_file("acceptance"),
                             default=defaults.DEFAULT_ACCEPTANCE,

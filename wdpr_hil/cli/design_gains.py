@@ -5,7 +5,7 @@ import json
 import sys
 
 from wdpr_hil import defaults
-from wdpr_hil.cli.arguments import input_file, positive_float
+from wdpr_hil.cli.arguments import TRAJECTORY_KINDS, input_file, positive_float
 from wdpr_hil.config.design_targets import load_design_targets
 from wdpr_hil.config.rig import load_rig
 from wdpr_hil.config.desired_motion import load_desired_motion
@@ -19,8 +19,8 @@ def add_design_gains_arguments(parser):
                         help="rig file (a bundled name or a path; default %(default)s)")
     parser.add_argument("--trajectory", type=input_file("trajectory"),
                         default=defaults.PITCH_TRAJECTORY,
-                        help="trajectory along which eta and the observer are designed "
-                             "(default %(default)s)")
+                        help=f"desired motion along which eta and the observer are designed: "
+                             f"{TRAJECTORY_KINDS} (default %(default)s)")
     parser.add_argument("--period", type=positive_float, default=None,
                         help="control period to design for, s (default: the rig's)")
     parser.add_argument("--targets", type=input_file("design"),

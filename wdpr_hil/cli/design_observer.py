@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 
-from wdpr_hil.cli.arguments import input_file, positive_float
+from wdpr_hil.cli.arguments import TRAJECTORY_KINDS, input_file, positive_float
 from wdpr_hil.design.observer_lmi import design_observer_report, write_P_into_gains
 from wdpr_hil.json_values import json_safe
 
@@ -17,7 +17,7 @@ def add_design_observer_arguments(parser):
     parser.add_argument("--gains", type=input_file("gains"), required=True,
                         help="gain YAML whose Pi is used and whose P, eta are checked")
     parser.add_argument("--trajectory", type=input_file("trajectory"), required=True,
-                        help="trajectory YAML along which A(X_d) is sampled")
+                        help=f"desired motion along which A(X_d) is sampled: {TRAJECTORY_KINDS}")
     parser.add_argument("--bandwidth-max", dest="bandwidth_max", type=positive_float, required=True,
                         help="largest allowed observer bandwidth, the spectral radius of "
                              "K = P A^-1 along the trajectory, rad/s; keep it well below "

@@ -3,7 +3,7 @@
 from pathlib import Path
 
 from wdpr_hil import defaults
-from wdpr_hil.cli.arguments import input_file, positive_float, positive_int
+from wdpr_hil.cli.arguments import TRAJECTORY_KINDS, input_file, positive_float, positive_int
 from wdpr_hil.config.rig import load_rig
 from wdpr_hil.config.desired_motion import load_desired_motion
 from wdpr_hil.errors import JacobianTableError
@@ -32,7 +32,8 @@ def add_tables_arguments(parser):
     build.add_argument("--rig", type=input_file("rig"), required=True,
                        help="rig file (a bundled name, e.g. wind_tunnel_8w, or a path)")
     build.add_argument("--trajectory", type=input_file("trajectory"), required=True,
-                       help="trajectory file (a bundled name, e.g. pitch_sine, or a path)")
+                       help=f"desired motion: {TRAJECTORY_KINDS} (a bundled name, e.g. "
+                            "pitch_sine, or a path)")
     build.add_argument("--out", default=None,
                        help="table file (.npz); default <cache>/wdpr-hil/tables/<rig>__<trajectory>.npz")
     build.add_argument("--points", type=positive_int, default=None,

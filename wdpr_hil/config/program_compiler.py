@@ -172,12 +172,9 @@ class _Compiler:
         else:
             profile = mp.s_curve_with_duration(1.0, segment.duration_s, rate, acceleration, jerk)
             if profile is None:
-                fastest = mp.s_curve(1.0, rate, acceleration, jerk).duration_s
                 self._refuse(field(0, "rate"),
-                             f"a move of {segment.duration_s:g} s needs more than the rig "
-                             f"allows: within {self._limit_name('rate_max')}, "
-                             f"acceleration_max and jerk_max the move takes at least "
-                             f"{fastest:.6g} s")
+                             self._too_short(delta, segment.duration_s,
+                                             mp.s_curve(1.0, rate, acceleration, jerk)))
         pieces = mp.straight_line(here, delta, mp.s_curve_pieces(profile))
         self._check(pieces, field)
         words = ("home" if np.array_equal(target, self.rig.home_pose)
@@ -186,6 +183,25 @@ class _Compiler:
         self._add(number, segment, pieces,
                   mp.constant_pieces([self.state.dynamic_pressure_Pa], pieces.duration_s),
                   f"move {words} in {pieces.duration_s:.4g} s", appended)
+
+    def _too_short(self, delta, duration_s, fastest):
+        """Why a move of ``delta`` (6,) in ``duration_s`` (s) cannot be flown, naming the
+        limit: the rate_max of the axis whose mean rate |delta_i| / duration_s is the
+        largest fraction of its limit when that mean is above it (no profile then fits),
+        else acceleration_max and jerk_max, which make the ``fastest`` profile (SCurve
+        of the path parameter) take longer than ``duration_s``."""
+        lim = self.limits
+        mean_rate = np.abs(delta) / duration_s
+        a = int(np.argmax(mean_rate / lim.rate_max))
+        slowest = (f"within rate_max, acceleration_max and jerk_max it takes at least "
+                   f"{fastest.duration_s:.6g} s")
+        if mean_rate[a] > lim.rate_max[a]:
+            return (f"a move of {_amount(a, abs(delta[a]))} of {POSE_AXES[a]} in "
+                    f"{duration_s:g} s needs a mean {POSE_AXES[a]} rate of "
+                    f"{_amount(a, mean_rate[a], 1)}, above {self._limit_name('rate_max')}: "
+                    f"{_amount(a, lim.rate_max[a], 1)} ({slowest})")
+        return (f"a move of {duration_s:g} s needs more acceleration or jerk than "
+                f"{self._limit_name('acceleration_max')} and jerk_max allow ({slowest})")
 
     def hold(self, number, segment):
         pose, pressure = self._holding(segment.duration_s)
