@@ -1,26 +1,14 @@
 """The hold-point table of a test program (wdpr_hil.runs.hold_points): settling time,
 window statistics, the balance's coefficients, and blocks that split a hold anywhere."""
 
-import dataclasses
 import math
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from wdpr_hil.config.motion_program import HoldPoint as Hold
 from wdpr_hil.runs.hold_points import HoldPointAccumulator, holds_from_rows, settling_time
-
-
-@dataclasses.dataclass(frozen=True)
-class Hold:
-    index: int
-    segment: int
-    start_s: float
-    end_s: float
-    window_start_s: float
-    window_end_s: float
-    pose: np.ndarray
-    dynamic_pressure_Pa: float
 
 
 PERIOD_S = 0.001

@@ -309,6 +309,16 @@ def _segment_row(program, number):
     return next(s for s in program.segments if s.number == number and not s.appended)
 
 
+def _first_of(short_source, kind):
+    """(the short program's first segment of class ``kind`` as the file gives it, its
+    row of the segment table, the pose axis it turns, the pose where it starts)."""
+    rig, config, program, _ = short_source
+    number = _first(config, kind)
+    segment = config.segments[number]
+    return (segment, _segment_row(program, number), ATTITUDE_AXES[segment.axis],
+            _pose_before(config, number, rig.home_pose))
+
+
 def test_the_source_holds_a_holds_pose_at_rest(short_source):
     rig, config, program, desired = short_source
     number = _first(config, Hold)
@@ -322,11 +332,8 @@ def test_the_source_holds_a_holds_pose_at_rest(short_source):
 
 
 def test_the_source_sweeps_at_the_files_constant_rate(short_source):
-    rig, config, program, desired = short_source
-    number = _first(config, Sweep)
-    sweep, row = config.segments[number], _segment_row(program, number)
-    axis = ATTITUDE_AXES[sweep.axis]
-    before = _pose_before(config, number, rig.home_pose)
+    rig, _, _, desired = short_source
+    sweep, row, axis, before = _first_of(short_source, Sweep)
     start = before[axis] if sweep.from_deg is None else math.radians(sweep.from_deg)
     direction = math.copysign(1.0, math.radians(sweep.to_deg) - start)
     rate = math.radians(sweep.rate_deg_s)
@@ -351,11 +358,8 @@ def test_the_source_sweeps_at_the_files_constant_rate(short_source):
 
 
 def test_the_source_oscillates_with_the_files_amplitude_and_frequency(short_source):
-    rig, config, program, desired = short_source
-    number = _first(config, Oscillate)
-    osc, row = config.segments[number], _segment_row(program, number)
-    axis = ATTITUDE_AXES[osc.axis]
-    mean = _pose_before(config, number, rig.home_pose)
+    _, _, program, desired = short_source
+    osc, row, axis, mean = _first_of(short_source, Oscillate)
     amplitude, omega = math.radians(osc.amplitude_deg), 2 * math.pi * osc.frequency_hz
     full_from = row.start_s + osc.fade_cycles / osc.frequency_hz
     full_to = row.start_s + (osc.cycles - osc.fade_cycles) / osc.frequency_hz

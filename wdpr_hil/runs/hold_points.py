@@ -18,11 +18,11 @@ Blocks may split a hold anywhere: the accumulator keeps only the samples of the 
 (a few seconds each), never the whole run.
 """
 
-import dataclasses
 import math
 
 import numpy as np
 
+from wdpr_hil.config.motion_program import HoldPoint
 from wdpr_hil.runs.summary import AXES, pose_error_in_report_units
 
 # The attitude columns of a pose error in report units (deg).
@@ -159,18 +159,8 @@ def _pose_dict(X):
     return dict(zip(AXES, values))
 
 
-@dataclasses.dataclass(frozen=True)
-class HoldDefinition:
-    """A hold point as a run's summary keeps it (the fields a program's hold has)."""
-
-    index: int
-    segment: int
-    start_s: float
-    end_s: float
-    window_start_s: float
-    window_end_s: float
-    pose: np.ndarray      # (6,) commanded pose, m and rad
-    dynamic_pressure_Pa: float   # the tunnel's dynamic pressure there, Pa
+# A hold point as a run's summary keeps it: the compiled program's own hold points.
+HoldDefinition = HoldPoint
 
 
 def holds_from_rows(rows):
