@@ -61,7 +61,7 @@ def _bundled_folders(kind):
 def bundled_names(kind):
     """Names (file stems) of the bundled files of ``kind``, sorted (for ``"trajectory"``
     the test programs too)."""
-    return sorted({p.stem for folder in _bundled_folders(kind) for p in folder.glob("*.yaml")})
+    return sorted({stem for k in (kind, *ALSO_BUNDLED_AS.get(kind, ())) for stem in _stems(k)})
 
 
 def resolve_input(kind, name_or_path):
@@ -98,9 +98,16 @@ def resolve_input(kind, name_or_path):
             bundled = folder / f"{stem}.yaml"
             if bundled.is_file():
                 return bundled
+    also = "".join(f"; bundled {other}s: {', '.join(_stems(other)) or 'none'}"
+                   for other in ALSO_BUNDLED_AS.get(kind, ()))
     raise FileNotFoundError(
         f"{name}: no such file, nor a bundled {kind} "
-        f"(bundled: {', '.join(bundled_names(kind)) or 'none'})")
+        f"(bundled: {', '.join(_stems(kind)) or 'none'}{also})")
+
+
+def _stems(kind):
+    """Names (file stems) of the files of ``kind``'s own bundled folder, sorted."""
+    return sorted(p.stem for p in (bundled_dir() / BUNDLED_FOLDERS[kind]).glob("*.yaml"))
 
 
 def cache_dir():
