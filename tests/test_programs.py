@@ -389,11 +389,16 @@ def test_the_source_oscillates_with_the_files_amplitude_and_frequency(short_sour
 
 def test_the_source_gives_what_the_program_evaluates_between_and_after_the_segments(
         short_source):
-    _, _, program, desired = short_source
+    rig, _, program, desired = short_source
     for t in np.linspace(0.0, program.duration_s + 1.0, 61):
         for got, expected in zip(desired(t), program.evaluate(t)):
             # the same Drake polynomials (and derivatives) evaluated in C++ either way
             assert_allclose(got, expected, rtol=0, atol=POSE_ATOL)
+    # a run longer than its program stays at home at rest (Drake clamps the time)
+    X, Xd, Xdd = desired(program.duration_s + 1.0)
+    assert_allclose(X, rig.home_pose, rtol=0, atol=POSE_ATOL)
+    assert np.all(np.abs(Xd) <= JOIN_RTOL * rig.motion_limits.rate_max)
+    assert np.all(np.abs(Xdd) <= JOIN_RTOL * rig.motion_limits.acceleration_max)
 
 
 # ============================================================== pickling
