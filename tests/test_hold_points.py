@@ -9,20 +9,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from wdpr_hil.config.acceptance import AcceptanceConfig
+from wdpr_hil.config.motion_program import HoldPoint as Hold
 from wdpr_hil.runs.hold_points import (HoldPointAccumulator, hold_criteria, holds_from_rows,
                                       loads_from_columns, settling_time)
-
-
-@dataclasses.dataclass(frozen=True)
-class Hold:
-    index: int
-    segment: int
-    start_s: float
-    end_s: float
-    window_start_s: float
-    window_end_s: float
-    pose: np.ndarray
-    dynamic_pressure_Pa: float
 
 
 PERIOD_S = 0.001

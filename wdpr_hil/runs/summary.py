@@ -313,7 +313,7 @@ class SummaryAccumulator:
 def summarize(result, rig, gains, trajectory, acceptance, duration_s, wire_model,
               target="sim"):
     """The summary dict of a run whose signals ``result`` holds (see the README)."""
-    accumulator = SummaryAccumulator(rig, acceptance, getattr(trajectory, "holds", ()))
+    accumulator = SummaryAccumulator(rig, acceptance, trajectory.holds)
     accumulator.add_block(result.times, result.signals)
     return accumulator.summary(result, gains, trajectory, acceptance, duration_s,
                                wire_model, target)
