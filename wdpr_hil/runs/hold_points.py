@@ -49,6 +49,8 @@ class HoldPointAccumulator:
         self._holds = list(holds)
         self._tolerance = float(attitude_tolerance_deg)
         self._parts = [[] for _ in self._holds]
+        self._t_last = -math.inf     # the latest sample time seen, s
+        self._spacing = 0.0          # the samples' spacing, s (the control period)
 
     def add(self, times, pose, desired_pose, estimated=None, applied=None):
         """Take one block.
@@ -65,6 +67,9 @@ class HoldPointAccumulator:
         times = np.asarray(times, dtype=float)
         if len(times) == 0:
             return
+        self._t_last = max(self._t_last, float(times[-1]))
+        if len(times) > 1:
+            self._spacing = max(self._spacing, float(np.median(np.diff(times))))
         for k, hold in enumerate(self._holds):
             inside = (times >= hold.start_s - 1e-9) & (times <= hold.end_s + 1e-9)
             if not inside.any():
@@ -111,7 +116,9 @@ class HoldPointAccumulator:
         if data is None:
             return row
         t = data["t"]
-        complete = t[-1] >= hold.end_s - 1e-9
+        # the run got through the hold: a sample at or within one sample spacing of its
+        # end (the samples need not fall on the hold's end)
+        complete = self._t_last + self._spacing >= hold.end_s - 1e-9
         window = (t >= hold.window_start_s - 1e-9) & (t <= hold.window_end_s + 1e-9)
         row["reached"] = bool(complete and window.any())
         row["samples"] = int(np.count_nonzero(window))
