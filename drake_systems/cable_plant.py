@@ -26,6 +26,10 @@ class CablePlant(LeafSystem):
     -----------
     motor_torque : (8,) torque applied by each drive over the period, N m
         (positive reels the wire in).
+    external_wrench : (6,) wrench [f; m about P] on the platform in W, N and N m (the
+        aerodynamic load): read once per control period, at its start, and held over the
+        period's sub-steps.  ``drake_systems.simulation_diagram.add_drives_and_plant``
+        connects it to a constant source or to the aerodynamic loads.
 
     Output ports (all taken from the discrete state, so they cost no callback)
     ------------
@@ -44,22 +48,18 @@ class CablePlant(LeafSystem):
         rest lengths are set so that the elastic model starts with them.
     wire_model : "elastic" (unilateral elastic wires) or "bilateral_rigid"
         (the paper's eq. 16 with drive Coulomb friction).
-    external_wrench : (6,) constant wrench [f; m] on the platform about P in
-        W, N and N m (aerodynamic load; zero by default).
 
     The mechanism runs on the drives' clock: every period lasts exactly h (host
     jitter delays the drives' commands, ``drake_systems.motor_drives.MotorDrives``).
     """
 
-    def __init__(self, rig, initial_tensions, wire_model="elastic", external_wrench=None):
+    def __init__(self, rig, initial_tensions, wire_model="elastic"):
         super().__init__()
         if wire_model not in WIRE_MODELS:
             raise ValueError(f"wire_model must be one of {WIRE_MODELS}, got {wire_model!r}")
         self._rig = rig
         self._wire_model = wire_model
         self._h = rig.period_s / rig.plant_substeps
-        self._wrench_ext = (np.zeros(6) if external_wrench is None
-                            else np.asarray(external_wrench, dtype=float))
         # Slip speed of the smooth Coulomb model in the rigid integrator, rad/s:
         # the speed a drive gains in one sub-step from its friction torque.
         self._slip_speed = self._h * max(rig.coulomb_N_m, 1e-12) / rig.M0
@@ -68,11 +68,13 @@ class CablePlant(LeafSystem):
         L_home = cable_lengths(rig, home)
         self._L_home = L_home
         self._L_rest0 = L_home - wire_stretch_for_tension(rig, L_home, T0)
-        # the kernels' model arguments, in their order (elastic_step after n_sub and h)
-        self._elastic_step_args = (rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2,
-                                   rig.gravity_W, self._wrench_ext, rig.M0, rig.C0, rig.mu,
-                                   rig.coulomb_N_m, self._L_rest0, rig.wire_EA_N,
-                                   rig.wire_extra_length_m, rig.wire_damping_N_s_m)
+        # the kernels' model arguments, in their order (elastic_step after n_sub and h),
+        # before and after the period's external wrench
+        self._elastic_step_args = ((rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2,
+                                    rig.gravity_W),
+                                   (rig.M0, rig.C0, rig.mu, rig.coulomb_N_m, self._L_rest0,
+                                    rig.wire_EA_N, rig.wire_extra_length_m,
+                                    rig.wire_damping_N_s_m))
         self._elastic_output_args = (rig.p_PA, rig.p_WB, self._L_rest0, rig.mu, rig.wire_EA_N,
                                      rig.wire_extra_length_m, rig.wire_damping_N_s_m)
         self._mech_index = self.DeclareDiscreteState(self._initial_mechanism_state())
@@ -84,7 +86,9 @@ class CablePlant(LeafSystem):
         # (name, columns) of elastic_outputs' packed array
         self._output_columns = [(name, slice(starts[i], starts[i + 1]))
                                 for i, name in enumerate(ELASTIC_OUTPUTS)]
-        initial = self._derived_outputs(self._initial_mechanism_state(), rig.mu * T0)
+        # at rest the initial outputs do not depend on the wrench (the tensions are T0)
+        initial = self._derived_outputs(self._initial_mechanism_state(), rig.mu * T0,
+                                        np.zeros(6))
         initial["tensions"] = T0.copy()
         for name in ELASTIC_OUTPUTS:
             index = self.DeclareDiscreteState(initial[name])
@@ -93,6 +97,7 @@ class CablePlant(LeafSystem):
         self._output_slots = [(self._outputs[name], columns)
                               for name, columns in self._output_columns]
         self.motor_torque_input = self.DeclareVectorInputPort("motor_torque", 8)
+        self.external_wrench_input = self.DeclareVectorInputPort("external_wrench", 6)
         self.pose_output = self.DeclareStateOutputPort("pose", self._outputs["pose"])
         self.pose_rate_output = self.DeclareStateOutputPort("pose_rate",
                                                             self._outputs["pose_rate"])
@@ -128,21 +133,22 @@ class CablePlant(LeafSystem):
         s[R_X:R_X + 6] = home
         return s
 
-    def _rigid_args(self):
+    def _rigid_args(self, wrench):
         r = self._rig
         return (r.p_PA, r.p_WB, r.mass_kg, r.inertia_P_kg_m2, r.weight_wrench,
-                self._wrench_ext, r.M0, r.C0, r.mu, r.coulomb_N_m, self._slip_speed)
+                wrench, r.M0, r.C0, r.mu, r.coulomb_N_m, self._slip_speed)
 
-    def _derived_outputs(self, s, tau):
-        """The output signals of mechanism state ``s`` under torque ``tau`` (8,) N m:
-        {name: array} in the order of ``ELASTIC_OUTPUTS``."""
+    def _derived_outputs(self, s, tau, wrench):
+        """The output signals of mechanism state ``s`` under torque ``tau`` (8,) N m and
+        the external wrench ``wrench`` (6,) N, N m: {name: array} in the order of
+        ``ELASTIC_OUTPUTS``."""
         r = self._rig
         if self._wire_model == "elastic":
             packed = elastic_outputs(s, *self._elastic_output_args)
             return {name: packed[columns] for name, columns in self._output_columns}
         X, Xd, Xdd = s[R_X:R_X + 6], s[R_XD:R_XD + 6], s[R_SIZE:R_SIZE + 6]
         L = cable_lengths(r, X)
-        T, theta_d = rigid_tensions(X, Xd, Xdd, tau, *self._rigid_args())
+        T, theta_d = rigid_tensions(X, Xd, Xdd, tau, *self._rigid_args(wrench))
         twist = np.concatenate([Xd[:3], euler_rate_matrix(X[3:]) @ Xd[3:]])
         theta = -(L - self._L_home) / r.mu
         return {"pose": X, "pose_rate": Xd, "twist": twist, "wire_lengths": L,
@@ -151,19 +157,21 @@ class CablePlant(LeafSystem):
     def _advance_mechanism(self, context, discrete_state):
         r = self._rig
         tau = self.motor_torque_input.Eval(context)
+        wrench = self.external_wrench_input.Eval(context)   # held over the sub-steps
         s = context.get_discrete_state().value(self._mech_index)
         h = self._h
         if self._wire_model == "elastic":
-            s_new = elastic_step(s, tau, r.plant_substeps, h, *self._elastic_step_args)
+            before, after = self._elastic_step_args
+            s_new = elastic_step(s, tau, r.plant_substeps, h, *before, wrench, *after)
             discrete_state.set_value(self._mech_index, s_new)
             packed = elastic_outputs(s_new, *self._elastic_output_args)
             for index, columns in self._output_slots:
                 discrete_state.set_value(index, packed[columns])
             return
-        x = rigid_step(s[:R_SIZE], tau, r.plant_substeps, h, *self._rigid_args())
-        Xdd, _, _, _ = rigid_accelerations(x[R_X:R_X + 6], x[R_XD:R_XD + 6], tau,
-                                           *self._rigid_args())
+        args = self._rigid_args(wrench)
+        x = rigid_step(s[:R_SIZE], tau, r.plant_substeps, h, *args)
+        Xdd, _, _, _ = rigid_accelerations(x[R_X:R_X + 6], x[R_XD:R_XD + 6], tau, *args)
         s_new = np.concatenate([x, Xdd])
         discrete_state.set_value(self._mech_index, s_new)
-        for name, value in self._derived_outputs(s_new, tau).items():
+        for name, value in self._derived_outputs(s_new, tau, wrench).items():
             discrete_state.set_value(self._outputs[name], value)

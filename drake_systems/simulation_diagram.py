@@ -5,8 +5,9 @@ import dataclasses
 import numpy as np
 
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import TrajectorySource
+from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 
+from drake_systems.aero_loads import add_aero_loads
 from drake_systems.cable_plant import CablePlant
 from drake_systems.controller import build_controller_subsystem
 from drake_systems.encoder_pose_sensor import EncoderPoseSensor
@@ -39,6 +40,7 @@ class SimulationDiagram:
     drives: MotorDrives
     controller: object
     logger: object  # drake_systems.signal_logger.SignalLogger
+    aero: object = None  # drake_systems.aero_loads.AeroLoads, or None (constant wrench)
 
     @property
     def block_layout(self):
@@ -86,21 +88,48 @@ def controller_log_ports(controller):
 
 
 def add_drives_and_plant(builder, rig, initial_tensions, wire_model="elastic",
-                         external_wrench=None, period_jitter=None):
-    """Add the 8 drives and the mechanism, connected, to ``builder``.
+                         external_wrench=None, period_jitter=None, aero=None):
+    """Add the 8 drives and the mechanism, connected, to ``builder``, with the load on
+    the platform.
 
     This is the part of the loop that the rig emulator runs on its own (and
-    that the CAN bridge replaces in a HIL Diagram).  Returns (drives, plant);
-    ``drives.torque_command_input`` is left unconnected.  ``period_jitter``
-    (a :class:`wdpr_hil.model.period_jitter.PeriodJitter`) delays the drives' commands.
+    that the CAN bridge replaces in a HIL Diagram).  ``drives.torque_command_input`` is
+    left unconnected.  ``period_jitter`` (a
+    :class:`wdpr_hil.model.period_jitter.PeriodJitter`) delays the drives' commands.
+
+    The plant's ``external_wrench`` input is either the aerodynamic load ``aero`` (a
+    :class:`wdpr_hil.config.aero.AeroLoading`: aero model, tunnel, q schedule, turbulence
+    seed and scales; :func:`drake_systems.aero_loads.add_aero_loads`), or a C++
+    ``ConstantVectorSource`` of ``external_wrench`` ((6,) [f; m about P] in W, N and N m;
+    None: zero), as before the aerodynamic loads existed.
+
+    Returns
+    -------
+    (MotorDrives, CablePlant, AeroLoads or None)
+        The drives, the plant and the aerodynamic load's system (None without ``aero``).
+
+    Raises
+    ------
+    ValueError
+        Both ``aero`` and a non-zero ``external_wrench`` given (one load or the other).
     """
     T0 = np.asarray(initial_tensions, dtype=float)
     drives = builder.AddNamedSystem("motor_drives", MotorDrives(rig, rig.mu * T0, period_jitter))
-    plant = builder.AddNamedSystem(
-        "cable_plant", CablePlant(rig, T0, wire_model, external_wrench))
+    plant = builder.AddNamedSystem("cable_plant", CablePlant(rig, T0, wire_model))
     builder.Connect(drives.applied_torque_output, plant.motor_torque_input)
     builder.Connect(plant.motor_angle_output, drives.rotor_angle_input)
-    return drives, plant
+    wrench = np.zeros(6) if external_wrench is None else np.asarray(external_wrench, float)
+    if aero is None:
+        source = builder.AddNamedSystem("external_wrench", ConstantVectorSource(wrench))
+        builder.Connect(source.get_output_port(), plant.external_wrench_input)
+        return drives, plant, None
+    if np.any(wrench != 0):
+        raise ValueError("give either the aerodynamic load (aero) or a constant external "
+                         f"wrench, not both (external_wrench = {wrench.tolist()})")
+    aero_loads, aero_wrench = add_aero_loads(builder, aero, rig.period_s, plant.pose_output,
+                                             plant.twist_output)
+    builder.Connect(aero_wrench, plant.external_wrench_input)
+    return drives, plant, aero_loads
 
 
 def add_measurement(builder, rig, gains, plant_rig, plant, drives, controller,
@@ -144,14 +173,16 @@ def _require_same_mechanism(rig, plant_rig):
 
 def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
                              external_wrench=None, jacobian_table=None, plant_rig=None,
-                             period_jitter=None):
+                             period_jitter=None, aero=None):
     """Build the closed loop with its signal logger at the control period.
 
     The controller's model is ``rig``; the drives, the mechanism and the pose
     sensor are ``plant_rig`` (default ``rig``): a rig whose masses, stiffness,
     friction or sensor noise differ from the nominal ones the controller knows
     (robustness campaigns).  Both must share the geometry and the control period.
-    ``external_wrench`` (6,) N, N m is the aerodynamic load on the plant and
+    The load on the plant is the aerodynamic load ``aero`` (a
+    :class:`wdpr_hil.config.aero.AeroLoading`) or the constant ``external_wrench``
+    (6,) N, N m (:func:`add_drives_and_plant`); the controller is not told either.
     ``period_jitter`` delays the drives' commands.  The pose measurement is
     ``plant_rig.sensor.mode``'s (:func:`add_measurement`).
 
@@ -159,8 +190,9 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
     pose, pose_rate, twist, wire_lengths, tensions, motor_angle_true,
     motor_velocity_true, motor_angle, motor_velocity, torque_command, model_torque,
     applied_torque, disturbance_estimate, sliding_surface, commanded_tension,
-    tension_feasible, friction_estimate.  All but motor_angle are logged; that one is
-    computed from motor_angle_true.
+    tension_feasible, friction_estimate, and with ``aero`` aero_applied (the aero
+    state the plant got: wrench, alpha, beta, q, coefficients).  All but motor_angle
+    are logged; that one is computed from motor_angle_true.
     """
     plant_rig = rig if plant_rig is None else plant_rig
     _require_same_mechanism(rig, plant_rig)
@@ -169,8 +201,9 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
     builder = DiagramBuilder()
     desired_state, controller = add_trajectory_and_controller(
         builder, rig, gains, trajectory, home_tensions(rig, gains), jacobian_table)
-    drives, plant = add_drives_and_plant(builder, plant_rig, home_tensions(plant_rig, gains),
-                                         wire_model, external_wrench, period_jitter)
+    drives, plant, aero_loads = add_drives_and_plant(
+        builder, plant_rig, home_tensions(plant_rig, gains), wire_model, external_wrench,
+        period_jitter, aero)
     measured_state = add_measurement(builder, rig, gains, plant_rig, plant, drives,
                                      controller, wire_model)
 
@@ -193,8 +226,10 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
         "applied_torque": drives.applied_torque_output,
         **controller_log_ports(controller),
     }
+    if aero_loads is not None:   # logged only when the load is on (a wind-off log as before)
+        ports["aero_applied"] = aero_loads.aero_state_output
     logger = add_signal_logger(builder, ports, rig.period_s)
     diagram = builder.Build()
     diagram.set_name("wdpr_simulation")
     return SimulationDiagram(diagram=diagram, plant=plant, drives=drives,
-                             controller=controller, logger=logger)
+                             controller=controller, logger=logger, aero=aero_loads)

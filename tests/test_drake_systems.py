@@ -80,10 +80,12 @@ def run_plant(rig, initial_tensions, wire_model, torque, duration_s,
     overwrites discrete state group 0 of the plant before the run.
     """
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem(
-        "plant", CablePlant(rig, initial_tensions, wire_model, external_wrench))
+    plant = builder.AddNamedSystem("plant", CablePlant(rig, initial_tensions, wire_model))
     source = builder.AddNamedSystem("torque", ConstantVectorSource(np.asarray(torque, float)))
     builder.Connect(source.get_output_port(), plant.motor_torque_input)
+    wrench = builder.AddNamedSystem("wrench", ConstantVectorSource(
+        np.zeros(6) if external_wrench is None else np.asarray(external_wrench, float)))
+    builder.Connect(wrench.get_output_port(), plant.external_wrench_input)
     loggers = {name: LogVectorOutput(getattr(plant, f"{name}_output"), builder, rig.period_s)
                for name in PLANT_SIGNALS}
     diagram = builder.Build()
@@ -120,9 +122,10 @@ def test_port_names_and_sizes(rig, gains):
                      "tensions": 8, "motor_angle": 8, "motor_velocity": 8}
     for model in ("elastic", "bilateral_rigid"):
         plant = CablePlant(rig, T0, model)
-        _assert_ports(plant, {"motor_torque": 8}, plant_outputs)
+        _assert_ports(plant, {"motor_torque": 8, "external_wrench": 6}, plant_outputs)
         # The attributes the classes keep are those ports.
         assert plant.motor_torque_input.get_name() == "motor_torque"
+        assert plant.external_wrench_input.get_name() == "external_wrench"
         for name in plant_outputs:
             assert getattr(plant, f"{name}_output").get_name() == name
         assert plant.wire_model == model

@@ -55,7 +55,7 @@ def test_signal_logger_logs_what_one_sink_per_port_logs(rig, gains):
     from drake_systems.simulation_diagram import add_drives_and_plant
     T0 = home_tensions(rig, gains)
     builder = DiagramBuilder()
-    drives, plant = add_drives_and_plant(builder, rig, T0)
+    drives, plant, _ = add_drives_and_plant(builder, rig, T0)
     torque = builder.AddSystem(ConstantVectorSource(rig.mu * T0 * 1.01))
     builder.Connect(torque.get_output_port(), drives.torque_command_input)
     ports = {"pose": plant.pose_output, "tensions": plant.tensions_output,

@@ -13,7 +13,7 @@ from pathlib import Path
 # Kinds of input file -> their folder inside the bundled rigs folder.
 BUNDLED_FOLDERS = {"rig": ".", "gains": "gains", "trajectory": "trajectories",
                    "program": "programs", "acceptance": "acceptance",
-                   "campaign": "campaigns", "design": "design", "bus": "can"}
+                   "campaign": "campaigns", "design": "design", "bus": "can", "aero": "aero"}
 # Kinds whose bundled names are looked up in the folders of other kinds too, in order: a
 # desired motion (--trajectory) is a sine trajectory or a wind-tunnel test program.
 ALSO_BUNDLED_AS = {"trajectory": ("program",)}

@@ -59,12 +59,23 @@ class CampaignConfig:
     attitude_noise_rad: DistributionVariant = 0.0
     # Scale (RMS before clipping) of the host's command delay, s (half-normal, <= period / 2).
     period_jitter_s: DistributionVariant = 0.0
+    # Factor on every coefficient and damping derivative of the aero model, 1 (runs with an
+    # aerodynamic load: a rig tunnel section and a q schedule).
+    aero_coefficient_scale: DistributionVariant = 1.0
+    # Factor on the q schedule of the tunnel, 1 (runs with an aerodynamic load).
+    dynamic_pressure_scale: DistributionVariant = 1.0
+
+    # Campaign files written before the aerodynamic loads leave them at 1 (the model's
+    # coefficients and the schedule's q as they are).
+    OPTIONAL_FIELDS: typing.ClassVar = ("aero_coefficient_scale", "dynamic_pressure_scale")
 
 
 # The scalar fields drawn, in draw order, and the bound each drawn value must respect.
 _SCALE_FIELDS = ("mass_scale", "inertia_scale", "wire_stiffness_scale",
                  "coulomb_friction_scale", "viscous_friction_scale")
 _NOISE_FIELDS = ("position_noise_m", "attitude_noise_rad", "period_jitter_s")
+# The aerodynamic scales, drawn after every other stream (so older files draw as before).
+_AERO_FIELDS = ("aero_coefficient_scale", "dynamic_pressure_scale")
 # The noise fields that only a vision sensor has.
 _VISION_FIELDS = ("position_noise_m", "attitude_noise_rad")
 
@@ -144,7 +155,7 @@ def load_campaign(path) -> Campaign:
     if c.sensor_mode not in SENSOR_MODES:
         raise ConfigError(path, "sensor_mode",
                           f"must be one of {SENSOR_MODES}, got {c.sensor_mode!r}")
-    for field in _SCALE_FIELDS:
+    for field in _SCALE_FIELDS + _AERO_FIELDS:
         _check_distribution(path, field, getattr(c, field), 0.0, strict=True)
     for field in _NOISE_FIELDS:
         _check_distribution(path, field, getattr(c, field), 0.0, strict=False)
@@ -191,10 +202,12 @@ def draw_parameters(campaign, rig, index, seed=None):
         ``aero_wrench_W`` (6, N and N m), ``sensor_mode``, in ``vision`` mode only
         ``position_noise_m`` and ``attitude_noise_rad`` (other modes draw them too, so
         that every stream stays where it is, but the plant has no vision noise and the
-        record none), ``period_jitter_s``, and the seeds of the sensor noise and of the
+        record none), ``period_jitter_s``, the seeds of the sensor noise and of the
         jitter (``noise_seed``, ``jitter_seed``: separate streams, so the two are
-        independent).  Values are drawn even when unphysical; :func:`plant_for`
-        refuses those.
+        independent), and for runs with an aerodynamic load ``aero_coefficient_scale``,
+        ``dynamic_pressure_scale`` (1) and ``turbulence_seed`` (drawn after the others:
+        a campaign file without them draws every other parameter as before).  Values are
+        drawn even when unphysical; :func:`plant_for` refuses those.
     """
     c = campaign.config
     seed = campaign.seed if seed is None else seed
@@ -223,6 +236,8 @@ def draw_parameters(campaign, rig, index, seed=None):
         **noise,
         "noise_seed": run_seed(seed, index, next(streams)),
         "jitter_seed": run_seed(seed, index, next(streams)),
+        **{f: draw(getattr(c, f)) for f in _AERO_FIELDS},
+        "turbulence_seed": run_seed(seed, index, next(streams)),
     }
 
 
@@ -239,11 +254,28 @@ class PlantVariation:
         (6,) aerodynamic wrench on the platform, N and N m, about P in W.
     period_jitter : PeriodJitter
         Arrival delays of the host's commands at the drives.
+    aero_coefficient_scale, dynamic_pressure_scale : float
+        Factors on the aero model's coefficients and on the q schedule of a run with an
+        aerodynamic load, 1.
+    turbulence_seed : int or None
+        Seed of that run's turbulence (None: the aero model file's).
     """
 
     plant_rig: object
     external_wrench: np.ndarray
     period_jitter: PeriodJitter
+    aero_coefficient_scale: float = 1.0
+    dynamic_pressure_scale: float = 1.0
+    turbulence_seed: int = None
+
+    def aero_loading(self, nominal):
+        """The aerodynamic load of this plant: ``nominal`` (a
+        :class:`wdpr_hil.config.aero.AeroLoading`, or None: no load) with the drawn
+        scales and turbulence seed."""
+        if nominal is None:
+            return None
+        return nominal.varied(self.aero_coefficient_scale, self.dynamic_pressure_scale,
+                              self.turbulence_seed)
 
 
 def plant_for(rig, parameters):
@@ -263,6 +295,9 @@ def plant_for(rig, parameters):
     for name in ("coulomb_friction_N_m", "viscous_friction_N_m_s_per_rad", *_NOISE_FIELDS):
         if name in p and not p[name] >= 0:
             raise InvalidDraw(f"drawn {name} = {p[name]:g} is not >= 0")
+    for name in _AERO_FIELDS:
+        if not p.get(name, 1.0) > 0:
+            raise InvalidDraw(f"drawn {name} = {p[name]:g} is not > 0")
     # a plant without a vision sensor has no vision noise (the rig file's is not drawn)
     sensor = dataclasses.replace(rig.sensor, mode=p["sensor_mode"],
                                  position_noise_m=p.get("position_noise_m", 0.0),
@@ -275,4 +310,7 @@ def plant_for(rig, parameters):
     return PlantVariation(plant_rig=plant_rig,
                           external_wrench=np.asarray(p["aero_wrench_W"], dtype=float),
                           period_jitter=PeriodJitter(std_s=p["period_jitter_s"],
-                                                     seed=p["jitter_seed"]))
+                                                     seed=p["jitter_seed"]),
+                          aero_coefficient_scale=p.get("aero_coefficient_scale", 1.0),
+                          dynamic_pressure_scale=p.get("dynamic_pressure_scale", 1.0),
+                          turbulence_seed=p.get("turbulence_seed"))

@@ -10,6 +10,7 @@ the typed load.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import typing
 from pathlib import Path
@@ -200,6 +201,12 @@ def load_typed(path, schema):
                                allow_schema_with_no_yaml=True)
     except (RuntimeError, TypeError, ValueError, AssertionError) as err:
         raise ConfigError(path, "<value>", f"wrong type: {err}") from None
+
+
+def file_sha256(path):
+    """Hex SHA-256 of a file's bytes (identifies a rig, an aero model, ... in tables and
+    logs)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def require_shape(path, field, value, shape):

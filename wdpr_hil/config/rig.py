@@ -9,15 +9,15 @@ returns a :class:`Rig` whose arrays are ready for the numeric kernels.
 
 import dataclasses
 import typing
-import hashlib
 from pathlib import Path
 
 import numpy as np
 
 from wdpr_hil import defaults
+from wdpr_hil.config.aero import AeroModel, load_aero_model
 from wdpr_hil.config.bus import Bus, bus_from_can_section, load_bus
-from wdpr_hil.config.loading import (ConfigError, load_typed, require_positive,
-                                     require_shape)
+from wdpr_hil.config.loading import (ConfigError, file_sha256, load_typed,
+                                     require_positive, require_shape)
 from wdpr_hil.model.kinematics import POSE_AXES, jacobian_from_geometry, wire_geometry
 
 NUM_WIRES = 8
@@ -213,6 +213,28 @@ class MotionLimits:
 
 
 @dataclasses.dataclass
+class TunnelConfig:
+    # Direction the air moves, unit vector in W (the shipped rig: the model's nose, P's +x at
+    # home, points upstream, so the air moves along -x_W).
+    flow_direction_W: list[float] = dataclasses.field(default_factory=list)
+    # Density of the tunnel's air, kg/m^3.
+    air_density_kg_m3: float = 0.0
+    # Aerodynamic model of the aircraft model: a bundled aero model (rigs/aero/NAME.yaml) or
+    # a file relative to this rig file (wdpr_hil.config.aero).
+    aero_model: str = ""
+    # Turbulence intensity: RMS of the longitudinal velocity fluctuation over the mean
+    # speed, 1 (0: none; wdpr_hil.model.turbulence).
+    turbulence_intensity: float = 0.0
+    # Bandwidth (corner frequency) of the first-order Gauss-Markov fluctuation, Hz.
+    turbulence_bandwidth_Hz: float = 0.0
+    # Seed of the fluctuation (a run or a campaign may give its own), >= 0.
+    turbulence_seed: int = 0
+    # Smallest margin of every wire tension above the minimum tension that the wind
+    # envelope and the wind-on pre-flight check keep, N.
+    tension_margin_N: float = 0.0
+
+
+@dataclasses.dataclass
 class RigConfig:
     # Name of the rig.
     name: str = ""
@@ -240,13 +262,47 @@ class RigConfig:
     # What a wind-tunnel test program may command: per-axis rate, acceleration and jerk
     # limits and the pose range (wdpr_hil.config.program_compiler).
     motion_limits: MotionLimitsConfig = dataclasses.field(default_factory=MotionLimitsConfig)
+    # The wind tunnel: flow direction, air density, the model's aerodynamics.
+    tunnel: TunnelConfig = dataclasses.field(default_factory=TunnelConfig)
 
     # A rig file names its bus, or (the schema before bus files) carries a can: section,
     # which loads as the IMAC-style bus it describes; with neither it has the default bus
     # (wdpr_hil.defaults.DEFAULT_BUS, what every rig file of that schema described).
     # A rig file without motion_limits (written before test programs) loads; its Rig has
-    # motion_limits None and compiling a test program for it is refused.
-    OPTIONAL_FIELDS: typing.ClassVar = ("bus", "can", "motion_limits")
+    # motion_limits None and compiling a test program for it is refused.  A rig file
+    # without a tunnel section (written before it) runs with the wind off only.
+    OPTIONAL_FIELDS: typing.ClassVar = ("bus", "can", "motion_limits", "tunnel")
+
+
+@dataclasses.dataclass(frozen=True)
+class Tunnel:
+    """A validated ``tunnel:`` section of a rig file.
+
+    Attributes
+    ----------
+    flow_direction_W : numpy.ndarray
+        (3,) unit vector of the direction the air moves, in W.
+    air_density_kg_m3 : float
+        rho, kg/m^3.
+    aero_model : wdpr_hil.config.aero.AeroModel
+        The aircraft model's aerodynamics (the file the section names).
+    turbulence_intensity : float
+        RMS longitudinal velocity fluctuation over the mean speed, 1.
+    turbulence_bandwidth_Hz : float
+        Corner frequency of the fluctuation, Hz.
+    turbulence_seed : int
+        Seed of the fluctuation.
+    tension_margin_N : float
+        Smallest wire tension margin above the minimum that a wind-on check keeps, N.
+    """
+
+    flow_direction_W: np.ndarray
+    air_density_kg_m3: float
+    aero_model: AeroModel
+    turbulence_intensity: float
+    turbulence_bandwidth_Hz: float
+    turbulence_seed: int
+    tension_margin_N: float
 
 
 @dataclasses.dataclass(frozen=True)
@@ -289,6 +345,7 @@ class Rig:
     bus: Bus                    # the CAN bus of HIL runs (the file's, or --bus: with_bus)
     config: RigConfig
     motion_limits: typing.Optional[MotionLimits] = None   # None: no motion_limits section
+    tunnel: Tunnel = None       # None: a rig file without a tunnel section (wind off only)
 
     @property
     def can(self):
@@ -338,11 +395,6 @@ def with_bus(rig, bus):
     if not isinstance(bus, Bus):
         bus = load_bus(bus)
     return dataclasses.replace(rig, bus=bus)
-
-
-def file_sha256(path):
-    """Hex SHA-256 of a file's bytes (identifies a rig in tables and logs)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def load_rig(path) -> Rig:
@@ -435,6 +487,7 @@ def load_rig(path) -> Rig:
     I_P = np.diag(inertia)
     sha256 = file_sha256(path)
     bus = _bus_of_rig_file(path, cfg, sha256)
+    tunnel = _tunnel_of_rig_file(path, cfg.tunnel) if cfg.tunnel != TunnelConfig() else None
     return Rig(path=str(path), name=cfg.name, sha256=sha256,
                p_PA=p_PA, p_WB=p_WB, home_pose=home, mass_kg=pos["platform.mass_kg"],
                inertia_P_kg_m2=I_P, gravity_W=gravity,
@@ -458,7 +511,8 @@ def load_rig(path) -> Rig:
                period_s=pos["control.period_s"], plant_substeps=int(c.plant_substeps),
                pose_residual_max_m=pos["control.pose_residual_max_m"],
                preflight=cfg.preflight, sensor=cfg.sensor, bus=bus, config=cfg,
-               motion_limits=_validated_motion_limits(path, cfg.motion_limits, home))
+               motion_limits=_validated_motion_limits(path, cfg.motion_limits, home),
+               tunnel=tunnel)
 
 
 def _validated_motion_limits(path, section, home_pose):
@@ -514,14 +568,48 @@ def _bus_of_rig_file(path, cfg, sha256):
                                        "section, not both")
     if has_can:
         return bus_from_can_section(path, cfg.can, sha256)
-    name = cfg.bus or defaults.DEFAULT_BUS
+    return load_bus(_file_named_by(path, "bus", cfg.bus or defaults.DEFAULT_BUS, "bus"))
+
+
+def _file_named_by(path, field, name, kind):
+    """The file that ``field`` of the rig file ``path`` names: a file relative to the rig
+    file, or (a bare name) a bundled file of ``kind`` (:data:`wdpr_hil.defaults.BUNDLED_FOLDERS`);
+    ConfigError naming the field when it is neither."""
     beside = Path(path).parent / name
     if beside.is_file():
-        return load_bus(beside)
+        return beside
     stem = name[:-5] if name.endswith(".yaml") else name
-    bundled = defaults.bundled_dir() / defaults.BUNDLED_FOLDERS["bus"] / f"{stem}.yaml"
-    if Path(name).name == name and bundled.is_file():   # a bare name: a bundled bus
-        return load_bus(bundled)
-    raise ConfigError(path, "bus", f"{name!r} is neither a bus file relative to the rig file "
-                                   f"({beside}) nor a bundled bus (bundled: "
-                                   f"{', '.join(defaults.bundled_names('bus'))})")
+    bundled = defaults.bundled_dir() / defaults.BUNDLED_FOLDERS[kind] / f"{stem}.yaml"
+    if Path(name).name == name and bundled.is_file():   # a bare name: a bundled file
+        return bundled
+    raise ConfigError(path, field, f"{name!r} is neither a {kind} file relative to the rig "
+                                   f"file ({beside}) nor a bundled {kind} (bundled: "
+                                   f"{', '.join(defaults.bundled_names(kind))})")
+
+
+def _tunnel_of_rig_file(path, section):
+    """The validated ``tunnel:`` section, with the aero model file it names loaded."""
+    flow = require_shape(path, "tunnel.flow_direction_W", section.flow_direction_W, (3,))
+    if abs(np.linalg.norm(flow) - 1.0) > 1e-9:
+        raise ConfigError(path, "tunnel.flow_direction_W",
+                          f"must be a unit vector, has length {np.linalg.norm(flow):.12g}")
+    rho = require_positive(path, "tunnel.air_density_kg_m3", section.air_density_kg_m3)
+    if not section.aero_model:
+        raise ConfigError(path, "tunnel.aero_model", "names no aero model file")
+    model = load_aero_model(_file_named_by(path, "tunnel.aero_model", section.aero_model,
+                                           "aero"))
+    intensity = require_positive(path, "tunnel.turbulence_intensity",
+                                 section.turbulence_intensity, allow_zero=True)
+    if intensity >= 1.0:
+        raise ConfigError(path, "tunnel.turbulence_intensity",
+                          f"is a fraction of the mean speed, must be < 1, got {intensity:g}")
+    bandwidth = require_positive(path, "tunnel.turbulence_bandwidth_Hz",
+                                 section.turbulence_bandwidth_Hz)
+    if section.turbulence_seed < 0:
+        raise ConfigError(path, "tunnel.turbulence_seed",
+                          f"must be >= 0, got {section.turbulence_seed}")
+    margin = require_positive(path, "tunnel.tension_margin_N", section.tension_margin_N,
+                              allow_zero=True)
+    return Tunnel(flow_direction_W=flow, air_density_kg_m3=rho, aero_model=model,
+                  turbulence_intensity=intensity, turbulence_bandwidth_Hz=bandwidth,
+                  turbulence_seed=int(section.turbulence_seed), tension_margin_N=margin)

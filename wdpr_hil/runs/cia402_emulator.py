@@ -126,16 +126,19 @@ class Cia402RigEmulator:
     wire_model : plant wire model
     faults : DriveFaults, optional
     stream : text stream for event lines (None: silent)
+    aero : wdpr_hil.config.aero.AeroLoading, optional
+        The aerodynamic load of the emulated rig
+        (:class:`wdpr_hil.runs.rig_emulator.RigMechanism`).
     """
 
     def __init__(self, rig, initial_tensions, buses, mode=LOCKSTEP, log=None,
-                 wire_model="elastic", faults=None, stream=sys.stderr):
+                 wire_model="elastic", faults=None, stream=sys.stderr, aero=None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         self.rig = rig
         self.mode = mode
         self.faults = faults or DriveFaults()
-        self.mechanism = RigMechanism(rig, initial_tensions, wire_model)
+        self.mechanism = RigMechanism(rig, initial_tensions, wire_model, aero)
         self._log = log
         self._stream = stream
         self._stop = False
@@ -148,7 +151,8 @@ class Cia402RigEmulator:
             for topic, fields, description in LOG_GROUPS:
                 if topic != "/rig/status":
                     log.add_group(topic, fields, description)
-            for topic, fields, description in (CIA402_STATUS_GROUP, DRIVE_STATE_GROUP):
+            for topic, fields, description in (CIA402_STATUS_GROUP, DRIVE_STATE_GROUP,
+                                               *self.mechanism.log_groups):
                 log.add_group(topic, fields, description)
 
     def _event(self, text):
@@ -264,11 +268,11 @@ class Cia402RigEmulator:
 
 def run_cia402_emulator(rig, gains, interface, channels, mode, log_path,
                         wire_model="elastic", once=False, idle_exit_s=None,
-                        realtime_priority=0, faults=None):
+                        realtime_priority=0, faults=None, aero=None):
     """Run the emulated CiA 402 drives and mechanism until stopped (SIGTERM, SIGINT, or
     ``once``); the arguments as :func:`wdpr_hil.runs.rig_emulator.run_emulator`'s, with
-    ``channels`` one python-can channel per channel of ``rig.bus`` and ``faults`` a
-    :class:`DriveFaults`."""
+    ``channels`` one python-can channel per channel of ``rig.bus``, ``faults`` a
+    :class:`DriveFaults` and ``aero`` the emulated rig's aerodynamic load."""
     T0 = home_tensions(rig, gains)
     metadata = {"role": "rig emulator", "rig": rig.path, "rig_sha256": rig.sha256,
                 "mode": mode, "interface": interface, "channel": ",".join(channels),
@@ -280,7 +284,8 @@ def run_cia402_emulator(rig, gains, interface, channels, mode, log_path,
     sys.setswitchinterval(min(sys.getswitchinterval(), 5e-4))
     log = ProcessRunLog(log_path, metadata)
     try:
-        emulator = Cia402RigEmulator(rig, T0, buses, mode, log, wire_model, faults)
+        emulator = Cia402RigEmulator(rig, T0, buses, mode, log, wire_model, faults,
+                                     aero=aero)
         signal.signal(signal.SIGTERM, emulator.stop)
         signal.signal(signal.SIGINT, emulator.stop)
         # (before the drives' threads start: they inherit the policy)

@@ -7,7 +7,8 @@ import numpy as np
 
 from wdpr_hil.json_values import json_safe
 from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
-from wdpr_hil.log.channels import (D_FIELDS, ERROR_FIELDS, POSE_ACCEL_FIELDS, POSE_FIELDS,
+from wdpr_hil.log.channels import (AERO_DESCRIPTION, AERO_FIELDS, AERO_TOPIC, D_FIELDS,
+                                   ERROR_FIELDS, POSE_ACCEL_FIELDS, POSE_FIELDS,
                                    POSE_RATE_FIELDS, TWIST_FIELDS, per_motor, per_wire)
 from wdpr_hil.log.mcap_log import SignalGroup, write_run_mcap
 from wdpr_hil.runs.summary import (lumped_disturbance, pose_error_in_report_units,
@@ -79,6 +80,7 @@ def signal_groups(result, rig):
          "1 when the tension distribution stayed in [T_min, T_max]", s["tension_feasible"]),
         ("/controller/friction_estimate", per_motor("N_m"),
          "Coulomb friction estimates of the compensation", s["friction_estimate"]),
+        (AERO_TOPIC, AERO_FIELDS, AERO_DESCRIPTION, s.get("aero_applied")),
         ("/bus/link_status", LINK_STATUS_FIELDS,
          "CAN link per period: fresh feedback, counters, rig state/fault (codes of "
          "wdpr_hil.can.protocol), error counts of both ends, host period and round trip (s), "

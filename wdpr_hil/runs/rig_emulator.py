@@ -47,6 +47,7 @@ from wdpr_hil.can.protocol import (DRIVE_ENABLED, DRIVE_FAULT, DRIVE_SPEED_LIMIT
 from wdpr_hil.runs.hil import freeze_heap
 from wdpr_hil.can.host_link import LOCKSTEP, MODES, PACED, open_bus
 from wdpr_hil.can.remote_server import remote_server
+from wdpr_hil.log.channels import AERO_DESCRIPTION, AERO_FIELDS, AERO_TOPIC
 from wdpr_hil.log.process_log import ProcessRunLog
 
 COUNTER_LIMIT = 0xFFFF  # the protocol's error counters saturate at 16 bits
@@ -60,13 +61,17 @@ class RigMechanism:
     rig : wdpr_hil.config.rig.Rig
     initial_tensions : (8,) N, the wire tensions at home (the homing preload).
     wire_model : "elastic" or "bilateral_rigid"
+    aero : wdpr_hil.config.aero.AeroLoading, optional
+        The aerodynamic load the emulated rig carries (the harness is not told it); its
+        q schedule's time 0 is the mechanism's first period.  None: the rig file's
+        constant ``preflight.aero_wrench_W``, as a simulation.
     """
 
-    def __init__(self, rig, initial_tensions, wire_model="elastic"):
+    def __init__(self, rig, initial_tensions, wire_model="elastic", aero=None):
         builder = DiagramBuilder()
-        # the emulated mechanism carries the rig file's aerodynamic load, as a simulation
-        self.drives, self.plant = add_drives_and_plant(builder, rig, initial_tensions,
-                                                       wire_model, rig.aero_wrench_W)
+        self.drives, self.plant, self.aero = add_drives_and_plant(
+            builder, rig, initial_tensions, wire_model,
+            rig.aero_wrench_W if aero is None else None, aero=aero)
         builder.ExportInput(self.drives.torque_command_input, "torque_command")
         self.diagram = builder.Build()
         self.diagram.set_name("rig_mechanism")
@@ -76,6 +81,8 @@ class RigMechanism:
         self._context = self.simulator.get_mutable_context()
         self._drives_context = self.drives.GetMyContextFromRoot(self._context)
         self._plant_context = self.plant.GetMyContextFromRoot(self._context)
+        self._aero_context = (None if self.aero is None
+                              else self.aero.GetMyContextFromRoot(self._context))
         self._torque = self.diagram.GetInputPort("torque_command").FixValue(
             self._context, rig.mu * np.asarray(initial_tensions, float))
         self.simulator.Initialize()
@@ -130,10 +137,26 @@ class RigMechanism:
                 "wire_lengths": p.wire_lengths_output.Eval(c),
                 "motor_velocity": p.motor_velocity_output.Eval(c)}
 
+    @property
+    def log_groups(self):
+        """The groups of the emulator's log that only this mechanism has, as
+        (topic, fields, description): the applied aerodynamic load when it carries one
+        (the emulators declare these after :data:`LOG_GROUPS`)."""
+        return [] if self.aero is None else [(AERO_TOPIC, AERO_FIELDS, AERO_DESCRIPTION)]
+
+    def aero_state(self):
+        """(15,) the aero state (wrench, alpha, beta, q, coefficients) the plant applies in
+        the mechanism's next period (None without aerodynamic load)."""
+        if self.aero is None:
+            return None
+        return self.aero.aero_state_output.Eval(self._aero_context)
+
     def write_log(self, log, t, commanded_torque_N_m, torque_on):
         """The mechanism's groups of the emulator's log at run time ``t`` (s): the true
         pose, its rate, tensions, wire lengths, the torques commanded (8,) N m and
-        applied (zero while ``torque_on`` is False: drives off, brakes on), encoders."""
+        applied (zero while ``torque_on`` is False: drives off, brakes on), encoders, and
+        with an aerodynamic load the one applied from ``t`` on (``/aero/applied``; the
+        mechanism's time stands still while torque is off, and so does its load)."""
         st = self.state()
         log.write("/rig/pose", t, st["pose"])
         log.write("/rig/pose_rate", t, st["pose_rate"])
@@ -143,6 +166,8 @@ class RigMechanism:
         log.write("/rig/torque_applied", t,
                   self.applied_torque if torque_on else np.zeros(NUM_AXES))
         log.write("/rig/encoder", t, self.encoder_counts())
+        if self.aero is not None:
+            log.write(AERO_TOPIC, t, self.aero_state())
 
 
 @dataclasses.dataclass
@@ -200,10 +225,12 @@ class RigEmulator:
     log : IncrementalRunLog, ProcessRunLog or None
     wire_model : plant wire model
     stream : text stream for event lines (None: silent)
+    aero : wdpr_hil.config.aero.AeroLoading, optional
+        The aerodynamic load of the emulated rig (:class:`RigMechanism`).
     """
 
     def __init__(self, rig, initial_tensions, bus, mode=LOCKSTEP, log=None,
-                 wire_model="elastic", stream=sys.stderr):
+                 wire_model="elastic", stream=sys.stderr, aero=None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         self.rig = rig
@@ -211,7 +238,7 @@ class RigEmulator:
         self.bus = bus
         self.protocol = ImacProtocol(rig.dbc_path, rig.can.variant)
         self._identity = heartbeat_identity(rig)
-        self.mechanism = RigMechanism(rig, initial_tensions, wire_model)
+        self.mechanism = RigMechanism(rig, initial_tensions, wire_model, aero)
         self.safety = SafetyState()
         self.period_index = 0
         self._assembler = CommandAssembler(self.protocol)
@@ -232,7 +259,7 @@ class RigEmulator:
         self._unknown_ids = set()
         self._last_period_wall = self._period_start_wall = now
         if log is not None:
-            for topic, fields, description in LOG_GROUPS:
+            for topic, fields, description in LOG_GROUPS + self.mechanism.log_groups:
                 log.add_group(topic, fields, description)
 
     # ---- safety -------------------------------------------------------------------
@@ -535,7 +562,8 @@ def request_realtime_priority(priority, who="emulate-rig"):
 
 
 def run_emulator(rig, gains, interface, channel, mode, log_path, wire_model="elastic",
-                 once=False, idle_exit_s=None, realtime_priority=0, serve_remote=None):
+                 once=False, idle_exit_s=None, realtime_priority=0, serve_remote=None,
+                 aero=None):
     """Run the emulated rig on a CAN bus until stopped (SIGTERM, SIGINT, or ``once``).
 
     Parameters
@@ -563,6 +591,8 @@ def run_emulator(rig, gains, interface, channel, mode, log_path, wire_model="ela
         on the emulator's own bus (:func:`wdpr_hil.can.remote_server.remote_server`):
         the harness then opens ``--can-interface remote --can-channel ws://HOST:PORT/``.
         None: no server.
+    aero : wdpr_hil.config.aero.AeroLoading, optional
+        The aerodynamic load the emulated rig carries (:class:`RigMechanism`).
     """
     T0 = home_tensions(rig, gains)
     protocol = ImacProtocol(rig.dbc_path, rig.can.variant)
@@ -578,7 +608,7 @@ def run_emulator(rig, gains, interface, channel, mode, log_path, wire_model="ela
     log = ProcessRunLog(log_path, metadata)
     try:
         with contextlib.ExitStack() as stack:
-            emulator = RigEmulator(rig, T0, bus, mode, log, wire_model)
+            emulator = RigEmulator(rig, T0, bus, mode, log, wire_model, aero=aero)
             signal.signal(signal.SIGTERM, emulator.stop)
             signal.signal(signal.SIGINT, emulator.stop)
             if serve_remote is not None:

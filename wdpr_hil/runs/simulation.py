@@ -213,11 +213,13 @@ def warm_up_diagram(diagram, period_s, periods=WARM_UP_PERIODS):
 def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="elastic",
                    external_wrench=None, check_every_s=0.05, progress=sys.stderr,
                    progress_every_s=1.0, jacobian_table=None, plant_rig=None,
-                   period_jitter=None, on_block=None, block_s=0.1):
+                   period_jitter=None, on_block=None, block_s=0.1, aero=None):
     """Simulate ``duration_s`` seconds; stop early (cleanly) on divergence.
 
-    ``plant_rig``, ``external_wrench`` (6,) N, N m and ``period_jitter`` make the
-    plant differ from the controller's rig (see ``build_simulation_diagram``).
+    ``plant_rig``, ``external_wrench`` (6,) N, N m or ``aero`` (a
+    :class:`wdpr_hil.config.aero.AeroLoading`, the aerodynamic load: then the signals
+    have ``aero_applied`` too) and ``period_jitter`` make the plant differ from the
+    controller's rig (see ``build_simulation_diagram``).
 
     Any exception inside the simulator is caught and reported in
     ``stop_reason``; the signals logged up to that moment are returned.
@@ -235,7 +237,7 @@ def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="e
     """
     sd = build_simulation_diagram(rig, gains, trajectory, wire_model, external_wrench,
                                   jacobian_table=jacobian_table, plant_rig=plant_rig,
-                                  period_jitter=period_jitter)
+                                  period_jitter=period_jitter, aero=aero)
     warm_up_diagram(sd.diagram, rig.period_s)   # the loop's wall time is the loop's
     freeze_heap()
     simulator = Simulator(sd.diagram)
