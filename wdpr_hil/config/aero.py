@@ -20,7 +20,7 @@ import numpy as np
 
 from wdpr_hil.config.loading import (ConfigError, file_sha256, load_typed, require_positive,
                                      require_shape)
-from wdpr_hil.model.aero_loads import AERO_STATE_SIZE, COEFFICIENT_NAMES, aero_loads_many
+from wdpr_hil.model.aero_loads import AERO_STATE_SIZE, COEFFICIENT_NAMES, aero_states_many
 
 
 @dataclasses.dataclass
@@ -98,7 +98,7 @@ class AeroModel:
     alpha_rad, beta_rad : numpy.ndarray
         (na,) and (nb,) grids, rad, strictly increasing.
     coefficients : numpy.ndarray
-        (6, na, nb) tables of C_D, C_Y, C_L, C_l, C_m, C_n (``COEFFICIENT_NAMES``), 1.
+        (6, na, nb) tables of C_L, C_D, C_Y, C_l, C_m, C_n (``COEFFICIENT_NAMES``), 1.
     damping_per_rad : numpy.ndarray
         (3,) C_lp, C_mq, C_nr, per rad.
     """
@@ -124,7 +124,7 @@ class AeroModel:
                                    damping_per_rad=self.damping_per_rad * factor)
 
     def kernel_args(self, tunnel):
-        """The arguments of :func:`wdpr_hil.model.aero_loads.aero_loads_into` after the
+        """The arguments of :func:`wdpr_hil.model.aero_loads.aero_state_into` after the
         pose, twist and dynamic pressure, for ``tunnel`` (an object with
         ``air_density_kg_m3`` and ``flow_direction_W``, e.g.
         :class:`wdpr_hil.config.rig.Tunnel`)."""
@@ -133,16 +133,16 @@ class AeroModel:
                 self.area_m2, self.chord_m, self.span_m, self.p_PR, self.alpha_rad,
                 self.beta_rad, self.coefficients, self.damping_per_rad)
 
-    def loads(self, X, twist, q_Pa, tunnel):
-        """The aerodynamic wrench and aero state of many poses at once (for checks along a
-        trajectory, e.g. the pre-flight check's).
+    def aero_states(self, X, twist, q_Pa, tunnel):
+        """The aero states (wrench, angles, q, coefficients) of many poses at once, for
+        checks along a trajectory (the pre-flight check's) and for tests.
 
         Parameters
         ----------
         X : array_like, (n, 6) or (6,)
             Poses (x, y, z m; roll, pitch, yaw rad).
         twist : array_like, (n, 6) or (6,)
-            Twists [v_WP; w_WP] in W, m/s and rad/s (**not** X_dot: from a pose rate
+            Twists [v_WP_W; w_WP_W], m/s and rad/s (**not** X_dot: from a pose rate
             take ``G(X) X_dot``, :func:`wdpr_hil.model.kinematics.pose_rate_matrix`).
         q_Pa : array_like, (n,) or scalar
             Dynamic pressure at each pose, Pa.
@@ -151,25 +151,20 @@ class AeroModel:
 
         Returns
         -------
-        (numpy.ndarray, numpy.ndarray)
-            (n, 6) wrenches [f; m about P] in W (N, N m) and (n, 9) aero states (alpha,
-            beta rad, q Pa, C_D, C_Y, C_L, C_l, C_m, C_n with the damping), as
-            :mod:`wdpr_hil.model.aero_loads` lays them out.
+        numpy.ndarray
+            (n, 15) aero states as :mod:`wdpr_hil.model.aero_loads` lays them out: the
+            wrench [f; m about P] in W (N, N m), alpha, beta (rad), q (Pa), C_L, C_D, C_Y,
+            C_l, C_m, C_n (damping included).
         """
         X = np.atleast_2d(np.asarray(X, dtype=float))
         twist = np.atleast_2d(np.asarray(twist, dtype=float))
         q = np.broadcast_to(np.asarray(q_Pa, dtype=float), (X.shape[0],))
         if X.shape[1] != 6 or twist.shape != X.shape:
             raise ValueError(f"X and twist must both be (n, 6), got {X.shape} and {twist.shape}")
-        wrench, state = np.empty((X.shape[0], 6)), np.empty((X.shape[0], AERO_STATE_SIZE))
-        aero_loads_many(np.ascontiguousarray(X), np.ascontiguousarray(twist),
-                        np.ascontiguousarray(q), *self.kernel_args(tunnel), wrench, state)
-        return wrench, state
-
-    def wrench_W(self, X, twist, q_Pa, tunnel):
-        """(n, 6) aerodynamic wrenches [f; m about P] in W, N and N m, of :meth:`loads`'
-        arguments (twists [v_WP; w_WP] in W, not pose rates)."""
-        return self.loads(X, twist, q_Pa, tunnel)[0]
+        out = np.empty((X.shape[0], AERO_STATE_SIZE))
+        aero_states_many(np.ascontiguousarray(X), np.ascontiguousarray(twist),
+                         np.ascontiguousarray(q), *self.kernel_args(tunnel), out)
+        return out
 
 
 def _grid(path, field, values):
@@ -214,6 +209,15 @@ def load_aero_model(path) -> AeroModel:
                      coefficients=np.ascontiguousarray(tables), damping_per_rad=damping)
 
 
+def wind_on(motion):
+    """True when the desired motion ``motion`` (a test program or a sine trajectory) runs
+    the tunnel at some time: its ``dynamic_pressure_Pa`` trajectory has a non-zero
+    coefficient (a sine trajectory's is 0 everywhere)."""
+    q = motion.dynamic_pressure_Pa
+    return any(np.any(q.getPolynomial(i, 0, 0).GetCoefficients() != 0)
+               for i in range(q.get_number_of_segments()))
+
+
 @dataclasses.dataclass(frozen=True)
 class AeroLoading:
     """The aerodynamic load of a run: the option ``aero=`` of
@@ -224,11 +228,11 @@ class AeroLoading:
     ----------
     tunnel : wdpr_hil.config.rig.Tunnel
         Flow direction, air density, turbulence and the aero model (unscaled).
-    dynamic_pressure_Pa : pydrake.trajectories.Trajectory, callable or float
-        The tunnel's mean dynamic pressure q(t), Pa, t in s of run time (0: the run's
-        start; the rig emulator's: its first mechanism period): a 1-row trajectory (a
-        test program's ``dynamic_pressure_Pa``: a C++ ``TrajectorySource``), any
-        ``q_at(t) -> Pa`` callable (a small Python source) or a constant.
+    motion : object
+        The desired motion whose ``dynamic_pressure_Pa`` (a 1-row Drake
+        ``PiecewisePolynomial``, Pa, t in s of run time) is the tunnel's mean q(t): a
+        :class:`wdpr_hil.config.motion_program.MotionProgram` (it pickles, so a load goes
+        to a campaign's workers) or a sine trajectory (q = 0).
     turbulence_seed : int or None
         Seed of the turbulence (None: the rig file's ``tunnel.turbulence_seed``).
     coefficient_scale : float
@@ -238,20 +242,10 @@ class AeroLoading:
     """
 
     tunnel: object
-    dynamic_pressure_Pa: object
+    motion: object
     turbulence_seed: int = None
     coefficient_scale: float = 1.0
     dynamic_pressure_scale: float = 1.0
-
-    @classmethod
-    def for_rig(cls, rig, dynamic_pressure_Pa, turbulence_seed=None):
-        """The load of ``rig``'s tunnel section under the q schedule ``dynamic_pressure_Pa``
-        (ValueError for a rig file without a tunnel section)."""
-        if rig.tunnel is None:
-            raise ValueError(f"{rig.path}: the rig file has no tunnel section (wind-off runs "
-                             "only)")
-        return cls(tunnel=rig.tunnel, dynamic_pressure_Pa=dynamic_pressure_Pa,
-                   turbulence_seed=turbulence_seed)
 
     @property
     def seed(self):
@@ -263,6 +257,12 @@ class AeroLoading:
         """The tunnel's aero model with :attr:`coefficient_scale` applied."""
         return self.tunnel.aero_model.scaled(self.coefficient_scale)
 
+    @property
+    def dynamic_pressure_Pa(self):
+        """The tunnel's mean q(t) before :attr:`dynamic_pressure_scale`, a 1-row Drake
+        ``PiecewisePolynomial``, Pa."""
+        return self.motion.dynamic_pressure_Pa
+
     def varied(self, coefficient_scale=1.0, dynamic_pressure_scale=1.0, turbulence_seed=None):
         """This load with the scales multiplied by these (a campaign run's draws) and, when
         given, another turbulence seed."""
@@ -270,3 +270,24 @@ class AeroLoading:
             self, coefficient_scale=self.coefficient_scale * float(coefficient_scale),
             dynamic_pressure_scale=self.dynamic_pressure_scale * float(dynamic_pressure_scale),
             turbulence_seed=self.turbulence_seed if turbulence_seed is None else int(turbulence_seed))
+
+
+def aero_loading_for(rig, motion, turbulence_seed=None):
+    """The aerodynamic load of flying ``motion`` on ``rig``, or None (wind off).
+
+    None when the rig file has no ``tunnel:`` section (it runs with the wind off only) or
+    the motion never runs the tunnel (a sine trajectory, a program without wind): such a
+    run is built and logged as before the aerodynamic loads existed (the plant's wrench is
+    the constant ``preflight.aero_wrench_W``).
+
+    Parameters
+    ----------
+    rig : wdpr_hil.config.rig.Rig
+    motion : MotionProgram or Trajectory
+        Gives ``dynamic_pressure_Pa``.
+    turbulence_seed : int, optional
+        The run's seed (None: the rig file's).
+    """
+    if rig.tunnel is None or not wind_on(motion):
+        return None
+    return AeroLoading(tunnel=rig.tunnel, motion=motion, turbulence_seed=turbulence_seed)

@@ -17,7 +17,8 @@ reproducible from its seed whatever else the process did, and a batch
 
 The dynamic pressure the model sees is then ``q_eff = q (1 + I n)^2`` (longitudinal
 turbulence only: the lateral and vertical components, which would turn alpha and beta,
-are left out); its mean is ``q (1 + I^2)``.
+are left out); its mean is ``q (1 + I^2)`` and, for small I, its RMS fluctuation about q
+is about 2 I q (``drake_systems.aero_loads.AeroLoads``).
 """
 
 import math
@@ -104,9 +105,3 @@ def gauss_markov_sequence(count, period_s, bandwidth_Hz, seed):
     out = np.empty(int(count))
     _sequence_into(a, gain, int(seed), out)
     return out
-
-
-def turbulent_dynamic_pressure(q_Pa, noise, intensity):
-    """q_eff = q (1 + I n)^2, Pa, of the mean dynamic pressure ``q_Pa`` (Pa) and the unit
-    noise ``noise`` (same shape) at turbulence intensity ``intensity`` (fraction of V)."""
-    return np.asarray(q_Pa, dtype=float) * (1.0 + intensity * np.asarray(noise, float)) ** 2
