@@ -48,6 +48,12 @@ def add_emulate_rig_arguments(parser):
     parser.add_argument("--wire-model", default=None,
                         choices=["elastic", "bilateral_rigid"],
                         help="mechanism wire model (default: the rig file's wires.model)")
+    parser.add_argument("--trajectory", type=input_file("trajectory"), default=None,
+                        help="the test program (or sine trajectory) the harness flies: the "
+                             "emulated mechanism carries the aerodynamic load of its q(t) "
+                             "and the rig file's tunnel section from its first period on "
+                             "(the harness is not told it; default: none, the rig file's "
+                             "constant preflight.aero_wrench_W)")
     parser.add_argument("--log", default="rig_emulator.mcap", help="MCAP log of the emulator")
     parser.add_argument("--once", action="store_true",
                         help="exit when the host's session ends (disable, or a fault and "
@@ -75,8 +81,9 @@ def emulate_rig_main(args):
     """Handler of ``wdpr-hil emulate-rig``."""
     rig = rig_with_bus_option(with_period(load_rig(args.rig), args.period), args)
     channels = can_channels(rig.bus, args.can_channel)  # one per channel of the bus file
+    aero = _aero_of_emulated_rig(args, rig)
     if rig.bus.profile == "cia402":
-        return _emulate_cia402_drives(args, rig, channels)
+        return _emulate_cia402_drives(args, rig, channels, aero)
     if args.inject_fault:
         raise ValueError("--inject-fault: the emulator's own faults are of a cia402 bus; an "
                          "imac bus's faults are injected by the harness (pitch-test "
@@ -86,11 +93,21 @@ def emulate_rig_main(args):
     run_emulator(rig, load_gains(args.gains), args.can_interface, channel,
                  args.mode, args.log, args.wire_model or rig.wire_model, once=args.once,
                  idle_exit_s=args.idle_exit, realtime_priority=args.realtime_priority,
-                 serve_remote=args.serve_remote)
+                 serve_remote=args.serve_remote, aero=aero)
     return 0
 
 
-def _emulate_cia402_drives(args, rig, channels):
+def _aero_of_emulated_rig(args, rig):
+    """The aerodynamic load of ``--trajectory`` on the emulated rig (None: no
+    ``--trajectory``, a rig file without a tunnel section or a motion without wind)."""
+    if args.trajectory is None:
+        return None
+    from wdpr_hil.config.aero import aero_loading_for
+    from wdpr_hil.config.desired_motion import load_desired_motion
+    return aero_loading_for(rig, load_desired_motion(args.trajectory, rig))
+
+
+def _emulate_cia402_drives(args, rig, channels, aero):
     """The eight CiA 402 drives on the mechanism, on ``channels`` (one per bus channel)."""
     from wdpr_hil.runs.cia402_emulator import DriveFaults, run_cia402_emulator
     if args.serve_remote is not None:
@@ -101,5 +118,5 @@ def _emulate_cia402_drives(args, rig, channels):
     run_cia402_emulator(rig, load_gains(args.gains), args.can_interface, channels, args.mode,
                         args.log, args.wire_model or rig.wire_model, once=args.once,
                         idle_exit_s=args.idle_exit, realtime_priority=args.realtime_priority,
-                        faults=faults)
+                        faults=faults, aero=aero)
     return 0

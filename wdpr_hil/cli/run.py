@@ -208,6 +208,7 @@ def run_simulation_command(args, target="sim"):
     from wdpr_hil.runs.outputs import log_metadata, write_summary
     from wdpr_hil.runs.simulation import run_simulation
     from wdpr_hil.config.desired_motion import load_desired_motion
+    from wdpr_hil.config.aero import aero_loading_for, aero_summary
 
     rig = rig_with_bus_option(with_period(load_rig(args.rig), args.period), args)
     if target == "hil":   # refused before anything is built or sent
@@ -229,6 +230,9 @@ def run_simulation_command(args, target="sim"):
         campaign_run["plant_preflight"] = plant_preflight(plant, trajectory,
                                                           gains.tension_reference_N, duration)
     table, table_path = jacobian_table_of_run(args, rig, trajectory, target)
+    # the wind's load on the simulated plant (None: wind off, the constant wrench); in HIL
+    # the emulated rig applies it (`emulate-rig --trajectory`), the harness is not told
+    aero = plant.aero_loading(aero_loading_for(rig, trajectory)) if target == "sim" else None
     progress = None if args.quiet else sys.stderr
     wire_model = "rig" if target == "hil" else args.wire_model
     metadata = {"command": " ".join(shlex.quote(a) for a in ["wdpr-hil", *args.argv]),
@@ -268,8 +272,9 @@ def run_simulation_command(args, target="sim"):
                   f"{gains.name}, {args.wire_model} wires, {target}", file=sys.stderr)
             result = run_simulation(rig, gains, trajectory, duration, acceptance,
                                     args.wire_model, progress=progress, jacobian_table=table,
-                                    external_wrench=plant.external_wrench,
-                                    plant_rig=plant.plant_rig,
+                                    external_wrench=(plant.external_wrench
+                                                     if aero is None else None),
+                                    aero=aero, plant_rig=plant.plant_rig,
                                     period_jitter=plant.period_jitter,
                                     on_block=live.add_block,
                                     progress_every_s=args.progress_every)
@@ -279,8 +284,10 @@ def run_simulation_command(args, target="sim"):
         raise
     summary["jacobian_table"] = table_path
     summary["preflight"] = preflight
-    if target == "sim":   # the load the simulated plant carried (on the rig: the wind's)
+    if target == "sim" and aero is None:   # the constant load the simulated plant carried
         summary["aero_wrench_W"] = [float(v) for v in plant.external_wrench]
+    elif aero is not None:   # the aerodynamic load's inputs (what it applied: /aero/applied)
+        summary["aero"] = aero_summary(aero)
     if campaign_run is not None:
         summary["campaign_run"] = campaign_run
     if bus is not None:

@@ -291,3 +291,14 @@ def aero_loading_for(rig, motion, turbulence_seed=None):
     if rig.tunnel is None or not wind_on(motion):
         return None
     return AeroLoading(tunnel=rig.tunnel, motion=motion, turbulence_seed=turbulence_seed)
+
+
+def aero_summary(loading):
+    """What a run's summary records of its aerodynamic load ``loading`` (an
+    :class:`AeroLoading`): the aero model file and its SHA-256, the seed and the scales."""
+    model = loading.tunnel.aero_model
+    return {"aero_model": model.path, "aero_model_sha256": model.sha256,
+            "turbulence_seed": int(loading.seed),
+            "turbulence_intensity": float(loading.tunnel.turbulence_intensity),
+            "coefficient_scale": float(loading.coefficient_scale),
+            "dynamic_pressure_scale": float(loading.dynamic_pressure_scale)}

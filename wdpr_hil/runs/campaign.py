@@ -36,6 +36,7 @@ import uuid
 from datetime import datetime, timezone
 from pathlib import Path
 
+from wdpr_hil.config.aero import aero_loading_for
 from wdpr_hil.config.campaign import draw_parameters, plant_for
 from wdpr_hil.design.preflight import check_trajectory
 from wdpr_hil.json_values import json_safe
@@ -206,9 +207,12 @@ def run_member(inputs, index, parameters):
         record["plant_preflight"] = plant_preflight(variation, inputs.trajectory,
                                                     inputs.gains.tension_reference_N,
                                                     inputs.duration_s)
+        # a program with wind: the drawn aerodynamic load instead of the constant wrench
+        aero = variation.aero_loading(aero_loading_for(inputs.rig, inputs.trajectory))
         result = run_simulation(inputs.rig, inputs.gains, inputs.trajectory, inputs.duration_s,
                                 inputs.acceptance, inputs.wire_model,
-                                external_wrench=variation.external_wrench, progress=None,
+                                external_wrench=variation.external_wrench if aero is None
+                                else None, aero=aero, progress=None,
                                 plant_rig=variation.plant_rig,
                                 period_jitter=variation.period_jitter)
         summary = summarize(result, inputs.rig, inputs.gains, inputs.trajectory,

@@ -1,0 +1,325 @@
+"""The aerodynamic loads: the wrench at known attitudes against hand-computed values, the
+pitch damping's sign, the seeded turbulence, the aero model file's errors, and the plant
+carrying a wrench (a constant one, and the AeroLoads system's).
+
+Frames of the hand computations (monogram notation, as wdpr_hil.model.aero_loads):
+W the rig's world frame (z down on the shipped rig, the air moving along -x_W), B the
+model's body axes (= the platform axes P: x nose, y right wing, z down), A the wind axes
+(x_A along the model's velocity relative to the air).  R_WB = Rz(yaw) Ry(pitch) Rx(roll);
+R_BA = [x_A y_A z_A] with x_A = (ca cb, sb, sa cb), y_A = (-ca sb, cb, -sa sb),
+z_A = (-sa, 0, ca) in B.  f_A = q S (-C_D, C_Y, -C_L); f_W = R_WB R_BA f_A;
+m_P_B = q S (b C_l, c C_m, b C_n) + p_PR x f_B; m_W = R_WB m_P_B.
+"""
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+from pydrake.trajectories import PiecewisePolynomial
+
+from drake_systems.aero_loads import AeroLoads
+from drake_systems.simulation_diagram import add_drives_and_plant
+from wdpr_hil.config.aero import AeroLoading, aero_loading_for, load_aero_model, wind_on
+from wdpr_hil.config.gains import load_gains
+from wdpr_hil.config.loading import load_raw
+from wdpr_hil.config.trajectory import load_trajectory
+from wdpr_hil.errors import ConfigError
+from wdpr_hil.model.aero_loads import (ALPHA, BETA, COEFFICIENT_NAMES, COEFFICIENTS,
+                                       DYNAMIC_PRESSURE, WRENCH)
+from wdpr_hil.model.kinematics import wire_jacobian
+from wdpr_hil.model.tension_distribution import distribute_tensions
+from wdpr_hil.model.turbulence import gauss_markov_pole, gauss_markov_sequence
+
+ROOT = Path(__file__).resolve().parents[1]
+AERO_PATH = ROOT / "rigs" / "aero" / "wind_tunnel_model.yaml"
+GAINS_PATH = ROOT / "rigs" / "gains" / "designed_sampled.yaml"
+PITCH_TRAJECTORY = ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"
+Q_PA = 150.0   # the bundled programs' dynamic pressure, Pa
+
+
+@pytest.fixture(scope="module")
+def tunnel(rig):
+    """The shipped rig's tunnel section."""
+    assert rig.tunnel is not None
+    return rig.tunnel
+
+
+def _coefficients(model, alpha_deg, beta_deg):
+    """{name: value} of the tables at a grid point (no interpolation)."""
+    i = int(np.flatnonzero(np.isclose(np.degrees(model.alpha_rad), alpha_deg))[0])
+    j = int(np.flatnonzero(np.isclose(np.degrees(model.beta_rad), beta_deg))[0])
+    return {name: model.coefficients[k, i, j] for k, name in enumerate(COEFFICIENT_NAMES)}
+
+
+def _state(model, tunnel, pose, twist=np.zeros(6), q=Q_PA):
+    return model.aero_states(pose, twist, q, tunnel)[0]
+
+
+def _home_with(rig, roll=0.0, pitch=0.0, yaw=0.0):
+    X = rig.home_pose.copy()
+    X[3:] = np.radians([roll, pitch, yaw])
+    return X
+
+
+# ------------------------------------------------ the wrench at known attitudes
+
+@pytest.mark.parametrize("pitch_deg", [0.0, 10.0])
+def test_wrench_at_a_pitch_against_the_hand_computed_one(rig, tunnel, pitch_deg):
+    """Air along -x_W, model pitched nose-up by theta: alpha = theta, beta = 0; the wind
+    axes seen from W are W's own (x_A = R_WB R_BA e_x = Ry(theta) (ct, 0, st) = e_x), so
+    lift is along -z_W (up), drag along -x_W (downstream)."""
+    model = tunnel.aero_model
+    assert_allclose(tunnel.flow_direction_W, [-1, 0, 0])   # the hand computation's flow
+    st = _state(model, tunnel, _home_with(rig, pitch=pitch_deg))
+    C = _coefficients(model, pitch_deg, 0.0)
+    theta = math.radians(pitch_deg)
+    qS = Q_PA * model.area_m2
+    assert st[ALPHA] == pytest.approx(theta, abs=1e-12)
+    assert st[BETA] == pytest.approx(0.0, abs=1e-12)
+    assert st[DYNAMIC_PRESSURE] == Q_PA
+    assert_allclose(st[COEFFICIENTS], [C[n] for n in COEFFICIENT_NAMES], atol=1e-12)
+    # force: f_W = q S (-C_D, 0, -C_L)
+    assert_allclose(st[WRENCH][:3], qS * np.array([-C["C_D"], 0.0, -C["C_L"]]), atol=1e-12)
+    # moment: in B, f_B = R_BA f_A = q S (-C_D ca + C_L sa, 0, -C_D sa - C_L ca);
+    # p_PR x f_B = (0, x_R * -f_Bz... ) with p_PR = (x_R, 0, 0): (0, -x_R f_Bz, 0)
+    ca, sa = math.cos(theta), math.sin(theta)
+    f_B = qS * np.array([-C["C_D"] * ca + C["C_L"] * sa, 0.0, -C["C_D"] * sa - C["C_L"] * ca])
+    p_PR = model.p_PR
+    assert_allclose(p_PR[1:], 0.0)
+    m_B = np.array([0.0, qS * model.chord_m * C["C_m"] - p_PR[0] * f_B[2], 0.0])
+    R_WB = np.array([[ca, 0, sa], [0, 1, 0], [-sa, 0, ca]])   # Ry(theta)
+    assert_allclose(st[WRENCH][3:], R_WB @ m_B, atol=1e-12)
+    if pitch_deg == 0.0:   # the numbers themselves: q S = 1.92 N, only drag at alpha 0
+        assert qS == pytest.approx(1.92)
+        assert C["C_L"] == 0.0 and C["C_m"] == 0.0
+        assert st[WRENCH][0] == pytest.approx(-1.92 * C["C_D"])
+    else:   # nose-up pitch: lift up (-z_W), the moment about R nose-down (the tail's)
+        assert st[WRENCH][2] < 0 and C["C_m"] < 0
+
+
+def test_wrench_in_sideslip_against_the_hand_computed_one(rig, tunnel):
+    """Yawed nose-left by 5 deg (yaw = -5 deg): the air comes from the right, beta = +5
+    deg.  R_WB = Rz(-beta) turns the wind axes onto W again (R_WB R_BA = I at alpha = 0),
+    so f_W = q S (-C_D, C_Y, 0); the yawing moment is about z_B = z_W."""
+    model = tunnel.aero_model
+    beta = math.radians(5.0)
+    st = _state(model, tunnel, _home_with(rig, yaw=-5.0))
+    C = _coefficients(model, 0.0, 5.0)
+    qS = Q_PA * model.area_m2
+    assert st[ALPHA] == pytest.approx(0.0, abs=1e-12)
+    assert st[BETA] == pytest.approx(beta, abs=1e-12)
+    assert_allclose(st[WRENCH][:3], qS * np.array([-C["C_D"], C["C_Y"], 0.0]), atol=1e-12)
+    cb, sb = math.cos(beta), math.sin(beta)
+    # f_B = q S (-C_D x_A + C_Y y_A) at alpha 0: x_A = (cb, sb, 0), y_A = (-sb, cb, 0)
+    f_B = qS * (-C["C_D"] * np.array([cb, sb, 0.0]) + C["C_Y"] * np.array([-sb, cb, 0.0]))
+    m_B = (qS * np.array([model.span_m * C["C_l"], model.chord_m * C["C_m"],
+                          model.span_m * C["C_n"]]) + np.cross(model.p_PR, f_B))
+    R_WB = np.array([[cb, sb, 0], [-sb, cb, 0], [0, 0, 1]])   # Rz(-beta)
+    assert_allclose(st[WRENCH][3:], R_WB @ m_B, atol=1e-12)
+    # a side force and a yawing moment there are, and the mirror image flips both
+    mirror = _state(model, tunnel, _home_with(rig, yaw=5.0))
+    assert st[WRENCH][1] != 0 and st[WRENCH][5] != 0
+    assert_allclose(mirror[WRENCH][[1, 5]], -st[WRENCH][[1, 5]], atol=1e-12)
+
+
+def test_no_wind_no_load_and_interpolation_between_grid_points(rig, tunnel):
+    model = tunnel.aero_model
+    assert not np.any(_state(model, tunnel, _home_with(rig, pitch=10.0), q=0.0))
+    # half-way between two alpha grid points: the mean of their coefficients
+    grid = np.degrees(model.alpha_rad)
+    k = int(np.flatnonzero(np.isclose(grid, 10.0))[0])
+    mid = 0.5 * (grid[k] + grid[k + 1])
+    st = _state(model, tunnel, _home_with(rig, pitch=mid))
+    expected = 0.5 * (model.coefficients[:, k, :] + model.coefficients[:, k + 1, :])
+    j = int(np.flatnonzero(np.isclose(np.degrees(model.beta_rad), 0.0))[0])
+    assert_allclose(st[COEFFICIENTS], expected[:, j], atol=1e-12)
+
+
+def test_pitch_damping_opposes_the_pitch_rate(rig, tunnel):
+    """A nose-up pitch rate q_r (w_WP_W = (0, q_r, 0) at home: B = W) adds
+    C_mq q S c (c / 2V) q_r to the pitching moment, V = sqrt(2 q / rho); C_mq < 0 damps."""
+    model = tunnel.aero_model
+    C_mq = model.damping_per_rad[1]
+    assert C_mq < 0
+    X = _home_with(rig, pitch=0.0)
+    q_r = 0.5
+    still = _state(model, tunnel, X)
+    turning = _state(model, tunnel, X, twist=np.array([0, 0, 0, 0, q_r, 0.0]))
+    V = math.sqrt(2 * Q_PA / tunnel.air_density_kg_m3)
+    c = model.chord_m
+    expected = C_mq * Q_PA * model.area_m2 * c * (c / (2 * V)) * q_r
+    assert turning[WRENCH][4] - still[WRENCH][4] == pytest.approx(expected, rel=1e-12)
+    assert (turning[WRENCH][4] - still[WRENCH][4]) * q_r < 0
+    assert turning[ALPHA] == still[ALPHA]    # a rotation about P moves no air past it
+
+
+# ------------------------------------------------------------- turbulence
+
+def test_turbulence_seed_reproduces_and_another_differs():
+    a = gauss_markov_sequence(5000, 1e-3, 16.0, seed=7)
+    assert_allclose(gauss_markov_sequence(5000, 1e-3, 16.0, seed=7), a, rtol=0, atol=0)
+    b = gauss_markov_sequence(5000, 1e-3, 16.0, seed=8)
+    assert np.max(np.abs(a - b)) > 1.0
+    assert abs(np.corrcoef(a, b)[0, 1]) < 0.1
+
+
+def test_turbulence_rms_and_bandwidth_over_a_long_sample():
+    """200 s at 1 kHz of the unit sequence (bandwidth 16 Hz): RMS 1 and lag-1
+    correlation a = exp(-2 pi f h).
+
+    Tolerances: for a Gauss-Markov (AR(1)) sequence of N samples the sample variance has a
+    standard deviation sqrt(2 (1 + a^2) / ((1 - a^2) N)) = 0.010 (so the RMS 0.005), and
+    the lag-1 correlation sqrt((1 - a^2) / N) = 0.00095 (Bartlett), i.e. 0.17 Hz on the
+    bandwidth f = -ln(r_1) / (2 pi h).  The bounds 0.03 and 1 Hz are 6 of those
+    standard deviations: a sound sequence fails them with odds below 1e-8.
+    """
+    h, f, N = 1e-3, 16.0, 200_000
+    n = gauss_markov_sequence(N, h, f, seed=20261222)
+    a, _ = gauss_markov_pole(h, f)
+    assert abs(np.mean(n)) < 6 * math.sqrt((1 + a) / ((1 - a) * N))
+    assert np.sqrt(np.mean(n ** 2)) == pytest.approx(1.0, abs=0.03)
+    r1 = np.dot(n[1:] - n.mean(), n[:-1] - n.mean()) / np.dot(n - n.mean(), n - n.mean())
+    assert r1 == pytest.approx(a, abs=6e-3)
+    assert -math.log(r1) / (2 * math.pi * h) == pytest.approx(f, abs=1.0)
+
+
+def _run_aero_system(rig, tunnel, seed, periods, q=Q_PA):
+    """AeroLoads at home under constant q for ``periods`` periods: the logged aero states."""
+    builder = DiagramBuilder()
+    aero = builder.AddSystem(AeroLoads(tunnel.aero_model, tunnel, rig.period_s, seed))
+    for port, value in ((aero.dynamic_pressure_input, [q]), (aero.pose_input, rig.home_pose),
+                        (aero.twist_input, np.zeros(6))):
+        builder.Connect(builder.AddSystem(ConstantVectorSource(np.asarray(value, float)))
+                        .get_output_port(), port)
+    log = LogVectorOutput(aero.aero_state_output, builder, rig.period_s)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo((periods - 0.5) * rig.period_s)
+    return log.FindLog(simulator.get_context()).data().T
+
+
+def test_turbulence_of_the_system_is_the_seeded_sequence(rig, tunnel):
+    """The system's q_eff = q (1 + I n_k)^2 with n_k the batch sequence of its seed, one
+    sample per control period (its Context's discrete state)."""
+    periods = 400
+    st = _run_aero_system(rig, tunnel, seed=11, periods=periods)
+    n = gauss_markov_sequence(periods, rig.period_s, tunnel.turbulence_bandwidth_Hz, 11)
+    I = tunnel.turbulence_intensity
+    assert I > 0
+    assert_allclose(st[:, DYNAMIC_PRESSURE], Q_PA * (1 + I * n) ** 2, rtol=1e-12)
+    assert_allclose(_run_aero_system(rig, tunnel, 11, periods), st, rtol=0, atol=0)
+    other = _run_aero_system(rig, tunnel, 12, periods)
+    assert np.max(np.abs(other[:, DYNAMIC_PRESSURE] - st[:, DYNAMIC_PRESSURE])) > I * Q_PA
+    # the drag follows q_eff
+    qS_CD = st[:, DYNAMIC_PRESSURE] * tunnel.aero_model.area_m2 * st[:, COEFFICIENTS][:, 1]
+    assert_allclose(st[:, 0], -qS_CD, rtol=1e-12)
+
+
+# ---------------------------------------------------------- the model file
+
+def _write_variant(tmp_path, edit):
+    import yaml
+    raw = load_raw(AERO_PATH)
+    edit(raw)
+    path = tmp_path / "bad_aero.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda r: r["tables"]["C_m"].pop(), "tables.C_m"),
+    (lambda r: r["reference"].pop("chord_m"), "reference.chord_m"),
+    (lambda r: r["reference"].__setitem__("area_m2", -0.01), "reference.area_m2"),
+    (lambda r: r["tables"]["alpha_deg"].reverse(), "tables.alpha_deg"),
+])
+def test_a_bad_aero_file_names_file_and_field(tmp_path, edit, field):
+    path = _write_variant(tmp_path, edit)
+    with pytest.raises(ConfigError) as info:
+        load_aero_model(path)
+    assert info.value.field == field
+    assert str(path) in str(info.value)
+
+
+def test_the_bundled_model_and_the_wind_off_runs(rig):
+    model = load_aero_model(AERO_PATH)
+    assert model.coefficients.shape == (6, model.alpha_rad.size, model.beta_rad.size)
+    sine = load_trajectory(PITCH_TRAJECTORY)
+    assert not wind_on(sine) and aero_loading_for(rig, sine) is None
+    windless = dataclasses.replace(rig, tunnel=None)
+    program = _ConstantWind(Q_PA)
+    assert wind_on(program) and aero_loading_for(windless, program) is None
+    assert aero_loading_for(rig, program).seed == rig.tunnel.turbulence_seed
+
+
+# --------------------------------------------- the plant carrying a wrench
+
+@dataclasses.dataclass
+class _ConstantWind:
+    """A desired motion of which only the tunnel's q is used: constant ``q_Pa``."""
+
+    q_Pa: float
+
+    @property
+    def dynamic_pressure_Pa(self):
+        return PiecewisePolynomial(np.full((1, 1), self.q_Pa))
+
+
+def _holding_tensions(rig, wrench_W):
+    """Tensions that hold the platform at rest at home against its weight and
+    ``wrench_W`` (as drake_systems.simulation_diagram.home_tensions for the weight)."""
+    J = wire_jacobian(rig, rig.home_pose)
+    T_ref = load_gains(GAINS_PATH).tension_reference_N
+    T, ok = distribute_tensions(J, -(rig.weight_wrench + wrench_W), T_ref,
+                                rig.tension_min_N, rig.tension_max_N)
+    assert ok
+    return T
+
+
+def _pose_drift(rig, tensions, wrench_W=None, aero=None, duration_s=0.15):
+    """Largest |X - home| (m, rad) of drives + plant under the constant torque mu T over
+    ``duration_s``, the platform carrying ``wrench_W`` or ``aero``'s load."""
+    builder = DiagramBuilder()
+    drives, plant, aero_system = add_drives_and_plant(builder, rig, tensions, "elastic",
+                                                      wrench_W, aero=aero)
+    torque = builder.AddSystem(ConstantVectorSource(rig.mu * tensions))
+    builder.Connect(torque.get_output_port(), drives.torque_command_input)
+    log = LogVectorOutput(plant.pose_output, builder, rig.period_s)
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(duration_s)
+    X = log.FindLog(simulator.get_context()).data().T
+    return X - rig.home_pose, aero_system
+
+
+def test_the_plant_settles_against_a_constant_wrench(rig):
+    """Torques that balance the weight and a wrench w hold the platform at home only
+    when w is applied.  Without it the same torques pull the platform off against w's
+    force (tens of um in 0.15 s: the drives' Coulomb friction holds the drums, so the
+    wires' stiffness takes up most of the difference)."""
+    w = np.array([-1.5, 0.4, -0.8, 0.0, -0.05, 0.02])   # N, N m: drag, side force, lift
+    T = _holding_tensions(rig, w)
+    held, _ = _pose_drift(rig, T, w)
+    assert np.max(np.abs(held[:, :3])) < 2e-6 and np.max(np.abs(held[:, 3:])) < 2e-5
+    free, _ = _pose_drift(rig, T, None)
+    assert np.linalg.norm(free[-1, :3]) > 5 * np.max(np.abs(held[:, :3]))
+    assert np.dot(free[-1, :3], w[:3]) < 0
+
+
+def test_the_plant_carries_the_aero_systems_load(rig):
+    """Through add_drives_and_plant: the aero load at home (alpha = beta = 0: drag only)
+    held by the tensions that balance it, without turbulence."""
+    tunnel = dataclasses.replace(rig.tunnel, turbulence_intensity=0.0)
+    aero = AeroLoading(tunnel=tunnel, motion=_ConstantWind(Q_PA))
+    w = tunnel.aero_model.aero_states(rig.home_pose, np.zeros(6), Q_PA, tunnel)[0][WRENCH]
+    assert w[0] < 0 and np.allclose(w[1:], 0)
+    T = _holding_tensions(rig, w)
+    held, system = _pose_drift(rig, T, aero=aero, duration_s=0.1)
+    assert system is not None
+    assert np.max(np.abs(held[:, :3])) < 2e-6 and np.max(np.abs(held[:, 3:])) < 2e-5
+    with pytest.raises(ValueError, match="not both"):
+        _pose_drift(rig, T, w, aero=aero)
