@@ -1,28 +1,75 @@
 """AeroLoads: the aerodynamic wrench on the aircraft model, from its pose, twist and q.
 
 The tunnel's mean dynamic pressure q(t) comes from a C++ ``TrajectorySource`` of the
-run's program (:attr:`wdpr_hil.config.aero.AeroLoading.dynamic_pressure_Pa`), so nothing
-of the schedule costs Python per period.  :class:`AeroLoads` adds the tunnel's turbulence
-(a seeded first-order Gauss-Markov sequence, :mod:`wdpr_hil.model.turbulence`, whose
-sample is discrete state in the Context) and evaluates the load with one numba kernel
-(:func:`wdpr_hil.model.aero_loads.aero_state_into`: frames, angles and wrench are
-documented there) in one output calc a period.  Its one output port is the whole aero
-state (wrench, angles, q, coefficients), what a run logs as ``/aero/applied``; the
-plant's 6-vector is picked out of it by a C++ ``Demultiplexer``, so the logger and the
-plant share that one calc.
+run's program (:attr:`wdpr_hil.config.aero.AeroLoading.dynamic_pressure_Pa`; 0 for a
+sine trajectory), joined with the plant's pose and twist by a C++ ``Multiplexer`` into
+the one input of :class:`AeroLoads`.  That system keeps the tunnel's turbulence (a seeded
+first-order Gauss-Markov sequence, :mod:`wdpr_hil.model.turbulence`) and the load itself
+as discrete state in the Context, both advanced by ONE Python update a period that calls
+ONE numba kernel (:func:`wdpr_hil.model.aero_loads.aero_period_into`; the frames, the
+angles and the wrench are documented in :mod:`wdpr_hil.model.aero_loads`).  Its output is
+that state (a state output port: no Python calc): the aero state and the turbulence
+sample, what a run logs as ``/aero/applied``; the plant's 6-vector is picked out of it by
+a C++ ``Demultiplexer``.
+
+Timing: the update at t_k computes the load the plant applies over the period that starts
+at t_{k+1}, from the pose, twist and q at t_k (an initialization event gives period 0's
+from t_0's).  The load thus lags the motion by one control period (1 ms on the shipped
+rig): a quasi-steady model leaves out the air's own lag, of the order of c / (2 V) (2.5 ms
+for the bundled model at 16 m/s), which is larger; the update costs one Python callback a
+period instead of two (an output calc and a separate turbulence update), and every
+pydrake accessor in a Python callback costs microseconds.
 """
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
-from pydrake.systems.primitives import Demultiplexer, TrajectorySource
+from pydrake.systems.primitives import Demultiplexer, Multiplexer, TrajectorySource
 
-from wdpr_hil.model.aero_loads import AERO_STATE_SIZE, aero_state_into
-from wdpr_hil.model.turbulence import gauss_markov_next, gauss_markov_pole, unit_normal
+from wdpr_hil.model import aero_loads as kernel
+from wdpr_hil.model.turbulence import gauss_markov_pole
 
 # Names of the systems add_aero_loads adds to a Diagram.
 AERO_LOADS_NAME = "aero_loads"
 DYNAMIC_PRESSURE_NAME = "dynamic_pressure"
+AERO_INPUT_NAME = "aero_input"
 AERO_WRENCH_NAME = "aero_wrench"
+
+
+def aero_parameters(model, tunnel, period_s, turbulence_seed, dynamic_pressure_scale=1.0,
+                    coefficient_scale=1.0):
+    """The parameter vector of :func:`wdpr_hil.model.aero_loads.aero_period_into`
+    (``P_*`` layout), (20,).
+
+    Parameters
+    ----------
+    model : wdpr_hil.config.aero.AeroModel
+    tunnel : wdpr_hil.config.rig.Tunnel
+        Flow direction, air density, turbulence intensity and bandwidth.
+    period_s : float
+        Control period h, s: the turbulence's sample period.
+    turbulence_seed : int
+        Seed of the turbulence, 0 <= seed < 2^53.
+    dynamic_pressure_scale, coefficient_scale : float
+        Factors on the input q and on every coefficient, 1.
+    """
+    seed = int(turbulence_seed)
+    if not 0 <= seed < 2 ** 53:
+        raise ValueError(f"turbulence seed must be in [0, 2^53), got {seed}")
+    p = np.zeros(kernel.PARAMETER_SIZE)
+    p[kernel.P_AIR_DENSITY] = tunnel.air_density_kg_m3
+    p[kernel.P_FLOW] = tunnel.flow_direction_W
+    p[[kernel.P_AREA, kernel.P_CHORD, kernel.P_SPAN]] = (model.area_m2, model.chord_m,
+                                                         model.span_m)
+    p[kernel.P_REFERENCE_POINT] = model.p_PR
+    p[kernel.P_DAMPING] = model.damping_per_rad
+    p[kernel.P_PERIOD] = period_s
+    p[kernel.P_INTENSITY] = tunnel.turbulence_intensity
+    p[[kernel.P_POLE, kernel.P_GAIN]] = gauss_markov_pole(period_s,
+                                                          tunnel.turbulence_bandwidth_Hz)
+    p[kernel.P_SEED] = seed
+    p[kernel.P_Q_SCALE] = dynamic_pressure_scale
+    p[kernel.P_COEFFICIENT_SCALE] = coefficient_scale
+    return p
 
 
 class AeroLoads(LeafSystem):
@@ -30,92 +77,70 @@ class AeroLoads(LeafSystem):
 
     Input ports
     -----------
-    dynamic_pressure : (1,) the tunnel's mean q, Pa (<= 0: no load).
-    pose : (6,) X = (x, y, z, roll, pitch, yaw) of P, m and rad.
-    twist : (6,) [v_WP_W; w_WP_W], m/s and rad/s.
+    q_pose_twist : (13,) [q; X; twist]: the tunnel's mean dynamic pressure q (Pa, <= 0:
+        no load), the pose X = (x, y, z, roll, pitch, yaw) of P (m, rad) and its twist
+        [v_WP_W; w_WP_W] (m/s, rad/s); read at each period's start.
 
     Output ports
     ------------
-    aero_state : (15,) the wrench [f; m about P] in W (N, N m), alpha, beta (rad), the q
-        the load was computed with (Pa, turbulence and scale included) and C_L, C_D, C_Y,
-        C_l, C_m, C_n (damping included); :mod:`wdpr_hil.model.aero_loads`'s layout.
-        Direct feedthrough of all three inputs (the plant's pose and twist are state
-        outputs, so there is no algebraic loop).
+    aero_state : (16,) the load applied over the current period: the wrench [f; m about
+        P] in W (N, N m), alpha, beta (rad), the q it was computed with (Pa, turbulence and
+        scale included), C_L, C_D, C_Y, C_l, C_m, C_n (damping and scale included) in
+        :mod:`wdpr_hil.model.aero_loads`'s layout, then the unit turbulence sample n_k
+        (1) of the period.  The system's discrete state (a state output port: no Python
+        calc, no direct feedthrough; the module docstring says when it was computed).
 
-    State (Context)
-    ---------------
-    discrete state ``turbulence`` (1,): the unit Gauss-Markov sample n_k of the current
-    period, advanced every ``period_s`` from t = 0 (n_{k+1} = a n_k + sqrt(1 - a^2)
-    e_{k+1}, e_k a pure function of the seed and k); numeric parameter
-    ``turbulence_seed`` (1,): the seed, so that a Context can be given another one
-    (:meth:`set_turbulence_seed`) without building the system again.  Without
-    turbulence (intensity 0) there is no update event at all.
-
-    The load uses q_eff = s q (1 + I n_k)^2 with s the dynamic-pressure scale and I the
-    tunnel's turbulence intensity (longitudinal velocity fluctuation u' = I V n).
+    All the system's state is that one discrete state group (16,) of the Context: the
+    turbulence sample n_k that the next update advances is its last element.  The tables,
+    the reference geometry, the tunnel, the seed and the scales are the system's
+    parameters (:func:`aero_parameters`), fixed at construction.
 
     Parameters
     ----------
     model : wdpr_hil.config.aero.AeroModel
-        The aero model (coefficient scale already applied).
     tunnel : wdpr_hil.config.rig.Tunnel
-        Flow direction, air density, turbulence intensity and bandwidth.
     period_s : float
-        Control period h, s: the turbulence's sample period.
+        Control period h, s.
     turbulence_seed : int
-        Seed of the turbulence (>= 0).
-    dynamic_pressure_scale : float
-        Factor s on the input q, 1.
+    dynamic_pressure_scale, coefficient_scale : float
+        As :func:`aero_parameters`.
     """
 
-    def __init__(self, model, tunnel, period_s, turbulence_seed, dynamic_pressure_scale=1.0):
+    def __init__(self, model, tunnel, period_s, turbulence_seed, dynamic_pressure_scale=1.0,
+                 coefficient_scale=1.0):
         super().__init__()
-        self._args = model.kernel_args(tunnel)
-        self._period_s = float(period_s)
-        self._intensity = float(tunnel.turbulence_intensity)
-        self._q_scale = float(dynamic_pressure_scale)
-        self._pole, self._gain = gauss_markov_pole(period_s, tunnel.turbulence_bandwidth_Hz)
-        self.dynamic_pressure_input = self.DeclareVectorInputPort("dynamic_pressure", 1)
-        self.pose_input = self.DeclareVectorInputPort("pose", 6)
-        self.twist_input = self.DeclareVectorInputPort("twist", 6)
-        seed = int(turbulence_seed)
-        self._seed_index = self.DeclareNumericParameter(BasicVector([float(seed)]))
-        self._turbulence_index = self.DeclareDiscreteState([unit_normal(seed, 0)])
-        if self._intensity > 0:
-            self.DeclarePeriodicDiscreteUpdateEvent(self._period_s, 0.0,
-                                                    self._advance_turbulence)
-        self.aero_state_output = self.DeclareVectorOutputPort(
-            "aero_state", AERO_STATE_SIZE, self._calc_aero_state)
+        self._args = (aero_parameters(model, tunnel, period_s, turbulence_seed,
+                                      dynamic_pressure_scale, coefficient_scale),
+                      model.alpha_rad, model.beta_rad, model.coefficients)
+        self._next = np.zeros(kernel.SYSTEM_STATE_SIZE)   # scratch of the update's result
+        self.q_pose_twist_input = self.DeclareVectorInputPort("q_pose_twist",
+                                                              kernel.INPUT_SIZE)
+        self._state_index = self.DeclareDiscreteState(kernel.SYSTEM_STATE_SIZE)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclarePeriodicDiscreteUpdateEvent(float(period_s), 0.0, self._advance)
+        self.aero_state_output = self.DeclareStateOutputPort("aero_state", self._state_index)
 
-    def set_turbulence_seed(self, context, seed):
-        """Give ``context`` (this system's) the turbulence seed ``seed`` (>= 0) and the
-        first sample n_0 of its sequence."""
-        seed = int(seed)
-        context.get_mutable_numeric_parameter(self._seed_index).SetAtIndex(0, float(seed))
-        context.SetDiscreteState(self._turbulence_index, [unit_normal(seed, 0)])
+    def _update(self, context, discrete_state, first):
+        kernel.aero_period_into(self.q_pose_twist_input.Eval(context), context.get_time(),
+                                context.get_discrete_state(self._state_index).value(),
+                                *self._args, first, self._next)
+        discrete_state.set_value(self._state_index, self._next)
+
+    def _initialize(self, context, discrete_state):
+        self._update(context, discrete_state, True)
+
+    def _advance(self, context, discrete_state):
+        self._update(context, discrete_state, False)
 
     def turbulence(self, context):
-        """n_k, the unit turbulence sample of ``context`` (this system's), 1."""
-        return context.get_discrete_state(self._turbulence_index).GetAtIndex(0)
-
-    def _advance_turbulence(self, context, discrete_state):
-        k = round(context.get_time() / self._period_s)
-        seed = int(context.get_numeric_parameter(self._seed_index).GetAtIndex(0))
-        n = context.get_discrete_state(self._turbulence_index).GetAtIndex(0)
-        discrete_state.get_mutable_vector(self._turbulence_index).SetAtIndex(
-            0, gauss_markov_next(n, k, self._pole, self._gain, seed))
-
-    def _calc_aero_state(self, context, output):
-        n = context.get_discrete_state(self._turbulence_index).GetAtIndex(0)
-        gust = 1.0 + self._intensity * n
-        q = self._q_scale * self.dynamic_pressure_input.Eval(context)[0] * gust * gust
-        aero_state_into(self.pose_input.Eval(context), self.twist_input.Eval(context), q,
-                        *self._args, output.get_mutable_value())
+        """n_k, the unit turbulence sample of the current period in ``context`` (this
+        system's), 1."""
+        return context.get_discrete_state(self._state_index).GetAtIndex(kernel.TURBULENCE)
 
 
 def add_aero_loads(builder, loading, period_s, pose, twist):
-    """Add the aerodynamic load to ``builder``: the C++ q source, :class:`AeroLoads` and
-    the C++ ``Demultiplexer`` that picks its wrench.
+    """Add the aerodynamic load to ``builder``: the C++ q source and ``Multiplexer`` of
+    its input, :class:`AeroLoads` and the C++ ``Demultiplexer`` that picks its wrench.
 
     Parameters
     ----------
@@ -133,13 +158,15 @@ def add_aero_loads(builder, loading, period_s, pose, twist):
         wrench [f; m about P] in W, N and N m.
     """
     aero = builder.AddNamedSystem(AERO_LOADS_NAME, AeroLoads(
-        loading.scaled_model, loading.tunnel, period_s, loading.seed,
-        loading.dynamic_pressure_scale))
+        loading.tunnel.aero_model, loading.tunnel, period_s, loading.seed,
+        loading.dynamic_pressure_scale, loading.coefficient_scale))
     source = builder.AddNamedSystem(DYNAMIC_PRESSURE_NAME,
                                     TrajectorySource(loading.dynamic_pressure_Pa))
-    pick = builder.AddNamedSystem(AERO_WRENCH_NAME, Demultiplexer([6, AERO_STATE_SIZE - 6]))
-    builder.Connect(source.get_output_port(), aero.dynamic_pressure_input)
-    builder.Connect(pose, aero.pose_input)
-    builder.Connect(twist, aero.twist_input)
+    join = builder.AddNamedSystem(AERO_INPUT_NAME, Multiplexer([1, 6, 6]))
+    pick = builder.AddNamedSystem(AERO_WRENCH_NAME, Demultiplexer(
+        [6, kernel.SYSTEM_STATE_SIZE - 6]))
+    for i, port in enumerate((source.get_output_port(), pose, twist)):
+        builder.Connect(port, join.get_input_port(i))
+    builder.Connect(join.get_output_port(), aero.q_pose_twist_input)
     builder.Connect(aero.aero_state_output, pick.get_input_port(0))
     return aero, pick.get_output_port(0)

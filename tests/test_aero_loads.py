@@ -31,7 +31,7 @@ from wdpr_hil.config.loading import load_raw
 from wdpr_hil.config.trajectory import load_trajectory
 from wdpr_hil.errors import ConfigError
 from wdpr_hil.model.aero_loads import (ALPHA, BETA, COEFFICIENT_NAMES, COEFFICIENTS,
-                                       DYNAMIC_PRESSURE, WRENCH)
+                                       DYNAMIC_PRESSURE, TURBULENCE, WRENCH)
 from wdpr_hil.model.kinematics import wire_jacobian
 from wdpr_hil.model.tension_distribution import distribute_tensions
 from wdpr_hil.model.turbulence import gauss_markov_pole, gauss_markov_sequence
@@ -189,17 +189,16 @@ def test_turbulence_rms_and_bandwidth_over_a_long_sample():
     assert -math.log(r1) / (2 * math.pi * h) == pytest.approx(f, abs=1.0)
 
 
-def _run_aero_system(rig, tunnel, seed, periods, q=Q_PA):
-    """AeroLoads at home under constant q for ``periods`` periods: the logged aero states."""
+def _run_aero_system(rig, tunnel, seed, periods, q=Q_PA, pose=None):
+    """AeroLoads under a constant input (q, pose at rest; default home) for ``periods``
+    periods: the aero states logged at t_0 .. t_{periods-1}."""
+    pose = rig.home_pose if pose is None else pose
     builder = DiagramBuilder()
     aero = builder.AddSystem(AeroLoads(tunnel.aero_model, tunnel, rig.period_s, seed))
-    for port, value in ((aero.dynamic_pressure_input, [q]), (aero.pose_input, rig.home_pose),
-                        (aero.twist_input, np.zeros(6))):
-        builder.Connect(builder.AddSystem(ConstantVectorSource(np.asarray(value, float)))
-                        .get_output_port(), port)
+    source = builder.AddSystem(ConstantVectorSource(np.concatenate([[q], pose, np.zeros(6)])))
+    builder.Connect(source.get_output_port(), aero.q_pose_twist_input)
     log = LogVectorOutput(aero.aero_state_output, builder, rig.period_s)
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
+    simulator = Simulator(builder.Build())
     simulator.AdvanceTo((periods - 0.5) * rig.period_s)
     return log.FindLog(simulator.get_context()).data().T
 
@@ -213,12 +212,24 @@ def test_turbulence_of_the_system_is_the_seeded_sequence(rig, tunnel):
     I = tunnel.turbulence_intensity
     assert I > 0
     assert_allclose(st[:, DYNAMIC_PRESSURE], Q_PA * (1 + I * n) ** 2, rtol=1e-12)
+    assert_allclose(st[:, TURBULENCE], n, rtol=1e-12)
     assert_allclose(_run_aero_system(rig, tunnel, 11, periods), st, rtol=0, atol=0)
     other = _run_aero_system(rig, tunnel, 12, periods)
     assert np.max(np.abs(other[:, DYNAMIC_PRESSURE] - st[:, DYNAMIC_PRESSURE])) > I * Q_PA
     # the drag follows q_eff
     qS_CD = st[:, DYNAMIC_PRESSURE] * tunnel.aero_model.area_m2 * st[:, COEFFICIENTS][:, 1]
     assert_allclose(st[:, 0], -qS_CD, rtol=1e-12)
+
+
+def test_the_system_gives_the_kernels_load(rig, tunnel):
+    """Without turbulence the system's output is the model's aero state at its input
+    (here constant: the one-period lag of the module docstring does not show)."""
+    calm = dataclasses.replace(tunnel, turbulence_intensity=0.0)
+    pose = _home_with(rig, pitch=7.0, yaw=-3.0)
+    st = _run_aero_system(rig, calm, seed=1, periods=5, pose=pose)
+    assert_allclose(st[:, :15], np.tile(_state(calm.aero_model, calm, pose), (5, 1)),
+                    rtol=1e-12)
+    assert not np.any(st[:, 15])    # no turbulence sample
 
 
 # ---------------------------------------------------------- the model file

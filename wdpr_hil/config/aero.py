@@ -115,14 +115,6 @@ class AeroModel:
     coefficients: np.ndarray
     damping_per_rad: np.ndarray
 
-    def scaled(self, factor):
-        """This model with every coefficient and damping derivative times ``factor`` (1)."""
-        factor = float(factor)
-        if factor == 1.0:
-            return self
-        return dataclasses.replace(self, coefficients=self.coefficients * factor,
-                                   damping_per_rad=self.damping_per_rad * factor)
-
     def kernel_args(self, tunnel):
         """The arguments of :func:`wdpr_hil.model.aero_loads.aero_state_into` after the
         pose, twist and dynamic pressure, for ``tunnel`` (an object with
@@ -251,11 +243,6 @@ class AeroLoading:
     def seed(self):
         """The seed of the turbulence sequence (the run's, else the rig file's)."""
         return self.tunnel.turbulence_seed if self.turbulence_seed is None else self.turbulence_seed
-
-    @property
-    def scaled_model(self):
-        """The tunnel's aero model with :attr:`coefficient_scale` applied."""
-        return self.tunnel.aero_model.scaled(self.coefficient_scale)
 
     @property
     def dynamic_pressure_Pa(self):

@@ -22,7 +22,7 @@ from wdpr_hil import defaults
 _COMPILED_MODULES = ("kinematics.py", "nominal_model.py", "plant_dynamics.py",
                      "drive_electronics.py",
                      "tension_distribution.py", "control_law.py", "jacobian_tables.py",
-                     "pose_estimation.py", "aero_loads.py")
+                     "pose_estimation.py", "turbulence.py", "aero_loads.py")
 
 
 def numba_cache_dir():

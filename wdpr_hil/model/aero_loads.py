@@ -58,6 +58,7 @@ import numpy as np
 from numba import njit
 
 from wdpr_hil.model.kinematics import CACHE, cross3, rotation_zyx_into
+from wdpr_hil.model.turbulence import gauss_markov_next, unit_normal
 
 # The six coefficient tables, in the order of the aero state and of the model's arrays.
 COEFFICIENT_NAMES = ("C_L", "C_D", "C_Y", "C_l", "C_m", "C_n")
@@ -168,3 +169,72 @@ def aero_states_many(X, twist, q, air_density, flow_W, area, chord, span, p_PR, 
     for k in range(X.shape[0]):
         aero_state_into(X[k], twist[k], q[k], air_density, flow_W, area, chord, span, p_PR,
                         alpha_grid, beta_grid, tables, damping, out[k])
+
+
+# ----------------------------------------------- one control period of the Drake system
+# Layout of the parameter vector of aero_period_into.
+P_AIR_DENSITY = 0                 # rho, kg/m^3
+P_FLOW = slice(1, 4)              # flow_W, unit vector in W
+P_AREA, P_CHORD, P_SPAN = 4, 5, 6  # S m^2, c m, b m
+P_REFERENCE_POINT = slice(7, 10)  # p_PR, m in P
+P_DAMPING = slice(10, 13)         # C_lp, C_mq, C_nr, per rad
+P_PERIOD = 13                     # control period h, s
+P_INTENSITY = 14                  # turbulence intensity I, 1
+P_POLE, P_GAIN = 15, 16           # Gauss-Markov pole a and innovation gain sqrt(1 - a^2), 1
+P_SEED = 17                       # turbulence seed (an integer below 2^53)
+P_Q_SCALE = 18                    # factor on the input q, 1
+P_COEFFICIENT_SCALE = 19          # factor on every coefficient (damping included), 1
+PARAMETER_SIZE = 20
+# Layout of the Drake system's discrete state (and output): the aero state, then the unit
+# turbulence sample it was computed with.
+TURBULENCE = AERO_STATE_SIZE
+SYSTEM_STATE_SIZE = AERO_STATE_SIZE + 1
+# Layout of its input: q, pose, twist.
+U_Q = 0
+U_POSE = slice(1, 7)
+U_TWIST = slice(7, 13)
+INPUT_SIZE = 13
+
+
+@njit(cache=CACHE)
+def aero_period_into(u, t, state, params, alpha_grid, beta_grid, tables, first, out):
+    """One control period of ``drake_systems.aero_loads.AeroLoads``: the next turbulence
+    sample and the load it goes with.
+
+    The update at t_k = k h gives the sample n_{k+1} = a n_k + sqrt(1 - a^2) e_{k+1}
+    (:mod:`wdpr_hil.model.turbulence`) and the aero state of the period that starts at
+    t_{k+1}, from the input at t_k and q_eff = s q (1 + I n_{k+1})^2, the coefficients
+    and the wrench times the coefficient scale.  ``first`` (the initialization at t_0):
+    n_0 = e_0 and the load of period 0 from the input at t_0.
+
+    Parameters
+    ----------
+    u : (13,) [q Pa; pose (6) m, rad; twist (6) m/s, rad/s] (``U_*``).
+    t : float, time of the update, s.
+    state : (16,) the system's state before the update: [aero state (15); n_k].
+    params : (20,) the parameter vector (``P_*``).
+    alpha_grid, beta_grid, tables : as :func:`aero_state_into`.
+    first : bool, the initialization (t_0) rather than a periodic update.
+    out : (16,) written: the state after it, [aero state of the next period; its n].
+    """
+    intensity = params[P_INTENSITY]
+    seed = np.int64(params[P_SEED])
+    if intensity > 0.0:
+        if first:
+            n = unit_normal(seed, 0)
+        else:
+            k = np.int64(round(t / params[P_PERIOD]))
+            n = gauss_markov_next(state[TURBULENCE], k, params[P_POLE], params[P_GAIN], seed)
+    else:
+        n = 0.0
+    gust = 1.0 + intensity * n
+    q = params[P_Q_SCALE] * u[U_Q] * gust * gust
+    aero_state_into(u[U_POSE], u[U_TWIST], q, params[P_AIR_DENSITY], params[P_FLOW],
+                    params[P_AREA], params[P_CHORD], params[P_SPAN], params[P_REFERENCE_POINT],
+                    alpha_grid, beta_grid, tables, params[P_DAMPING], out)
+    scale = params[P_COEFFICIENT_SCALE]
+    if scale != 1.0:
+        for i in range(6):
+            out[i] *= scale
+            out[COEFFICIENTS.start + i] *= scale
+    out[TURBULENCE] = n

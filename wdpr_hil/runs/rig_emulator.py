@@ -145,7 +145,7 @@ class RigMechanism:
         return [] if self.aero is None else [(AERO_TOPIC, AERO_FIELDS, AERO_DESCRIPTION)]
 
     def aero_state(self):
-        """(15,) the aero state (wrench, alpha, beta, q, coefficients) the plant applies in
+        """(16,) the aero state (wrench, alpha, beta, q, coefficients, turbulence) the plant applies in
         the mechanism's next period (None without aerodynamic load)."""
         if self.aero is None:
             return None
