@@ -174,25 +174,26 @@ sensor:
 # picks another (e.g. cia402_4x2: CiA 402 drives on 4 channels).
 bus: imac_fd
 
+# The wind tunnel (a rig file without this section runs with the wind off only).
 tunnel:
   # Direction the air moves, unit vector in W: the model's nose (P's +x at home) points
-  # upstream, so the air moves along -x_W.
+  # upstream, so the air moves along -x_W (the harness's convention for this rig).
   flow_direction_W: [-1.0, 0.0, 0.0]
-  # Air density, kg/m^3 (sea level, about 15 C: 1.2).
+  # Air density, kg/m^3 (typical value: sea level at about 20 C; ISA's 15 C gives 1.225).
   air_density_kg_m3: 1.2
   # The aircraft model's aerodynamics: a bundled aero model (rigs/aero/) or a file relative to
-  # this one (estimates from the geometry above, see the file).
+  # this one (estimates from the geometry of body.capsules_P; every number's source is in it).
   aero_model: wind_tunnel_model
   # Turbulence intensity, RMS longitudinal fluctuation over the mean speed, 1 (estimate: 0.5 %,
   # the upper half of the 0.05-1 % that low-speed tunnels quote; no measurement of this tunnel).
   turbulence_intensity: 0.005
-  # Bandwidth of the fluctuation, Hz (estimate: V / (2 pi L_u) with V = 20 m/s and an integral
-  # length scale L_u = 0.2 m, of the order of the test section's screens and the model: 15.9).
+  # Bandwidth (corner frequency) of the fluctuation, Hz (estimate: V / (2 pi L_u) with
+  # V = 20 m/s and an integral length scale L_u = 0.2 m, of the order of the test section's
+  # screens and of the model: 15.9 Hz).
   turbulence_bandwidth_Hz: 16.0
-  # Seed of the fluctuation (any; a run or a campaign may give its own).
+  # Seed of the fluctuation (any integer below 2^53; a run or a campaign may give its own).
   turbulence_seed: 20261220
   # Smallest wire tension margin above wires.T_min that the wind envelope and the wind-on
   # pre-flight check keep, N (estimate: 1 N, a fifth of the 5 N minimum, for the tension
-  # control's error and the loads' model error; the static LP gives 2.1-2.7 N at the program's
-  # -10..+20 deg pitch at 150 Pa with this file's aero model, tests/test_aero_loads.py).
+  # control's error and the load model's error).
   tension_margin_N: 1.0

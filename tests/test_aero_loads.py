@@ -26,9 +26,13 @@ from pydrake.trajectories import PiecewisePolynomial
 from drake_systems.aero_loads import AeroLoads
 from drake_systems.simulation_diagram import add_drives_and_plant
 from wdpr_hil.config.aero import AeroLoading, aero_loading_for, load_aero_model, wind_on
+from wdpr_hil.config.desired_motion import load_desired_motion
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.config.loading import load_raw
+from wdpr_hil.config.rig import load_rig
 from wdpr_hil.config.trajectory import load_trajectory
+from wdpr_hil.design.wrench_feasibility import (max_margin_tensions, required_wrench,
+                                                sample_kinematics)
 from wdpr_hil.errors import ConfigError
 from wdpr_hil.model.aero_loads import (ALPHA, BETA, COEFFICIENT_NAMES, COEFFICIENTS,
                                        DYNAMIC_PRESSURE, TURBULENCE, WRENCH)
@@ -334,3 +338,65 @@ def test_the_plant_carries_the_aero_systems_load(rig):
     assert np.max(np.abs(held[:, :3])) < 2e-6 and np.max(np.abs(held[:, 3:])) < 2e-5
     with pytest.raises(ValueError, match="not both"):
         _pose_drift(rig, T, w, aero=aero)
+
+
+# ------------------------------------------ the bundled programs on the shipped rig
+
+PROGRAMS = sorted((ROOT / "rigs" / "programs").glob("*.yaml"))
+GUST_SIGMAS = 4.0   # q (1 + 4 I)^2: a 4-sigma gust of the tunnel's turbulence
+
+
+@pytest.mark.parametrize("program_path", PROGRAMS, ids=lambda p: p.stem)
+def test_the_bundled_programs_loads_stay_within_what_the_rig_carries(rig, program_path):
+    """Along every bundled program (every 50 ms, with a 4-sigma gust on q), the wires can
+    carry the weight, the inertia and the aero load with every tension at least
+    ``tunnel.tension_margin_N`` inside [T_min, T_max] (the static LP of
+    wdpr_hil.design.wrench_feasibility), and the loads are what the model file's header
+    says they are at 150 Pa."""
+    program = load_desired_motion(program_path, rig)
+    tunnel = rig.tunnel
+    times = np.arange(0.0, program.duration_s, 0.05)
+    X, X_dot, X_ddot = program.sample(times)
+    kin = sample_kinematics(rig, X, X_dot)
+    twist = np.einsum("nij,nj->ni", kin.G, X_dot)
+    gust = (1 + GUST_SIGMAS * tunnel.turbulence_intensity) ** 2
+    q = np.asarray(program.dynamic_pressure_Pa.vector_values(times))[0]
+    assert q.max() == pytest.approx(Q_PA)
+    aero = tunnel.aero_model.aero_states(X, twist, q * gust, tunnel)
+    w, _ = required_wrench(rig, X, X_dot, X_ddot, np.zeros(6))
+    margins = max_margin_tensions(kin.J, w - aero[:, WRENCH], rig.tension_min_N,
+                                  rig.tension_max_N)
+    assert np.all(margins.solved)
+    assert margins.margin_N.min() >= tunnel.tension_margin_N
+    # the header's figures at 150 Pa (without the gust): lift <= 1.09 N, drag <= 0.39 N
+    lift_up = -aero[:, 2] / gust
+    assert lift_up.max() <= 1.10 and -lift_up.min() <= 0.99
+    assert -aero[:, 0].min() / gust <= 0.39 and np.abs(aero[:, 1]).max() / gust <= 0.06
+
+
+def test_the_bundled_tables_are_the_headers_estimates():
+    """scripts/aero_model_tables.py recomputes the file's tables from the estimates its
+    header names (rounded to 4 decimals as the file has them)."""
+    import runpy
+    script = runpy.run_path(str(ROOT / "scripts" / "aero_model_tables.py"))
+    model = load_aero_model(AERO_PATH)
+    tables = np.round(script["coefficient_tables"](model), 4)
+    assert_allclose(model.coefficients, tables, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("edit, field", [
+    ("flow_direction_W: [-1.0, 0.0, 0.0]", "tunnel.flow_direction_W"),
+    ("air_density_kg_m3: 1.2", "tunnel.air_density_kg_m3"),
+    ("aero_model: wind_tunnel_model", "tunnel.aero_model"),
+])
+def test_a_bad_tunnel_section_names_file_and_field(tmp_path, rig_path, edit, field):
+    bad = {"flow_direction_W: [-1.0, 0.0, 0.0]": "flow_direction_W: [-1.0, 0.5, 0.0]",
+           "air_density_kg_m3: 1.2": "air_density_kg_m3: -1.2",
+           "aero_model: wind_tunnel_model": "aero_model: no_such_model"}[edit]
+    text = rig_path.read_text()
+    assert text.count(edit) == 1
+    path = tmp_path / "rig.yaml"
+    path.write_text(text.replace(edit, bad))
+    with pytest.raises(ConfigError) as info:
+        load_rig(path)
+    assert info.value.field == field and str(path) in str(info.value)

@@ -168,3 +168,14 @@ can:
   # (the mechanism waits for commands in lock-step, so this only catches a host that is gone;
   # long enough for a slow guest such as user-mode-linux).
   lockstep_command_timeout_s: 3.0
+
+tunnel:
+  # The wind tunnel: as rigs/wind_tunnel_8w.yaml, whose comments say where each value comes
+  # from (the same aircraft model in the same tunnel).
+  flow_direction_W: [-1.0, 0.0, 0.0]
+  air_density_kg_m3: 1.2
+  aero_model: wind_tunnel_model
+  turbulence_intensity: 0.005
+  turbulence_bandwidth_Hz: 16.0
+  turbulence_seed: 20261220
+  tension_margin_N: 1.0
