@@ -400,3 +400,61 @@ def test_a_bad_tunnel_section_names_file_and_field(tmp_path, rig_path, edit, fie
     with pytest.raises(ConfigError) as info:
         load_rig(path)
     assert info.value.field == field and str(path) in str(info.value)
+
+
+# ------------------------------------------- the load in the logs (sim and emulator)
+
+def test_a_simulation_logs_the_applied_load(rig):
+    """A closed-loop run with the wind on logs /aero/applied (AERO_FIELDS) every period:
+    what the plant applied, which follows from its own coefficients."""
+    from wdpr_hil.config.acceptance import load_acceptance
+    from wdpr_hil.log.channels import AERO_FIELDS, AERO_TOPIC
+    from wdpr_hil.runs.outputs import signal_groups
+    from wdpr_hil.runs.simulation import run_simulation
+    gains = load_gains(GAINS_PATH)
+    acceptance = load_acceptance(ROOT / "rigs" / "acceptance" / "paper_section6.yaml")
+    aero = AeroLoading(tunnel=rig.tunnel, motion=_ConstantWind(Q_PA))
+    result = run_simulation(rig, gains, load_trajectory(PITCH_TRAJECTORY), 0.1, acceptance,
+                            progress=None, aero=aero)
+    assert result.stop_reason == "completed"
+    (group,) = [g for g in signal_groups(result, rig) if g.topic == AERO_TOPIC]
+    assert group.field_names == AERO_FIELDS and group.values.shape == (len(result.times), 16)
+    st = group.values
+    assert np.all(st[:, DYNAMIC_PRESSURE] > 0.9 * Q_PA)
+    lift = st[:, DYNAMIC_PRESSURE] * rig.tunnel.aero_model.area_m2 * st[:, COEFFICIENTS][:, 0]
+    drag = st[:, DYNAMIC_PRESSURE] * rig.tunnel.aero_model.area_m2 * st[:, COEFFICIENTS][:, 1]
+    # pitch near 0 in the first 0.1 s: f_W ~ (-D, ., -L) to first order in alpha
+    assert_allclose(st[:, 0], -drag, atol=0.02 * np.abs(drag).max() + 1e-3)
+    assert_allclose(st[:, 2], -lift, atol=0.02 * np.abs(drag).max() + 1e-3)
+
+
+def test_the_emulated_rig_applies_and_logs_the_load(rig):
+    """The rig emulator's mechanism carries the load of the program it is given (the
+    harness is not told it) and writes it to its log as /aero/applied."""
+    from wdpr_hil.cli.emulate_rig import _aero_of_emulated_rig
+    from wdpr_hil.log.channels import AERO_DESCRIPTION, AERO_FIELDS, AERO_TOPIC
+    from wdpr_hil.runs.rig_emulator import RigMechanism
+    import argparse
+    loading = _aero_of_emulated_rig(argparse.Namespace(trajectory=PROGRAMS[0]), rig)
+    assert loading is not None and loading.motion.path == str(PROGRAMS[0])
+    assert _aero_of_emulated_rig(argparse.Namespace(trajectory=PITCH_TRAJECTORY), rig) is None
+    calm = dataclasses.replace(rig.tunnel, turbulence_intensity=0.0)
+    aero = AeroLoading(tunnel=calm, motion=_ConstantWind(Q_PA))
+    expected = calm.aero_model.aero_states(rig.home_pose, np.zeros(6), Q_PA, calm)[0]
+    T = _holding_tensions(rig, expected[WRENCH])
+    mechanism = RigMechanism(rig, T, aero=aero)
+    assert mechanism.log_groups == [(AERO_TOPIC, AERO_FIELDS, AERO_DESCRIPTION)]
+    for _ in range(50):
+        mechanism.advance(rig.mu * T)
+    assert np.max(np.abs(mechanism.state()["pose"][:3] - rig.home_pose[:3])) < 2e-6
+
+    class Log:
+        def __init__(self):
+            self.rows = {}
+
+        def write(self, topic, t, values):
+            self.rows[topic] = np.asarray(values, float)
+
+    log = Log()
+    mechanism.write_log(log, 0.05, rig.mu * T, True)
+    assert_allclose(log.rows[AERO_TOPIC][:15], expected, atol=1e-6)
