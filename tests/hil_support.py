@@ -131,13 +131,19 @@ def host_has_socketcan_channels():
 
 
 @contextlib.contextmanager
-def virtual_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=()):
+def virtual_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=(), trajectory=None):
     """The emulator in a thread on a fresh virtual channel (per channel of a CiA 402
-    bus; ``drive_faults``: ``emulate-rig --inject-fault`` kinds of the drives there)."""
+    bus; ``drive_faults``: ``emulate-rig --inject-fault`` kinds of the drives there;
+    ``trajectory``: ``emulate-rig --trajectory``, the program whose aerodynamic load the
+    emulated mechanism carries)."""
     import io
+    from wdpr_hil.config.aero import aero_loading_for
+    from wdpr_hil.config.desired_motion import load_desired_motion
     rig = with_period(load_rig(rig_path), period_s)
+    aero = (None if trajectory is None
+            else aero_loading_for(rig, load_desired_motion(trajectory, rig)))
     if rig.bus.profile == "cia402":
-        with _virtual_cia402_drives(rig, tmp_path, mode, drive_faults) as handle:
+        with _virtual_cia402_drives(rig, tmp_path, mode, drive_faults, aero) as handle:
             yield handle
         return
     channel = f"wdpr-{uuid.uuid4().hex[:8]}"
@@ -146,7 +152,7 @@ def virtual_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=()):
     stream = io.StringIO()
     with IncrementalRunLog(log_path, {"role": "rig emulator"}) as log:
         emulator = RigEmulator(rig, home_tensions(rig, load_gains(GAINS)), bus, mode, log,
-                               stream=stream)
+                               stream=stream, aero=aero)
         try:
             with _emulator_thread(emulator, channel, log_path, stream) as handle:
                 yield handle
@@ -155,7 +161,7 @@ def virtual_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=()):
 
 
 @contextlib.contextmanager
-def _virtual_cia402_drives(rig, tmp_path, mode, drive_faults):
+def _virtual_cia402_drives(rig, tmp_path, mode, drive_faults, aero=None):
     """The emulated CiA 402 drives and mechanism in a thread, one fresh virtual channel
     per channel of the rig's bus."""
     import io
@@ -171,7 +177,7 @@ def _virtual_cia402_drives(rig, tmp_path, mode, drive_faults):
             emulator = Cia402RigEmulator(rig, home_tensions(rig, load_gains(GAINS)), buses,
                                          mode, log, faults=DriveFaults.parse(drive_faults,
                                                                              rig.bus),
-                                         stream=stream)
+                                         stream=stream, aero=aero)
             with _emulator_thread(emulator, ",".join(channels), log_path, stream) as handle:
                 yield handle
     finally:
@@ -180,9 +186,9 @@ def _virtual_cia402_drives(rig, tmp_path, mode, drive_faults):
 
 
 @contextlib.contextmanager
-def socketcan_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=()):
+def socketcan_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=(), trajectory=None):
     """``wdpr-hil emulate-rig`` as its own process on the vcan channel (on vcan0, vcan1,
-    ... for a CiA 402 bus of several channels)."""
+    ... for a CiA 402 bus of several channels; ``trajectory``: its ``--trajectory``)."""
     log_path = tmp_path / "rig_emulator.mcap"
     err_path = tmp_path / "rig_emulator.err"
     channel = ",".join(vcan_channels(len(load_rig(rig_path).bus.channels)))
@@ -192,6 +198,8 @@ def socketcan_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=()):
            "--idle-exit", "600"] + ([] if period_s is None else ["--period", repr(period_s)])
     for kind in drive_faults:
         cmd += ["--inject-fault", kind]
+    if trajectory is not None:
+        cmd += ["--trajectory", str(trajectory)]
     with open(err_path, "w") as err:
         proc = subprocess.Popen(cmd, cwd=ROOT, stdout=err, stderr=subprocess.STDOUT)
     handle = _ProcessRig(proc, channel, log_path, err_path)

@@ -236,6 +236,38 @@ def test_the_system_gives_the_kernels_load(rig, tunnel):
     assert not np.any(st[:, 15])    # no turbulence sample
 
 
+def test_a_campaigns_drawn_scales_and_seed_reach_the_system(rig):
+    """A drawn plant's coefficient scale multiplies the wrench and the coefficients, its
+    q scale the dynamic pressure, its turbulence seed replaces the rig file's."""
+    from drake_systems.aero_loads import AERO_WRENCH_NAME, add_aero_loads
+    from wdpr_hil.config.campaign import PlantVariation
+    from wdpr_hil.model.period_jitter import PeriodJitter
+    calm = dataclasses.replace(rig.tunnel, turbulence_intensity=0.0)
+    nominal = AeroLoading(tunnel=calm, motion=_ConstantWind(Q_PA))
+    drawn = PlantVariation(plant_rig=rig, external_wrench=np.zeros(6),
+                           period_jitter=PeriodJitter(), aero_coefficient_scale=1.5,
+                           dynamic_pressure_scale=0.8, turbulence_seed=99)
+    loading = drawn.aero_loading(nominal)
+    assert loading.seed == 99 and drawn.aero_loading(None) is None
+    pose = _home_with(rig, pitch=6.0)
+    builder = DiagramBuilder()
+    pose_source = builder.AddSystem(ConstantVectorSource(pose))
+    twist_source = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
+    system, wrench = add_aero_loads(builder, loading, rig.period_s,
+                                    pose_source.get_output_port(),
+                                    twist_source.get_output_port())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    diagram.ExecuteInitializationEvents(context)
+    st = system.aero_state_output.Eval(system.GetMyContextFromRoot(context))
+    base = _state(calm.aero_model, calm, pose, q=0.8 * Q_PA)
+    assert st[DYNAMIC_PRESSURE] == pytest.approx(0.8 * Q_PA)
+    assert_allclose(st[WRENCH], 1.5 * base[WRENCH], rtol=1e-12)
+    assert_allclose(st[COEFFICIENTS], 1.5 * base[COEFFICIENTS], rtol=1e-12)
+    pick = diagram.GetSubsystemByName(AERO_WRENCH_NAME)
+    assert_allclose(wrench.Eval(pick.GetMyContextFromRoot(context)), st[WRENCH], rtol=0)
+
+
 # ---------------------------------------------------------- the model file
 
 def _write_variant(tmp_path, edit):
