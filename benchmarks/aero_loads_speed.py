@@ -13,7 +13,8 @@ Prints, as medians over ``--repeat`` rounds, on the shipped rig and its bundled 
 * the AeroLoads system per control period: a Diagram of a C++ constant input and a
   ``VectorLogSink`` on the system's output, advanced ``--seconds`` simulated seconds,
   minus the same Diagram with the sink on the constant source instead (so the cost of
-  pydrake's Python callback, its one ``Eval``, the state read and write are in it).
+  pydrake's Python callback, its one ``Eval``, the state read and write are in it); and
+  the same for a system with the same ports, state and accessor calls but no kernel.
 
 The figures depend on the machine's load (every pydrake accessor in a Python callback
 costs microseconds, more on a loaded host): run it on an otherwise idle machine.
@@ -32,13 +33,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from pydrake.systems.analysis import Simulator  # noqa: E402
-from pydrake.systems.framework import DiagramBuilder  # noqa: E402
+from pydrake.systems.framework import DiagramBuilder, LeafSystem  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput  # noqa: E402
 
 from drake_systems.aero_loads import AeroLoads, aero_parameters  # noqa: E402
 from wdpr_hil import defaults  # noqa: E402
 from wdpr_hil.config.rig import load_rig  # noqa: E402
-from wdpr_hil.model.aero_loads import SYSTEM_STATE_SIZE, aero_period_into  # noqa: E402
+from wdpr_hil.model.aero_loads import (INPUT_SIZE, SYSTEM_STATE_SIZE,  # noqa: E402
+                                       aero_period_into)
 
 DYNAMIC_PRESSURE_PA = 150.0   # the bundled programs' q
 POSE_OFFSET = np.array([0.01, -0.005, 0.0, 0.02, 0.12, -0.04])   # m, rad: off home
@@ -76,12 +78,30 @@ def kernel_costs(rig, calls):
     return compute, (time.perf_counter() - start) / calls * 1e6
 
 
-def _simulator(rig, with_aero):
+class _SameCallbacks(LeafSystem):
+    """AeroLoads' ports, state and update without the kernel: what pydrake's Python
+    update costs by itself (one Eval, one state read, one state write)."""
+
+    def __init__(self, period_s):
+        super().__init__()
+        self._next = np.zeros(SYSTEM_STATE_SIZE)
+        self.q_pose_twist_input = self.DeclareVectorInputPort("q_pose_twist", INPUT_SIZE)
+        self._index = self.DeclareDiscreteState(SYSTEM_STATE_SIZE)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        self.aero_state_output = self.DeclareStateOutputPort("aero_state", self._index)
+
+    def _update(self, context, discrete_state):
+        self.q_pose_twist_input.Eval(context)
+        context.get_time()
+        context.get_discrete_state(self._index).value()
+        discrete_state.set_value(self._index, self._next)
+
+
+def _simulator(rig, system):
     builder = DiagramBuilder()
     source = builder.AddSystem(ConstantVectorSource(_inputs(rig)))
-    if with_aero:
-        aero = builder.AddSystem(AeroLoads(rig.tunnel.aero_model, rig.tunnel, rig.period_s,
-                                           rig.tunnel.turbulence_seed))
+    if system is not None:
+        aero = builder.AddSystem(system)
         builder.Connect(source.get_output_port(), aero.q_pose_twist_input)
         LogVectorOutput(aero.aero_state_output, builder, rig.period_s)
     else:
@@ -91,17 +111,18 @@ def _simulator(rig, with_aero):
     return simulator
 
 
-def system_cost(rig, seconds):
-    """us per control period of the AeroLoads system (the Diagram's cost with it minus
-    without it)."""
+def system_costs(rig, seconds):
+    """us per control period of the AeroLoads system and of the same callbacks without
+    the kernel (each: the Diagram's cost with it minus without it)."""
     costs = []
-    for with_aero in (False, True):
-        simulator = _simulator(rig, with_aero)
+    for system in (None, AeroLoads(rig.tunnel.aero_model, rig.tunnel, rig.period_s,
+                                   rig.tunnel.turbulence_seed), _SameCallbacks(rig.period_s)):
+        simulator = _simulator(rig, system)
         start_t = simulator.get_context().get_time()
         start = time.perf_counter()
         simulator.AdvanceTo(start_t + seconds)
         costs.append((time.perf_counter() - start) / (seconds / rig.period_s) * 1e6)
-    return costs[1] - costs[0]
+    return costs[1] - costs[0], costs[2] - costs[0]
 
 
 def main(argv=None):
@@ -112,12 +133,14 @@ def main(argv=None):
     args = parser.parse_args(argv)
     rig = load_rig(defaults.bundled_dir() / f"{defaults.DEFAULT_RIG}.yaml")
     kernels = [kernel_costs(rig, args.calls) for _ in range(args.repeat)]
-    systems = [system_cost(rig, args.seconds) for _ in range(args.repeat)]
+    systems = [system_costs(rig, args.seconds) for _ in range(args.repeat)]
     print(f"aero kernel aero_period_into: "
           f"{statistics.median(k[0] for k in kernels):.2f} us/call compute, "
           f"{statistics.median(k[1] for k in kernels):.2f} us/call from Python")
-    print(f"AeroLoads system: {statistics.median(systems):.1f} us/period "
-          f"(rounds: {', '.join(f'{s:.1f}' for s in systems)})")
+    print(f"AeroLoads system: {statistics.median(s[0] for s in systems):.1f} us/period "
+          f"(rounds: {', '.join(f'{s[0]:.1f}' for s in systems)}); the same Python "
+          f"callbacks without the kernel: {statistics.median(s[1] for s in systems):.1f} "
+          f"us/period")
     return 0
 
 
