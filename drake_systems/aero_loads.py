@@ -22,7 +22,7 @@ pydrake accessor in a Python callback costs microseconds.
 """
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Demultiplexer, Multiplexer, TrajectorySource
 
 from wdpr_hil.model import aero_loads as kernel
