@@ -165,6 +165,27 @@ def test_pitch_damping_opposes_the_pitch_rate(rig, tunnel):
 
 # ------------------------------------------------------------- turbulence
 
+def test_the_balance_reads_back_the_coefficients_of_a_wrench(rig, tunnel):
+    """read_states inverts aero_states: the wrench of random attitudes, twists and q
+    gives back its angles and coefficients (damping included).  Both directions are a
+    few rotations and divisions by q S (c, b) = O(1): agreement to 1e-12 absolute."""
+    rng = np.random.default_rng(20)
+    n = 50
+    X = np.tile(rig.home_pose, (n, 1))
+    X[:, 3:] += rng.uniform(-0.3, 0.3, (n, 3))
+    twist = rng.uniform(-0.05, 0.05, (n, 6))
+    q = rng.uniform(20.0, 300.0, n)
+    model = tunnel.aero_model
+    applied = model.aero_states(X, twist, q, tunnel)
+    read = model.read_states(X, twist, q, applied[:, :6], tunnel)
+    assert_allclose(read, applied, rtol=0, atol=1e-12)
+    # no wind: the wrench only, the angles and coefficients undefined
+    still = model.read_states(X[:1], twist[:1], 0.0, applied[:1, :6], tunnel)[0]
+    assert_allclose(still[:6], applied[0, :6], rtol=0)
+    assert still[DYNAMIC_PRESSURE] == 0.0
+    assert np.isnan(still[[ALPHA, BETA]]).all() and np.isnan(still[COEFFICIENTS]).all()
+
+
 def test_turbulence_seed_reproduces_and_another_differs():
     a = gauss_markov_sequence(5000, 1e-3, 16.0, seed=7)
     assert_allclose(gauss_markov_sequence(5000, 1e-3, 16.0, seed=7), a, rtol=0, atol=0)

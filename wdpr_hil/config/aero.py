@@ -20,7 +20,8 @@ import numpy as np
 
 from wdpr_hil.config.loading import (ConfigError, file_sha256, load_typed, require_positive,
                                      require_shape)
-from wdpr_hil.model.aero_loads import AERO_STATE_SIZE, COEFFICIENT_NAMES, aero_states_many
+from wdpr_hil.model.aero_loads import (AERO_STATE_SIZE, COEFFICIENT_NAMES, aero_states_many,
+                                      read_aero_states_many)
 
 
 @dataclasses.dataclass
@@ -156,6 +157,23 @@ class AeroModel:
         out = np.empty((X.shape[0], AERO_STATE_SIZE))
         aero_states_many(np.ascontiguousarray(X), np.ascontiguousarray(twist),
                          np.ascontiguousarray(q), *self.kernel_args(tunnel), out)
+        return out
+
+
+    def read_states(self, X, twist, q_Pa, wrench_W, tunnel):
+        """The inverse of :meth:`aero_states`: the aero states (n, 15) that the wrenches
+        ``wrench_W`` (n, 6) [f; m about P] in W (N, N m) measured at the poses ``X`` and
+        twists ``twist`` (n, 6) imply at the dynamic pressures ``q_Pa`` (n,) Pa
+        (:func:`wdpr_hil.model.aero_loads.read_aero_state_into`; NaN angles and
+        coefficients where q <= 0)."""
+        X, twist, wrench = (np.ascontiguousarray(np.atleast_2d(a), dtype=float)
+                            for a in (X, twist, wrench_W))
+        q = np.ascontiguousarray(np.broadcast_to(np.asarray(q_Pa, dtype=float),
+                                                 (X.shape[0],)))
+        out = np.empty((X.shape[0], AERO_STATE_SIZE))
+        read_aero_states_many(X, twist, q, wrench, float(tunnel.air_density_kg_m3),
+                              np.ascontiguousarray(tunnel.flow_direction_W, dtype=float),
+                              self.area_m2, self.chord_m, self.span_m, self.p_PR, out)
         return out
 
 

@@ -91,6 +91,25 @@ def grid_cell(grid, x):
 
 
 @njit(cache=CACHE)
+def flow_angles(R_WB, twist, V, flow_W):
+    """(alpha, beta), rad: the angles of the model's velocity relative to the air in its
+    body axes (the module's conventions), for the attitude ``R_WB`` (3, 3), the twist
+    ``twist`` (6,) [v_WP_W; w_WP_W] (m/s, rad/s) and the air moving at ``V`` (m/s) along
+    the unit vector ``flow_W`` (3,)."""
+    # v_rel_W = v_WP_W - V flow_W, then (u, v, w) = R_WB^T v_rel_W
+    rx = twist[0] - V * flow_W[0]
+    ry = twist[1] - V * flow_W[1]
+    rz = twist[2] - V * flow_W[2]
+    u = R_WB[0, 0] * rx + R_WB[1, 0] * ry + R_WB[2, 0] * rz
+    v = R_WB[0, 1] * rx + R_WB[1, 1] * ry + R_WB[2, 1] * rz
+    w = R_WB[0, 2] * rx + R_WB[1, 2] * ry + R_WB[2, 2] * rz
+    speed = math.sqrt(u * u + v * v + w * w)
+    alpha = math.atan2(w, u)
+    beta = math.asin(min(1.0, max(-1.0, v / speed))) if speed > 0.0 else 0.0
+    return alpha, beta
+
+
+@njit(cache=CACHE)
 def aero_state_into(X, twist, q, air_density, flow_W, area, chord, span, p_PR, alpha_grid,
                     beta_grid, tables, damping, out):
     """The aerodynamic wrench and aero state of one pose (the module's conventions).
@@ -117,16 +136,7 @@ def aero_state_into(X, twist, q, air_density, flow_W, area, chord, span, p_PR, a
     R_WB = np.empty((3, 3))
     rotation_zyx_into(X[3:], R_WB)
     V = math.sqrt(2.0 * q / air_density)
-    # v_rel_W = v_WP_W - V flow_W, then (u, v, w) = R_WB^T v_rel_W
-    rx = twist[0] - V * flow_W[0]
-    ry = twist[1] - V * flow_W[1]
-    rz = twist[2] - V * flow_W[2]
-    u = R_WB[0, 0] * rx + R_WB[1, 0] * ry + R_WB[2, 0] * rz
-    v = R_WB[0, 1] * rx + R_WB[1, 1] * ry + R_WB[2, 1] * rz
-    w = R_WB[0, 2] * rx + R_WB[1, 2] * ry + R_WB[2, 2] * rz
-    speed = math.sqrt(u * u + v * v + w * w)
-    alpha = math.atan2(w, u)
-    beta = math.asin(min(1.0, max(-1.0, v / speed))) if speed > 0.0 else 0.0
+    alpha, beta = flow_angles(R_WB, twist, V, flow_W)
     ia, wa = grid_cell(alpha_grid, alpha)
     ib, wb = grid_cell(beta_grid, beta)
     C = out[COEFFICIENTS]
@@ -169,6 +179,69 @@ def aero_states_many(X, twist, q, air_density, flow_W, area, chord, span, p_PR, 
     for k in range(X.shape[0]):
         aero_state_into(X[k], twist[k], q[k], air_density, flow_W, area, chord, span, p_PR,
                         alpha_grid, beta_grid, tables, damping, out[k])
+
+
+@njit(cache=CACHE)
+def read_aero_state_into(X, twist, q, wrench_W, air_density, flow_W, area, chord, span, p_PR,
+                         out):
+    """The inverse of :func:`aero_state_into`: the aero state that a wrench ``wrench_W``
+    measured at the pose ``X`` implies (the balance's reading of its coefficients).
+
+    The angles come from the pose and twist as the load's do; the coefficients undo the
+    wrench's frames: ``f_B = R_WB^T f_W``, ``m_P_B = R_WB^T m_W``, ``f_A = R_BA^T f_B``
+    gives ``C_D = -f_A,x / (q S)``, ``C_Y = f_A,y / (q S)``, ``C_L = -f_A,z / (q S)``;
+    ``m_R_B = m_P_B - p_PR x f_B`` gives ``C_l = m_R,x / (q S b)``, ``C_m = m_R,y / (q S
+    c)``, ``C_n = m_R,z / (q S b)`` (damping included, as the load's are).
+
+    Parameters
+    ----------
+    X, twist : (6,) the pose (m, rad) and twist [v_WP_W; w_WP_W] (m/s, rad/s).
+    q : the dynamic pressure the coefficients are referred to, Pa (<= 0 or NaN: the
+        wrench only; angles and coefficients NaN).
+    wrench_W : (6,) [f; m about P] in W, N and N m.
+    air_density, flow_W, area, chord, span, p_PR : as :func:`aero_state_into`.
+    out : (15,) written, laid out as the load's aero state.
+    """
+    for k in range(6):
+        out[k] = wrench_W[k]
+    out[DYNAMIC_PRESSURE] = q
+    if not q > 0.0:
+        for k in range(ALPHA, AERO_STATE_SIZE):
+            if k != DYNAMIC_PRESSURE:
+                out[k] = np.nan
+        return
+    R_WB = np.empty((3, 3))
+    rotation_zyx_into(X[3:], R_WB)
+    alpha, beta = flow_angles(R_WB, twist, math.sqrt(2.0 * q / air_density), flow_W)
+    f_B = R_WB.T @ np.ascontiguousarray(wrench_W[:3])
+    m_B = R_WB.T @ np.ascontiguousarray(wrench_W[3:])
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    cb, sb = math.cos(beta), math.sin(beta)
+    # f_A = R_BA^T f_B, the rows of R_BA^T being x_A, y_A, z_A in body components
+    fAx = ca * cb * f_B[0] + sb * f_B[1] + sa * cb * f_B[2]
+    fAy = -ca * sb * f_B[0] + cb * f_B[1] - sa * sb * f_B[2]
+    fAz = -sa * f_B[0] + ca * f_B[2]
+    tx, ty, tz = cross3(p_PR[0], p_PR[1], p_PR[2], f_B[0], f_B[1], f_B[2])
+    qS = q * area
+    C = out[COEFFICIENTS]
+    C[_LIFT] = -fAz / qS
+    C[_DRAG] = -fAx / qS
+    C[_SIDE] = fAy / qS
+    C[_ROLL] = (m_B[0] - tx) / (qS * span)
+    C[_PITCH] = (m_B[1] - ty) / (qS * chord)
+    C[_YAW] = (m_B[2] - tz) / (qS * span)
+    out[ALPHA] = alpha
+    out[BETA] = beta
+
+
+@njit(cache=CACHE)
+def read_aero_states_many(X, twist, q, wrench_W, air_density, flow_W, area, chord, span, p_PR,
+                          out):
+    """:func:`read_aero_state_into` for many samples: X, twist, wrench_W (n, 6), q (n,)
+    -> out (n, 15)."""
+    for k in range(X.shape[0]):
+        read_aero_state_into(X[k], twist[k], q[k], wrench_W[k], air_density, flow_W, area,
+                             chord, span, p_PR, out[k])
 
 
 # ----------------------------------------------- one control period of the Drake system

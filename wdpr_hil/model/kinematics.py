@@ -348,3 +348,13 @@ def wrench_of_tensions(rig, X, T):
     f = (T[:, None] * u).sum(axis=0)
     m = np.cross(r, T[:, None] * u).sum(axis=0)
     return np.concatenate([f, m])
+
+
+@njit(cache=CACHE)
+def twists_from_pose_rates(X, X_dot):
+    """Twists [v_WP_W; w_WP_W] (n, 6), m/s and rad/s, of the poses ``X`` (n, 6) (m, rad)
+    moving at the pose rates ``X_dot`` (n, 6) (m/s, rad/s): V = G(X) X_dot each."""
+    out = np.empty_like(X)
+    for k in range(X.shape[0]):
+        out[k] = pose_rate_matrix(X[k]) @ X_dot[k]
+    return out

@@ -43,6 +43,7 @@ import numpy as np
 from wdpr_hil.log.process_log import normal_scheduling, run_lowered, spawn_without_main
 from wdpr_hil.log.shared_ring import RingChannel, receive
 from wdpr_hil.runs.outputs import signal_groups
+from wdpr_hil.runs.balance_reading import with_balance_reading
 from wdpr_hil.runs.summary import (SummaryAccumulator, lumped_disturbance,
                                    theoretical_motor_velocity)
 
@@ -329,7 +330,7 @@ def _writer_main(ring_path, doorbell, outbox, path, metadata, attachments, rig, 
                 kind = item[0]
                 if kind == "block":
                     _, times, data, layout = item
-                    signals = layout.signals(data)
+                    signals = with_balance_reading(rig, trajectory, times, layout.signals(data))
                     accumulator.add_block(times, signals)
                     write(log, deriver.add(times, signals))
                     last_t = float(times[-1])

@@ -11,6 +11,7 @@ from wdpr_hil.log.channels import (AERO_DESCRIPTION, AERO_FIELDS, AERO_TOPIC, D_
                                    ERROR_FIELDS, POSE_ACCEL_FIELDS, POSE_FIELDS,
                                    POSE_RATE_FIELDS, TWIST_FIELDS, per_motor, per_wire)
 from wdpr_hil.log.mcap_log import SignalGroup, write_run_mcap
+from wdpr_hil.runs.balance_reading import ESTIMATED_AERO_DESCRIPTION, ESTIMATED_AERO_FIELDS
 from wdpr_hil.runs.summary import (lumped_disturbance, pose_error_in_report_units,
                                   theoretical_motor_velocity)
 
@@ -81,6 +82,8 @@ def signal_groups(result, rig):
         ("/controller/friction_estimate", per_motor("N_m"),
          "Coulomb friction estimates of the compensation", s["friction_estimate"]),
         (AERO_TOPIC, AERO_FIELDS, AERO_DESCRIPTION, s.get("aero_applied")),
+        ("/aero/estimated", ESTIMATED_AERO_FIELDS, ESTIMATED_AERO_DESCRIPTION,
+         s.get("aero_estimated")),
         ("/bus/link_status", LINK_STATUS_FIELDS,
          "CAN link per period: fresh feedback, counters, rig state/fault (codes of "
          "wdpr_hil.can.protocol), error counts of both ends, host period and round trip (s), "

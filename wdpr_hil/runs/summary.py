@@ -7,7 +7,9 @@ import numpy as np
 
 from wdpr_hil.model.kinematics import pose_rate_matrix, wire_jacobian_kernel
 from wdpr_hil.model.nominal_model import model_matrices
-from wdpr_hil.runs.hold_points import HoldPointAccumulator, hold_criteria
+from wdpr_hil.log.channels import AERO_FIELDS
+from wdpr_hil.runs.balance_reading import ESTIMATED_AERO_FIELDS, with_balance_reading
+from wdpr_hil.runs.hold_points import HoldPointAccumulator, hold_criteria, loads_from_columns
 from wdpr_hil.runs.pose_error import AXES, pose_error_in_report_units
 
 
@@ -269,7 +271,9 @@ class SummaryAccumulator:
         if finite.size:
             self._command_max = float(np.fmax(self._command_max, finite.max()))
         self._holds.add(times, s["pose"], s["desired_state"][:, :6],
-                        estimated=s.get("aero_estimated"), applied=s.get("aero_applied"))
+                        estimated=loads_from_columns(ESTIMATED_AERO_FIELDS,
+                                                     s.get("aero_estimated")),
+                        applied=loads_from_columns(AERO_FIELDS, s.get("aero_applied")))
         self._slack += int(np.count_nonzero((tensions <= 0.0).any(axis=1)))
         self._infeasible += int(np.count_nonzero(s["tension_feasible"][:, 0] < 0.5))
         self._samples += len(times)
@@ -314,6 +318,7 @@ def summarize(result, rig, gains, trajectory, acceptance, duration_s, wire_model
               target="sim"):
     """The summary dict of a run whose signals ``result`` holds (see the README)."""
     accumulator = SummaryAccumulator(rig, acceptance, trajectory.holds)
-    accumulator.add_block(result.times, result.signals)
+    accumulator.add_block(result.times, with_balance_reading(rig, trajectory, result.times,
+                                                             result.signals))
     return accumulator.summary(result, gains, trajectory, acceptance, duration_s,
                                wire_model, target)
