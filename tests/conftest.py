@@ -63,6 +63,16 @@ def _hil_transports():
 def pytest_generate_tests(metafunc):
     if "hil_transport" in metafunc.fixturenames:
         metafunc.parametrize("hil_transport", _hil_transports(), scope="module")
+    # The IMAC-style faults whose outcome no transport can change (frames the emulator
+    # drops or corrupts on purpose, an emergency stop, an encoder slip, a refused control
+    # period, commands the harness stops sending): their logic lives in the harness and
+    # the emulator, the same objects on every bus, so they run over the virtual bus only.
+    # The faults that a real kernel bus can change (a frame the kernel may refuse, a peer
+    # process killed, a host gone silent on the wire) and all the CiA 402 faults take
+    # hil_transport and run over SocketCAN in the user-mode-linux guest as well, where
+    # every case costs 20-50 s of the suite's time (a system call is a ptrace round trip).
+    if "fault_logic_transport" in metafunc.fixturenames:
+        metafunc.parametrize("fault_logic_transport", ["virtual"], scope="module")
     if "hil_bus" in metafunc.fixturenames:   # the shared HIL body: both profiles
         from hil_support import PITCH_BUSES
         metafunc.parametrize("hil_bus", PITCH_BUSES, scope="module")

@@ -306,8 +306,16 @@ def rig_file_variant(tmp_path, bus_name=None, **sections):
 
 
 # ---------------------------------------------------------------------------------
-# The 10-s lock-step pitch test of each transport and profile, run once a session
+# The lock-step pitch test of each transport and profile, run once a session
 # ---------------------------------------------------------------------------------
+# Simulated seconds of the shared pitch run of each transport.  virtual: the whole
+# 10-s pitch test of Section 6.  socketcan: its first 5 s, which still hold the sine's
+# both extremes and two reversals of motor #1 (sin t: t = pi/2, 3 pi/2) after the
+# settling second, what the comparison with the simulation needs; the one-CPU
+# user-mode-linux guest makes every system call a ptrace round trip (about 27 us, a
+# lock-step period 12 ms over imac_fd and more over cia402_4x2, measured), so the full
+# 10 s of both profiles took 400 of the guest's 870 s.
+SHARED_PITCH_RUN_S = {"virtual": 10.0, "socketcan": 5.0}
 PITCH = ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"
 ACCEPTANCE = ROOT / "rigs" / "acceptance" / "paper_section6.yaml"
 # The buses the shared HIL body runs the pitch test over: both profiles.
@@ -364,8 +372,8 @@ def candump_any(path, channels):
 
 
 def shared_pitch_run(transport, bus_name, tmp_path_factory):
-    """The 10-s pitch test, lock-step, through the CLI as a lab engineer runs it, over
-    ``transport`` and the bundled bus ``bus_name`` (its lock-step wait LOCKSTEP_WAIT_S);
+    """The pitch test (SHARED_PITCH_RUN_S of it), lock-step, through the CLI as a lab
+    engineer runs it, over ``transport`` and the bundled bus ``bus_name`` (its lock-step wait LOCKSTEP_WAIT_S);
     run once a session, shared by every test that reads it.
 
     Returns
@@ -401,7 +409,8 @@ def shared_pitch_run(transport, bus_name, tmp_path_factory):
                              str(rig_path), "--jacobian-table", str(table),
                              "--can-interface", rig_handle.interface,
                              "--can-channel", rig_handle.channel,
-                             "--connect-timeout", str(HIL_CONNECT_TIMEOUT_S), "--out",
+                             "--connect-timeout", str(HIL_CONNECT_TIMEOUT_S),
+                             "--duration", str(SHARED_PITCH_RUN_S[transport]), "--out",
                              str(out), "--quiet"])
             # (the emulator ends by itself once the harness has closed its link)
             rig_handle.wait(30.0)

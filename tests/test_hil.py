@@ -77,8 +77,8 @@ def sim_pitch_run(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def hil_pitch_run_dir(hil_transport, hil_bus, tmp_path_factory):
-    """The 10-s pitch test, lock-step, through the CLI as a lab engineer runs it, over
-    the bus ``hil_bus`` (hil_support.shared_pitch_run; its lock-step wait
+    """The pitch test, lock-step, through the CLI as a lab engineer runs it (its first
+    hil_support.SHARED_PITCH_RUN_S[transport] s), over the bus ``hil_bus`` (hil_support.shared_pitch_run; its lock-step wait
     hil_support.LOCKSTEP_WAIT_S, so that lock-step loses no frame on a loaded machine):
     (its output folder, the emulator's log path, the emulator's output)."""
     return shared_pitch_run(hil_transport, hil_bus, tmp_path_factory)[:3]
@@ -172,18 +172,20 @@ def test_hil_motor1_velocity_error_follows_the_simulation(imac_pitch_run, sim_pi
     summary, hil_log, _, _ = imac_pitch_run
     sim_summary, sim_log = sim_pitch_run
     error, theory = "/motor/velocity_error", "/motor/velocity_theoretical"
-    t = sim_log[error].times_s
-    assert_array_equal(hil_log[error].times_s, t)
+    # the HIL run may be the first part of the simulated one (SHARED_PITCH_RUN_S)
+    t = hil_log[error].times_s
+    samples = len(t)
+    assert_array_equal(sim_log[error].times_s[:samples], t)
     # the same desired motion in both: the same rigid-model speeds
-    assert_allclose(hil_log[theory].values[:, 0], sim_log[theory].values[:, 0],
+    assert_allclose(hil_log[theory].values[:, 0], sim_log[theory].values[:samples, 0],
                     rtol=0, atol=1e-12)
-    e_hil, e_sim = hil_log[error].values[:, 0], sim_log[error].values[:, 0]
-    speed = sim_log[theory].values[:, 0]
+    e_hil, e_sim = hil_log[error].values[:, 0], sim_log[error].values[:samples, 0]
+    speed = sim_log[theory].values[:samples, 0]
     settle = summary["settle_s"]
     assert sim_summary["settle_s"] == settle
     reversals = t[1:][np.sign(speed[1:]) != np.sign(speed[:-1])]
     reversals = reversals[reversals > settle]
-    assert reversals.size >= 2, reversals   # 10 s of sin t: at pi/2, 3 pi/2, 5 pi/2
+    assert reversals.size >= 2, reversals   # sin t: at pi/2, 3 pi/2 (and 5 pi/2 in 10 s)
     judged = t >= settle - 1e-9
     for name, e in (("HIL", e_hil), ("simulation", e_sim)):
         t_max = t[judged][np.argmax(np.abs(e[judged]))]
@@ -294,10 +296,11 @@ def test_hil_pose_trace_matches_the_simulation(hil_pitch_run, sim_pitch_run):
     own tracking error of about 0.008 deg.  Measured: 0.005 deg pitch,
     1.1e-5 m.
     """
-    _, _, rig_log, _ = hil_pitch_run
+    summary, _, rig_log, _ = hil_pitch_run
     _, sim_log = sim_pitch_run
     sim = sim_log["/pose/actual"]
-    judged = sim.times_s >= 1.0
+    # after 1 s, over the HIL run (it may be the first part of the simulated one)
+    judged = (sim.times_s >= 1.0) & (sim.times_s <= summary["simulated_s"] + 1e-9)
     diff = rig_pose_on_harness_clock(rig_log, sim.times_s[judged]) - sim.values[judged]
     assert np.max(np.abs(np.degrees(diff[:, 4]))) < 0.01
     assert np.max(np.abs(diff[:, :3])) < 5e-5
@@ -417,9 +420,9 @@ def test_fault_emulator_killed_mid_run(hil_transport, tmp_path):
     assert log_groups(rig_handle.log_path)["/rig/pose"].times_s[-1] >= FAULT_AT_S - 0.3
 
 
-def test_fault_command_frames_stopped(hil_transport, tmp_path):
+def test_fault_command_frames_stopped(fault_logic_transport, tmp_path):
     plan = FaultPlan(stop_commands_at_s=FAULT_AT_S)
-    result, summary, log, rig_handle = _run_with_fault(hil_transport, tmp_path, plan)
+    result, summary, log, rig_handle = _run_with_fault(fault_logic_transport, tmp_path, plan)
     _assert_no_traceback(rig_handle)
     assert result.stop_reason.startswith("stopped: ")
     assert "drives disabled" in result.stop_reason
@@ -429,7 +432,7 @@ def test_fault_command_frames_stopped(hil_transport, tmp_path):
     assert state != RigState.ENABLED
 
 
-def test_fault_five_percent_of_frames_dropped(hil_transport, tmp_path):
+def test_fault_five_percent_of_frames_dropped(fault_logic_transport, tmp_path):
     """5 % of the frames lost each way, at random (seeded; lock-step, so reproducible).
 
     A period needs its command and both FD feedback frames, so about 14 % of the
@@ -438,7 +441,7 @@ def test_fault_five_percent_of_frames_dropped(hil_transport, tmp_path):
     lost frame is seen and counted by the end that missed it.
     """
     plan = FaultPlan(drop_fraction=0.05, seed=7)
-    result, summary, log, rig_handle = _run_with_fault(hil_transport, tmp_path, plan)
+    result, summary, log, rig_handle = _run_with_fault(fault_logic_transport, tmp_path, plan)
     _assert_no_traceback(rig_handle)
     bus = summary["bus"]
     periods = bus["periods"]
@@ -461,9 +464,9 @@ def test_fault_five_percent_of_frames_dropped(hil_transport, tmp_path):
     assert_log_complete_until(log, result, load_rig(RIG))
 
 
-def test_fault_corrupted_checksums(hil_transport, tmp_path):
+def test_fault_corrupted_checksums(fault_logic_transport, tmp_path):
     plan = FaultPlan(corrupt_checksum_from_s=FAULT_AT_S)
-    result, summary, log, rig_handle = _run_with_fault(hil_transport, tmp_path, plan)
+    result, summary, log, rig_handle = _run_with_fault(fault_logic_transport, tmp_path, plan)
     _assert_no_traceback(rig_handle)
     assert "FRAME_ERRORS" in result.stop_reason, result.stop_reason
     assert "drives disabled" in result.stop_reason
@@ -489,9 +492,9 @@ def test_fault_unknown_id_and_wrong_length_frames(hil_transport, tmp_path):
     assert_log_complete_until(log, result, load_rig(RIG))
 
 
-def test_fault_emergency_stop(hil_transport, tmp_path):
+def test_fault_emergency_stop(fault_logic_transport, tmp_path):
     plan = FaultPlan(emergency_stop_at_s=FAULT_AT_S)
-    result, summary, log, rig_handle = _run_with_fault(hil_transport, tmp_path, plan)
+    result, summary, log, rig_handle = _run_with_fault(fault_logic_transport, tmp_path, plan)
     _assert_no_traceback(rig_handle)
     assert "EMERGENCY_STOP" in result.stop_reason, result.stop_reason
     assert FAULT_AT_S <= result.simulated_s <= FAULT_AT_S + 0.01
@@ -525,9 +528,10 @@ def test_rig_turns_torque_off_when_the_host_goes_silent(hil_transport, tmp_path)
     _assert_no_traceback(rig_handle)
 
 
-def test_rig_at_another_control_period_is_refused(hil_transport, tmp_path, capsys):
+def test_rig_at_another_control_period_is_refused(fault_logic_transport, tmp_path, capsys):
     """An emulator started with another --period: refused before anything is enabled."""
-    with RIG_FACTORIES[hil_transport](RIG, tmp_path, "lockstep", period_s=0.002) as rig_handle:
+    with RIG_FACTORIES[fault_logic_transport](RIG, tmp_path, "lockstep",
+                                              period_s=0.002) as rig_handle:
         code = cli.main(["pitch-test", "--target", "hil", "--mode", "lockstep",
                          "--connect-timeout", str(CONNECT_TIMEOUT_S),
                          "--can-interface", rig_handle.interface,
@@ -541,11 +545,11 @@ def test_rig_at_another_control_period_is_refused(hil_transport, tmp_path, capsy
     _assert_no_traceback(rig_handle)
 
 
-def test_fault_encoder_slip_stops_the_run(hil_transport, tmp_path):
+def test_fault_encoder_slip_stops_the_run(fault_logic_transport, tmp_path):
     """Drive 1's encoder jumps by 20 mm of wire (a slipping drum): the 8 lengths no longer
     fit one pose, and the harness stops before the controller acts on it."""
     plan = FaultPlan(encoder_slip_at_s=FAULT_AT_S)
-    result, summary, log, rig_handle = _run_with_fault(hil_transport, tmp_path, plan)
+    result, summary, log, rig_handle = _run_with_fault(fault_logic_transport, tmp_path, plan)
     _assert_no_traceback(rig_handle)
     rig = load_rig(RIG)
     assert result.stop_reason.startswith("stopped: the encoder wire lengths fit no pose"), \
