@@ -29,7 +29,8 @@ class CablePlant(LeafSystem):
     external_wrench : (6,) wrench [f; m about P] on the platform in W, N and N m (the
         aerodynamic load): read once per control period, at its start, and held over the
         period's sub-steps.  ``drake_systems.simulation_diagram.add_drives_and_plant``
-        connects it to a constant source or to the aerodynamic loads.
+        connects it to a constant source or to the aerodynamic loads; left unconnected
+        it is zero.
 
     Output ports (all taken from the discrete state, so they cost no callback)
     ------------
@@ -98,6 +99,7 @@ class CablePlant(LeafSystem):
                               for name, columns in self._output_columns]
         self.motor_torque_input = self.DeclareVectorInputPort("motor_torque", 8)
         self.external_wrench_input = self.DeclareVectorInputPort("external_wrench", 6)
+        self._no_wrench = np.zeros(6)   # the external wrench when the port is not connected
         self.pose_output = self.DeclareStateOutputPort("pose", self._outputs["pose"])
         self.pose_rate_output = self.DeclareStateOutputPort("pose_rate",
                                                             self._outputs["pose_rate"])
@@ -157,7 +159,10 @@ class CablePlant(LeafSystem):
     def _advance_mechanism(self, context, discrete_state):
         r = self._rig
         tau = self.motor_torque_input.Eval(context)
-        wrench = self.external_wrench_input.Eval(context)   # held over the sub-steps
+        # held over the sub-steps; optional, as Drake's MultibodyPlant's applied-force
+        # inputs are: unconnected (a plant on its own, in a test) it is zero
+        wrench = (self.external_wrench_input.Eval(context)
+                  if self.external_wrench_input.HasValue(context) else self._no_wrench)
         s = context.get_discrete_state().value(self._mech_index)
         h = self._h
         if self._wire_model == "elastic":

@@ -198,7 +198,10 @@ def test_hil_motor1_velocity_error_follows_the_simulation(imac_pitch_run, sim_pi
     for t_rev in reversals:
         away &= (end < t_rev - REVERSAL_EXCLUSION_S) | (end - span > t_rev + REVERSAL_EXCLUSION_S)
     mean_hil, mean_sim = _means_over(e_hil, n)[away], _means_over(e_sim, n)[away]
-    assert away.sum() > 0.7 * len(end), away.sum()
+    # most of the judged means are compared: each reversal leaves out 2 x 0.2 s + one
+    # span (0.42 s), of 4 judged s in 5 s (79 % kept) and of 9 in 10 s (86 %)
+    judged_means = np.count_nonzero(end - span >= settle - 1e-9)
+    assert away.sum() > 0.75 * judged_means, (away.sum(), judged_means)
     difference = mean_hil - mean_sim
 
     def rms(x):

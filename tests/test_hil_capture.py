@@ -14,8 +14,8 @@ from collections import Counter, defaultdict
 import can
 import pytest
 
-from hil_support import (CANDUMP_PROBE_ID, ROOT, VCAN_CHANNEL, shared_pitch_run,
-                         socketcan_rig, vcan_channels)
+from hil_support import (CANDUMP_PROBE_ID, ROOT, SHARED_PITCH_RUN_S, VCAN_CHANNEL,
+                         shared_pitch_run, socketcan_rig, vcan_channels)
 from wdpr_hil.can.cia402 import objects as od
 from wdpr_hil.config.acceptance import load_acceptance
 from wdpr_hil.can.protocol import (CommandAssembler, FeedbackAssembler, Heartbeat,
@@ -112,7 +112,8 @@ def test_candump_of_the_cia402_pitch_run_has_each_frame_once_per_period(tmp_path
     summary = json.loads((out / "summary.json").read_text())
     bus_stats = summary["bus"]
     periods = bus_stats["periods"]
-    assert summary["stop_reason"] == "completed" and periods == 10_000
+    assert summary["stop_reason"] == "completed"
+    assert periods == round(SHARED_PITCH_RUN_S["socketcan"] / summary["control_period_s"])
     from wdpr_hil.config.rig import load_rig
     bus = load_rig(out / "rig_variant.yaml").bus
     channels = vcan_channels(len(bus.channels))
