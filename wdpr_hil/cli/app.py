@@ -14,7 +14,7 @@ import can
 
 from wdpr_hil import defaults
 from wdpr_hil.cli import (bus_load, campaign, check_trajectory, design_gains, design_observer,
-                          emulate_rig, paper_simulation, report, run, tables)
+                          emulate_rig, paper_simulation, report, run, tables, wind_envelope)
 from wdpr_hil.cli.exit_codes import (EXIT_BAD_INPUT, EXIT_BUS_OVERLOADED, EXIT_CHECK_FAILED,
                                      EXIT_RIG_LINK)
 from wdpr_hil.errors import (BusOverloadError, ConfigError, JacobianTableError,
@@ -63,6 +63,10 @@ def build_parser():
     p = sub.add_parser("design-gains",
                        help="derive the whole gain set from a rig file and a trajectory")
     design_gains.add_design_gains_arguments(p)
+    p = sub.add_parser("wind-envelope",
+                       help="the highest dynamic pressure at each attitude at which the rig "
+                            "holds the model with its tension margin")
+    wind_envelope.add_wind_envelope_arguments(p)
     return parser
 
 

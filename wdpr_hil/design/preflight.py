@@ -29,7 +29,9 @@ import math
 
 import numpy as np
 
+from wdpr_hil.config.aero import wind_on
 from wdpr_hil.design.segment_distance import segment_distance, signed_line_distance
+from wdpr_hil.design.wind_envelope import gust_factor
 from wdpr_hil.json_values import json_safe
 from wdpr_hil.design.wrench_feasibility import (controller_tensions, drive_torques, margin_feasible,
                                          max_margin_tensions, motor_rates, required_wrench,
@@ -180,7 +182,9 @@ def _instant(k, sampled, lp, static_margin_N, rig, trajectory):
 def _static_margins(rig, kin, indices, aero):
     """{sample index: s*} of the max-margin LP with the platform at rest at those poses
     (NaN where the solver failed)."""
-    w0 = np.tile(static_wrench(rig, aero), (len(indices), 1))
+    aero = np.asarray(aero, dtype=float)
+    w0 = (static_wrench(rig, aero[indices]) if aero.ndim == 2
+          else np.tile(static_wrench(rig, aero), (len(indices), 1)))
     static = max_margin_tensions(kin.J[indices], w0, rig.tension_min_N, rig.tension_max_N)
     return dict(zip((int(i) for i in indices), (float(s) for s in static.margin_N)))
 
@@ -363,6 +367,45 @@ def conditioning_part(times, kin):
 
 
 # ------------------------------------------------------------ criteria
+
+def wind_part(rig, trajectory, times, lp, q_peak_Pa):
+    """Details (dict) of the tension margin while the tunnel runs, or None with the wind
+    off: the smallest LP margin over the samples with q > 0, when, in which segment of the
+    program and with which wires at their bounds (the margin the rig's tunnel section
+    asks: ``tunnel.tension_margin_N``)."""
+    windy = q_peak_Pa > 0
+    if rig.tunnel is None or not windy.any():
+        return None
+    margin = np.where(windy, np.nan_to_num(lp.margin_N, nan=-np.inf), np.inf)
+    k = int(np.argmin(margin))
+    lower, upper = (wires_at_bounds(lp.tensions_N[k], float(margin[k]), rig.tension_min_N,
+                                    rig.tension_max_N) if lp.solved[k] else ([], []))
+    segment = next((sg for sg in getattr(trajectory, "segments", ())
+                    if sg.start_s - 1e-9 <= times[k] <= sg.end_s + 1e-9), None)
+    return {"margin_min_N": float(margin[k]), "t_s": float(times[k]),
+            "q_peak_Pa": float(q_peak_Pa[k]), "q_peak_max_Pa": float(q_peak_Pa.max()),
+            "segment": None if segment is None else
+            f"segments[{segment.number}] ({segment.kind}: {segment.description})",
+            "wires_at_lower_bound": [i + 1 for i in lower],
+            "wires_at_upper_bound": [i + 1 for i in upper],
+            "margin_asked_N": float(rig.tunnel.tension_margin_N)}
+
+
+def _wind_criterion(rig, wind):
+    """The wind-on tension margin criterion of a program that runs the tunnel."""
+    where = f"at t = {wind['t_s']:.2f} s" + (f", {wind['segment']}" if wind["segment"] else "")
+    wires = []
+    if wind["wires_at_lower_bound"]:
+        wires.append(f"wires {_wires(wind['wires_at_lower_bound'])} at their lowest")
+    if wind["wires_at_upper_bound"]:
+        wires.append(f"wires {_wires(wind['wires_at_upper_bound'])} at their highest")
+    return _criterion("wind_tension_margin",
+                      "tension margin min with the wind on (N), tunnel.tension_margin_N",
+                      wind["margin_asked_N"], wind["margin_min_N"],
+                      wind["margin_min_N"] >= wind["margin_asked_N"], "N",
+                      f"{where}, q {_fmt(wind['q_peak_Pa'])} Pa at its peak (turbulence "
+                      f"included); " + ("; ".join(wires) or "no wire at a bound"))
+
 
 def _criteria(rig, parts):
     """The criteria (list of dicts) of the check, in the order they are printed."""
@@ -616,8 +659,12 @@ class PreflightResult:
         i = self.inputs
         lines = [f"pre-flight check of {i['trajectory']} on {i['rig']}: 0 .. "
                  f"{i['duration_s']:g} s, {i['samples']} samples (every <= "
-                 f"{i['sample_period_s']:g} s); aero wrench {_fmt(i['aero_wrench_W'], 3)} "
-                 f"N, N m; tension reference {_fmt(i['tension_reference_N'])} N"]
+                 f"{i['sample_period_s']:g} s); "
+                 + (f"aero wrench {_fmt(i['aero_wrench_W'], 3)} N, N m"
+                    if i["aero_model"] is None else
+                    f"aero loads of {i['aero_model']} along the program, q up to "
+                    f"{_fmt(i['q_peak_max_Pa'])} Pa at its peak")
+                 + f"; tension reference {_fmt(i['tension_reference_N'])} N"]
         for c in self.criteria:
             unit = f" {c['unit']}" if c["unit"] else ""
             lines.append(f"  {'PASS' if c['pass'] else 'FAIL'}  {c['id']}: {c['name']}: "
@@ -639,6 +686,35 @@ def _aero(rig, aero_wrench_W):
     return aero
 
 
+def aero_loads_along(rig, trajectory, times, X, G, X_dot):
+    """The aerodynamic loads of the rig's aero model along a desired motion, at the peak
+    dynamic pressure of the tunnel's turbulence.
+
+    Parameters
+    ----------
+    rig : wdpr_hil.config.rig.Rig (its ``tunnel`` section)
+    trajectory : MotionProgram or Trajectory (``dynamic_pressure_Pa``, Pa)
+    times : (n,) s; X, X_dot : (n, 6) poses (m, rad) and pose rates; G : (n, 6, 6) the
+        pose-rate matrices (twist = G X_dot)
+
+    Returns
+    -------
+    q_peak : (n,) the peak q, Pa: the program's mean q times the gust factor
+        (:func:`wdpr_hil.design.wind_envelope.gust_factor` of the tunnel's intensity),
+        as the wind envelope takes it; zeros with the wind off
+    wrench : (n, 6) [f; m about P] in W, N and N m, or None with the wind off (no tunnel
+        section, or a motion that never runs the tunnel: the rig's constant
+        ``preflight.aero_wrench_W`` applies)
+    """
+    q_peak = np.zeros(len(times))
+    if rig.tunnel is None or not wind_on(trajectory):
+        return q_peak, None
+    q_mean = np.asarray(trajectory.dynamic_pressure_Pa.vector_values(times)).reshape(-1)
+    q_peak = np.maximum(q_mean, 0.0) * gust_factor(rig.tunnel.turbulence_intensity)
+    twist = np.einsum("nij,nj->ni", G, X_dot)
+    return q_peak, rig.tunnel.aero_model.aero_states(X, twist, q_peak, rig.tunnel)[:, :6]
+
+
 def check_trajectory(rig, trajectory, tension_reference_N, duration_s=None, aero_wrench_W=None):
     """Pre-flight check of ``trajectory`` on ``rig`` (see the module docstring).
 
@@ -658,12 +734,14 @@ def check_trajectory(rig, trajectory, tension_reference_N, duration_s=None, aero
     PreflightResult
     """
     duration = float(trajectory.duration_s if duration_s is None else duration_s)
-    aero = _aero(rig, aero_wrench_W)
+    constant_aero = _aero(rig, aero_wrench_W)
     if not math.isfinite(tension_reference_N):
         raise ValueError(f"tension reference must be finite (N), got {tension_reference_N}")
     times = sample_times(duration, rig.preflight.sample_period_s)
     X, X_dot, X_ddot = trajectory.sample(times)
     kin = sample_kinematics(rig, X, X_dot)
+    q_peak, wind_aero = aero_loads_along(rig, trajectory, times, X, kin.G, X_dot)
+    aero = constant_aero if wind_aero is None else wind_aero
     w, inertial = required_wrench(rig, X, X_dot, X_ddot, aero)
     wrench, lp = wrench_part(rig, trajectory, (times, X, w, inertial), kin, aero)
     drives, tau, theta_dot, distributed = drive_part(rig, times, kin, w, X_dot, X_ddot,
@@ -675,17 +753,25 @@ def check_trajectory(rig, trajectory, tension_reference_N, duration_s=None, aero
              "wrench": wrench, "drives": drives, "wire_lengths": length_part(times, kin),
              "interference": interference, "jacobian": jacobian}
     criteria = _criteria(rig, parts)
+    wind = wind_part(rig, trajectory, times, lp, q_peak)
+    if wind is not None:
+        parts["wind"] = wind
+        criteria.append(_wind_criterion(rig, wind))
     failed = [c["id"] for c in criteria if not c["pass"]]
     explanation = (_explain_wrench(parts, rig) if "wrench_feasible" in failed else [])
     explanation += _explain_others(failed, parts, rig)
     inputs = {"rig": rig.path, "rig_sha256": rig.sha256, "trajectory": trajectory.path,
               "trajectory_name": trajectory.name, "duration_s": duration,
               "sample_period_s": float(rig.preflight.sample_period_s), "samples": int(times.size),
-              "aero_wrench_W": aero, "tension_reference_N": float(tension_reference_N),
+              "aero_wrench_W": constant_aero if wind_aero is None else None,
+              "aero_model": None if wind_aero is None else rig.tunnel.aero_model.path,
+              "q_peak_max_Pa": float(q_peak.max()),
+              "tension_reference_N": float(tension_reference_N),
               "tension_min_N": rig.tension_min_N, "tension_max_N": rig.tension_max_N}
     details = {k: parts[k] for k in ("wrench", "drives", "wire_lengths", "interference",
-                                     "jacobian")}
+                                     "jacobian", "wind") if k in parts}
     series = {"times_s": times, "lp_margin_N": lp.margin_N, "lp_feasible": lp.feasible,
+              "q_peak_Pa": q_peak,
               "distribution_feasible": distributed, "cond_J": cond,
               "torque_abs_max_N_m": np.abs(tau).max(axis=1),
               "speed_abs_max_rad_s": np.abs(theta_dot).max(axis=1)}
