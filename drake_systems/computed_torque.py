@@ -43,7 +43,7 @@ class ComputedTorqueController(LeafSystem):
     commanded_tension : (8,) tensions the law asks for, N
     tension_feasible : (1,) 1.0 when the tension distribution stayed in bounds
     friction_estimate : (8,) zeros, N m (no friction compensation)
-    friction_regressor : (16,) zeros (no compensation: nothing for the observer's
+    friction_regressor : (24,) zeros (no compensation: nothing for the observer's
         friction identification to learn from)
 
     ``jacobian_table`` (optional): take J and J_dot from this table of ``rig``.

@@ -43,8 +43,9 @@ class NonlinearDisturbanceObserver(LeafSystem):
     measured_state : (12,) [X; X_dot]
     motor_torque : (8,) model torque of the command applied from this sample
         to the next, N m (the controller's ``model_torque``)
-    friction_regressor : (16,) the controller's friction regressor
-        [tanh(th_r_dot / slip); th_r_dot rad/s]
+    friction_regressor : (24,) the controller's friction regressor
+        [tanh(th_r_dot / slip); th_r_dot rad/s; tanh(th_d_dot / slip) of the
+        planned motion] (see :data:`wdpr_hil.model.control_law.REGRESSOR_SIZE`)
 
     Output ports
     ------------
@@ -72,6 +73,7 @@ class NonlinearDisturbanceObserver(LeafSystem):
                                  gains.viscous_correction_max_N_m_s_per_rad,
                                  gains.identify_viscous_friction,
                                  _highpass_factor(gains.friction_highpass_rad_s, rig.period_s),
+                                 gains.friction_identification_speed_rad_s,
                                  rig.period_s)
         self._enabled = gains.observer_enabled
         initial = np.zeros(law.ID_STATE_SIZE)
@@ -84,7 +86,7 @@ class NonlinearDisturbanceObserver(LeafSystem):
         self.measured_state_input = self.DeclareVectorInputPort("measured_state", 12)
         self.motor_torque_input = self.DeclareVectorInputPort("motor_torque", 8)
         self.friction_regressor_input = self.DeclareVectorInputPort("friction_regressor",
-                                                                    2 * law.NUM_DRIVES)
+                                                                    law.REGRESSOR_SIZE)
         self.disturbance_estimate_output = self.DeclareStateOutputPort(
             "disturbance_estimate", self._estimate_index)
         self.friction_parameters_output = self.DeclareStateOutputPort(
@@ -140,8 +142,9 @@ class BacksteppingSmcController(LeafSystem):
     tension_feasible : (1,) 1.0 when the tension distribution stayed in bounds
     friction_estimate : (8,) the Coulomb friction level each drive's
         compensation uses, N m
-    friction_regressor : (16,) [tanh(th_r_dot / slip); th_r_dot rad/s], the
-        factors of the compensation (for the identification)
+    friction_regressor : (24,) [tanh(th_r_dot / slip); th_r_dot rad/s], the
+        factors of the compensation, and tanh(th_d_dot / slip) of the planned
+        motion (for the identification: when the program makes the drives slide)
 
     ``jacobian_table`` (optional): take J, J_dot and (J^T)^+ from this table
     of ``rig``.

@@ -61,7 +61,7 @@ def declare_controller_ports(system, rig, initial_tensions, initial_friction_N_m
     s._feasible_index = s.DeclareDiscreteState(np.ones(1))
     s._friction_index = s.DeclareDiscreteState(np.full(law.NUM_DRIVES,
                                                        float(initial_friction_N_m)))
-    s._regressor_index = s.DeclareDiscreteState(np.zeros(2 * law.NUM_DRIVES))
+    s._regressor_index = s.DeclareDiscreteState(np.zeros(law.REGRESSOR_SIZE))
     s.desired_state_input = s.DeclareVectorInputPort("desired_state", 18)
     s.measured_state_input = s.DeclareVectorInputPort("measured_state", 12)
     s.disturbance_estimate_input = s.DeclareVectorInputPort("disturbance_estimate", 6)

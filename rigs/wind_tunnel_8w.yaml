@@ -123,11 +123,12 @@ motion_limits:
   # within these limits, and a program that needs more is refused. The drives are not what
   # limits: a wire reaches the drives' 314 rad/s x mu = 2.47 m/s only at 2.9 m/s of heave or
   # 14.8 rad/s of pitch (J at home). The limits are estimates of what the controller
-  # tracks, not yet met: measured with designed_sampled (1 s of hold first, simulate), one
-  # 2-deg pitch move at these limits gives 0.027 deg of pitch error but 0.24 rad/s of motor
-  # #1 velocity error (bound 0.1), a 20-deg move 0.055 deg and 0.18 rad/s; at rate 0.5 rad/s,
-  # 1 rad/s^2 and 5 rad/s^3 the 20-deg move passes (0.0086 deg, 0.047 rad/s), the 2-deg
-  # move does not (0.13 rad/s).
+  # tracks, not yet met at the start of a move: measured with designed_sampled on
+  # alpha_sweep_pitch_pause (simulate, q = 150 Pa), pitch error 0.027 deg but 0.20 rad/s of
+  # motor #1 velocity error (bound 0.1), at the start of the 2-deg moves: a drive that
+  # sticks through a hold breaks away 20-50 ms late, while the jerk-limited plan is already
+  # past 0.1 rad/s. With jerk_max 5 rad/s^3 on the attitude axes: 0.031 deg and 0.16 rad/s
+  # (the forced oscillation's 13 rad/s^3 would then have to come down).
   # Largest rate per axis, m/s x 3 and rad/s x 3 (estimate: the pitch test's own peak
   # pi/6 rad/s = 0.52 rad/s with a margin of about 2 on the angles, 7 % of the drives' pitch
   # limit; translations twice yaw_heave's heave peak, 0.052 m/s).

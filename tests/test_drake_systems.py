@@ -154,7 +154,7 @@ def test_port_names_and_sizes(rig, gains):
     assert source.desired_state_output.get_name() == "desired_state"
 
     observer = NonlinearDisturbanceObserver(rig, gains)
-    _assert_ports(observer, {"measured_state": 12, "motor_torque": 8, "friction_regressor": 16},
+    _assert_ports(observer, {"measured_state": 12, "motor_torque": 8, "friction_regressor": 24},
                   {"disturbance_estimate": 6, "friction_parameters": 2})
     for name in ("measured_state", "motor_torque", "friction_regressor"):
         assert getattr(observer, f"{name}_input").get_name() == name
@@ -165,7 +165,7 @@ def test_port_names_and_sizes(rig, gains):
     controller_outputs = {"motor_torque_command": 8, "model_torque": 8,
                           "sliding_surface": 6, "commanded_tension": 8,
                           "tension_feasible": 1, "friction_estimate": 8,
-                          "friction_regressor": 16}
+                          "friction_regressor": 24}
     _assert_ports(controller,
                   {"desired_state": 18, "measured_state": 12, "disturbance_estimate": 6,
                    "motor_velocity": 8, "friction_parameters": 2},

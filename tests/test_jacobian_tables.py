@@ -323,7 +323,7 @@ def test_controller_system_raises_naming_the_coordinate(table, rig, gains):
     context = observer.CreateDefaultContext()
     observer.measured_state_input.FixValue(context, np.concatenate([X, np.zeros(6)]))
     observer.motor_torque_input.FixValue(context, rig.mu * T0)
-    observer.friction_regressor_input.FixValue(context, np.zeros(16))
+    observer.friction_regressor_input.FixValue(context, np.zeros(24))
     with pytest.raises(RuntimeError, match=r"pitch = 0\.7 rad is outside"):
         Simulator(observer, context).AdvanceTo(rig.period_s)
 

@@ -41,3 +41,9 @@ viscous_correction_max_over_rig: 1.0
 # Speed below which the friction compensation fades (tanh), in encoder counts per period, 1
 # (a few counts: the speed a drive can still tell from zero).
 slip_speed_counts_per_period: 3.0
+# The identification runs only while the program moves every drive faster than this many slip
+# speeds, 1 (a drive planned at a few encoder counts a period sticks and slips: its friction is
+# then static, not its Coulomb level; measured on alpha_sweep_pitch_pause at q = 150 Pa, a
+# gate at 1 slip speed let the wind's load on the creeping drives pull the estimate from the
+# plant's 0.01 to 0.004 N m; the pitch test moves every drive past 5 slip speeds).
+friction_identification_speed_over_slip: 5.0

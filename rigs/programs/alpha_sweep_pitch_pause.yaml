@@ -1,5 +1,5 @@
 # Static alpha sweep, pitch-pause: pitch -10 to +20 deg in 2-deg steps, each held 2 s while the
-# balance averages over its last second, with the wind on; then wind off and home.
+# balance averages over its last second, with the wind on; then home and wind off.
 # Segments and their fields: wdpr_hil/config/program_file.py. Angles in deg; every move is the
 # fastest jerk-limited move within the rig's motion_limits. Runs about 49 s.
 # Name of the program.
@@ -44,7 +44,9 @@ segments:
   - !Hold {duration_s: 2.0, window_s: 1.0}
   - !Move {attitude_deg: [0.0, 20.0, 0.0]}
   - !Hold {duration_s: 2.0, window_s: 1.0}
-  # Wind off at the last angle, then home (the compiler would append both; written here so
-  # that the file says what runs).
-  - !Wind {dynamic_pressure_Pa: 0.0, ramp_s: 5.0}
+  # Home with the wind on, then wind off there (the compiler would append a wind-off and a move
+  # home in the other order; written here so that the file says what runs). Home first: a wind-off
+  # at +20 deg changes the loads on drives that stick through the ramp, and the move home then
+  # broke away late (measured: 0.38 rad/s of motor #1 velocity error against the 0.1 bound).
   - !Move {attitude_deg: [0.0, 0.0, 0.0]}
+  - !Wind {dynamic_pressure_Pa: 0.0, ramp_s: 5.0}

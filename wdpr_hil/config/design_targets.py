@@ -42,6 +42,8 @@ class DesignTargetsConfig:
     viscous_correction_max_over_rig: float = 0.0
     # Speed where the friction compensation fades, encoder counts per period, 1.
     slip_speed_counts_per_period: float = 0.0
+    # Planned speed every drive must exceed for the friction identification to run, slip speeds, 1.
+    friction_identification_speed_over_slip: float = 0.0
 
 
 def _positive(path, field, value):
@@ -62,7 +64,8 @@ def load_design_targets(path) -> DesignTargetsConfig:
                   "friction_hold_observer_time_constants", "friction_max_over_rig",
                   "friction_highpass_over_observer_bandwidth",
                   "friction_window_observer_time_constants",
-                  "viscous_correction_max_over_rig", "slip_speed_counts_per_period"):
+                  "viscous_correction_max_over_rig", "slip_speed_counts_per_period",
+                  "friction_identification_speed_over_slip"):
         _positive(path, field, getattr(c, field))
     if not 0 < c.joint_speed_phase_margin_deg < 90:
         raise ConfigError(path, "joint_speed_phase_margin_deg",

@@ -71,6 +71,8 @@ class GainsConfig:
     friction_compensation_max_N_m: float = 0.0
     # Speed below which the friction compensation fades out (tanh), rad/s.
     friction_slip_speed_rad_s: float = 1.0
+    # The identification runs while every drive's planned speed exceeds this, rad/s (0: the slip speed).
+    friction_identification_speed_rad_s: float = 0.0
     # Drive-mode damping: torque per (rigid-model motor speed - measured speed), N m s/rad.
     drive_damping_N_m_s_per_rad: float = 0.0
     # Joint-speed feedback: torque per (reference motor speed - measured speed), N m s/rad.
@@ -86,6 +88,7 @@ class GainsConfig:
                                         "viscous_correction_max_N_m_s_per_rad",
                                         "friction_highpass_rad_s",
                                         "friction_identification_window_s",
+                                        "friction_identification_speed_rad_s",
                                         "joint_speed_gain_N_m_s_per_rad",
                                         "controller", "ctc_K_p", "ctc_K_d")
 
@@ -120,6 +123,7 @@ class Gains:
     friction_highpass_rad_s: float
     friction_identification_window_s: float
     friction_slip_speed_rad_s: float
+    friction_identification_speed_rad_s: float
     drive_damping_N_m_s_per_rad: float
     joint_speed_gain_N_m_s_per_rad: float
     observer_enabled: bool
@@ -188,6 +192,8 @@ def load_gains(path) -> Gains:
                          ("friction_highpass_rad_s", c.friction_highpass_rad_s),
                          ("friction_identification_window_s",
                           c.friction_identification_window_s),
+                         ("friction_identification_speed_rad_s",
+                          c.friction_identification_speed_rad_s),
                          ("eta", c.eta)]:
         if not np.isfinite(value) or value < 0:
             raise ConfigError(path, field, f"must be finite and >= 0, got {value}")
@@ -220,6 +226,8 @@ def load_gains(path) -> Gains:
         friction_highpass_rad_s=float(c.friction_highpass_rad_s),
         friction_identification_window_s=float(c.friction_identification_window_s),
         friction_slip_speed_rad_s=float(c.friction_slip_speed_rad_s),
+        friction_identification_speed_rad_s=float(c.friction_identification_speed_rad_s
+                                                  or c.friction_slip_speed_rad_s),
         drive_damping_N_m_s_per_rad=float(c.drive_damping_N_m_s_per_rad),
         joint_speed_gain_N_m_s_per_rad=float(c.joint_speed_gain_N_m_s_per_rad),
         observer_enabled=bool(c.observer_enabled),

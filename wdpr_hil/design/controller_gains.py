@@ -193,6 +193,10 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
          " x the rig's C0"),
         ("friction_slip_speed_rad_s", float(slip), f"Compensation fades below, rad/s: "
          f"{t.slip_speed_counts_per_period:g} encoder counts per period"),
+        ("friction_identification_speed_rad_s",
+         float(t.friction_identification_speed_over_slip * slip),
+         f"Identification runs while every drive's planned speed exceeds, rad/s: "
+         f"{t.friction_identification_speed_over_slip:g} slip speeds"),
         ("drive_damping_N_m_s_per_rad", 0.0,
          "Drive-mode damping, N m s/rad: none (the joint-speed loop damps the mode)"),
         ("joint_speed_gain_N_m_s_per_rad", float(K_v), f"Joint-speed gain, N m s/rad: "

@@ -77,11 +77,12 @@ SWITCH_SGN, SWITCH_BOUNDARY = 0, 1
 REGRESSOR_FLOOR = 0.05
 MAP_PINV, MAP_TENSION = 0, 1
 NUM_DRIVES = 8
-# tanh(1): a reference speed beyond the slip speed (tanh(th_r_dot / slip) past this).
-SLIP_BAND_TANH = float(np.tanh(1.0))
+# The controller's friction regressor, (24,): [tanh(th_r_dot / slip) (8,); th_r_dot (8,) rad/s;
+# th_d_dot (8,) rad/s], th_d_dot the drives' planned speeds (of X_d_dot alone, no feedback).
+REGRESSOR_SIZE = 3 * NUM_DRIVES
 # Layout of the friction identification's state (see friction_identification_update):
 # [0:2] parameters, [2:14] filtered regressor (6 x 2, row-major), [14:20] filtered
-# compensation, [20:28] signs of the reference speeds, [28] time since a reversal, s,
+# compensation, [20:28] signs of the planned speeds, [28] time since a reversal, s,
 # [29:35] low-passed regression target, [35:47] low-passed filtered regressor.
 ID_PARAMS, ID_PSI, ID_ZETA, ID_SIGNS, ID_SINCE = 0, 2, 14, 20, 28
 ID_SLOW_Y, ID_SLOW_PSI = 29, 35
@@ -126,7 +127,7 @@ def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_ha
     F_fb = -chi * switching_term(s1, width, switch_kind) - D_hat
     if use_kp:
         F_fb -= K_P * s1
-    regressor = np.zeros(2 * NUM_DRIVES)
+    regressor = np.zeros(REGRESSOR_SIZE)
     if torque_map == MAP_PINV:
         F = A @ Xr_dd + B @ Xr_d - mu * weight_wrench + F_fb
         tau = -JT_pinv @ F
@@ -136,9 +137,12 @@ def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_ha
     wrench = M @ Xr_dd - weight_wrench + F_fb / mu
     T, feasible = distribute_tensions(J, wrench, T_ref, T_min, T_max)
     tau_model = mu * T + M0 * th_r_dd + C0 * th_r_d
+    planned = -(JG @ Xdes_d) / mu
     direction = np.tanh(th_r_d / slip_speed)
     regressor[:NUM_DRIVES] = direction
-    regressor[NUM_DRIVES:] = th_r_d
+    regressor[NUM_DRIVES:2 * NUM_DRIVES] = th_r_d
+    # the planned motion alone (no feedback): whether the program makes each drive slide
+    regressor[2 * NUM_DRIVES:] = planned
     tau = tau_model + friction_params[0] * direction + friction_params[1] * th_r_d
     if drive_damping > 0.0:
         th_rigid_d = -(JG @ Xd) / mu
@@ -177,10 +181,13 @@ def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, frictio
     T_cmd : (8,) wire tensions the law asks for, N (NaN-free; the
         pseudo-inverse map reports mu^-1 tau, the rigid-model tension)
     feasible : bool, tension distribution found T within bounds
-    regressor : (16,) the friction compensation's regressor per drive,
-        [tanh(theta_r_dot / slip) (8,); theta_r_dot (8,) rad/s]: the torque
-        it adds is friction_params[0] * first + friction_params[1] * second
-        (zeros for the pseudo-inverse map, which compensates no friction)
+    regressor : (24,) the friction compensation's regressor per drive,
+        [tanh(theta_r_dot / slip) (8,); theta_r_dot (8,) rad/s;
+        theta_d_dot (8,) rad/s]: the torque it adds is
+        friction_params[0] * first + friction_params[1] * second; the third
+        block is the planned motion's (theta_d_dot = -(1/mu) J G X_d_dot, no
+        feedback), which says when the program makes the drives slide (zeros
+        for the pseudo-inverse map, which compensates no friction)
     """
     J, Jd, _ = jacobian_and_rate(p_PA, p_WB, X, Xd)
     if torque_map == MAP_PINV:
@@ -245,7 +252,8 @@ def observer_update(A, B, J, z, Xd, tau, weight_wrench, mu, P, h, discretisation
 
 @njit(cache=CACHE)
 def friction_identification_update(state, Phi, J, D_hat, regressor, rate, hold, window,
-                                   coulomb_max, viscous_max, identify_viscous, highpass, h):
+                                   coulomb_max, viscous_max, identify_viscous, highpass,
+                                   sliding_speed, h):
     """One sample of the on-line friction identification; returns the next state.
 
     The controller adds theta_hat[0] tanh(th_r_dot / slip) + theta_hat[1]
@@ -274,8 +282,12 @@ def friction_identification_update(state, Phi, J, D_hat, regressor, rate, hold, 
     drive's reference speed changes sign the drive sticks for a few periods
     and tanh(...) is not its friction's direction, so the step pauses for
     ``hold`` s (the filters keep running), and with ``window`` > 0 it runs only for
-    ``window`` s after that (the start of the motion counts as a reversal), so that
-    what drifts between two reversals does not move the estimate.  ``identify_viscous`` False keeps
+    ``window`` s after that, so that what drifts between two reversals does not move
+    the estimate.  Reversals, and whether the drives slide at all, are read from the
+    planned motion (``regressor``'s third block): the step runs only while the
+    program moves every drive faster than ``sliding_speed`` (rad/s), so a hold of a
+    test program, where the drives stick and the feedback dithers about zero, never
+    moves the estimate, and a start from rest counts as a reversal.  ``identify_viscous`` False keeps
     theta_hat[1] at its initial value and steps theta_hat[0] alone.
 
     ``highpass`` in [0, 1): when > 0, y and psi are high-passed before the step
@@ -286,6 +298,7 @@ def friction_identification_update(state, Phi, J, D_hat, regressor, rate, hold, 
     what changes at the start and at each reversal, where the friction's direction
     flips and the rest does not.
 
+    ``regressor`` (REGRESSOR_SIZE,) is the controller's (:func:`controller_step`).
     ``state`` (ID_STATE_SIZE,) is laid out as the ``ID_*`` offsets say;
     ``Phi`` (6, 6) and ``D_hat`` (6,) N m are the observer's of this sample,
     ``J`` (8, 6) the Jacobian at the measured pose, ``h`` the period, s.
@@ -296,14 +309,25 @@ def friction_identification_update(state, Phi, J, D_hat, regressor, rate, hold, 
     zeta = state[ID_ZETA:ID_SIGNS].copy()
     phi = np.empty((6, 2))
     phi[:, 0] = J.T @ regressor[:NUM_DRIVES]
-    phi[:, 1] = J.T @ regressor[NUM_DRIVES:]
-    # a drive reverses when its reference speed leaves the slip band on the other side:
-    # a drive that dithers about zero inside it (one that hardly moves) is no reversal
+    phi[:, 1] = J.T @ regressor[NUM_DRIVES:2 * NUM_DRIVES]
+    # The drives slide when the planned motion moves each of them faster than
+    # ``sliding_speed`` (third block of the regressor: the program's speeds, not the
+    # feedback's).  A drive that the program holds still (a hold, near a reversal) or
+    # creeps (a few encoder counts a period: stick-slip) does not follow its Coulomb
+    # level times tanh(th_r_dot / slip): its friction is static, of any value up to
+    # breakaway, while tanh(...) follows the feedback's dither, so the regression would
+    # read the stuck drive's load (the wind's) as friction.  The clock restarts while any
+    # drive is below the speed and when one passes it the other way (a reversal), so a
+    # start from rest counts as a reversal.
+    planned = regressor[2 * NUM_DRIVES:]
     signs = state[ID_SIGNS:ID_SINCE].copy()
+    all_sliding = True
     for i in range(NUM_DRIVES):
-        if abs(regressor[i]) > SLIP_BAND_TANH:
-            signs[i] = np.sign(regressor[i])
-    if np.any(signs != state[ID_SIGNS:ID_SINCE]):
+        if abs(planned[i]) > sliding_speed:
+            signs[i] = np.sign(planned[i])
+        else:
+            all_sliding = False
+    if not all_sliding or np.any(signs != state[ID_SIGNS:ID_SINCE]):
         nxt[ID_SINCE] = 0.0
     else:
         nxt[ID_SINCE] = state[ID_SINCE] + h

@@ -232,7 +232,8 @@ class LiveRunLog:
                     raise TimeoutError(f"the log writer did not answer in {timeout_s} s")
                 if progress is not None and time.monotonic() - last_line >= 2.0:
                     last_line = time.monotonic()
-                    progress.write("wdpr-hil: writing the log ...\n")
+                    progress.write(f"wdpr-hil: writing the log ... "
+                                   f"{last_line - start:.0f} s\n")
                 continue
             reply = self._replies.recv()
             if reply[0] == "error":
