@@ -51,6 +51,28 @@ def test_the_shipped_gain_set_is_what_design_gains_writes(tmp_path):
             assert_allclose(value, other, rtol=CLOSED_FORM_RTOL, err_msg=name)
 
 
+def test_a_program_that_runs_the_wind_gets_no_friction_identification(tmp_path):
+    """The wind's load changes along every move as the identification's regressor does, so
+    design-gains switches the identification off for a program that runs the tunnel (the
+    targets' friction_identification_with_wind), and leaves the rest of the design as for
+    the same rig's wind-off motion."""
+    rig = RIGS / "wind_tunnel_8w.yaml"
+    windy = load_gains(_design(tmp_path, rig, "alpha_sweep_pitch_pause"))
+    calm = load_gains(_design(tmp_path, rig, "pitch_sine"))
+    assert windy.friction_adaptation_rate_per_s == 0.0
+    assert calm.friction_adaptation_rate_per_s > 0.0
+    assert windy.friction_compensation_N_m == calm.friction_compensation_N_m > 0.0
+    assert_allclose(windy.joint_speed_gain_N_m_s_per_rad, calm.joint_speed_gain_N_m_s_per_rad,
+                    rtol=CLOSED_FORM_RTOL)
+    targets = tmp_path / "with_wind.yaml"
+    targets.write_text((RIGS / "design" / "sampled_loop.yaml").read_text().replace(
+        "friction_identification_with_wind: false", "friction_identification_with_wind: true"))
+    both = load_gains(_design(tmp_path, rig, "alpha_sweep_pitch_pause", "--targets",
+                              str(targets), "--name", "with_wind"))
+    assert_allclose(both.friction_adaptation_rate_per_s, calm.friction_adaptation_rate_per_s,
+                    rtol=CLOSED_FORM_RTOL)
+
+
 def test_joint_speed_gain_sets_the_phase_margin():
     """K_v / M0 is the crossover of K_v / (M0 s) e^(-s tau_d): its phase there is
     -pi/2 - w_c tau_d, so the margin is pi/2 - w_c tau_d."""

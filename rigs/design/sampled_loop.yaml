@@ -47,3 +47,9 @@ slip_speed_counts_per_period: 3.0
 # gate at 1 slip speed let the wind's load on the creeping drives pull the estimate from the
 # plant's 0.01 to 0.004 N m; the pitch test moves every drive past 5 slip speeds).
 friction_identification_speed_over_slip: 5.0
+# Identify the friction in a test program that runs the wind (false: design-gains writes a rate
+# of 0 for such a program). The load of the air changes along every move as the regressor does
+# (its direction is the move's), and the identification takes it for friction: measured on
+# alpha_sweep_pitch_pause at q = 5 kPa, the estimate ran from 0.01 to 0.025 N m (motor #1
+# 0.95 rad/s); with the identification off, 0.38 rad/s (at 150 Pa: 0.20 and 0.18 rad/s).
+friction_identification_with_wind: false

@@ -62,10 +62,14 @@ def _print_margins(m, out):
     y = m["Y"]
     p(f"Y of eq. (50): {'positive definite' if y['positive_definite'] else 'NOT positive definite'}"
       f" (min eig {y['min_eigenvalue']:.4g})")
-    p(f"friction identification at {m['friction_identification_rate_per_s']:.3g} 1/s, "
-      f"paused {m['friction_hold_s']:.3g} s after a reversal, then for "
-      f"{m['friction_window_s']:.3g} s on the estimate high-passed at "
-      f"{m['friction_highpass_rad_s']:.3g} rad/s")
+    if m["friction_identification_rate_per_s"] == 0:
+        p("friction identification off: the program runs the wind (design targets: "
+          "friction_identification_with_wind)")
+    else:
+        p(f"friction identification at {m['friction_identification_rate_per_s']:.3g} 1/s, "
+          f"paused {m['friction_hold_s']:.3g} s after a reversal, then for "
+          f"{m['friction_window_s']:.3g} s on the estimate high-passed at "
+          f"{m['friction_highpass_rad_s']:.3g} rad/s")
 
 
 def design_gains_main(args) -> int:

@@ -44,6 +44,8 @@ class DesignTargetsConfig:
     slip_speed_counts_per_period: float = 0.0
     # Planned speed every drive must exceed for the friction identification to run, slip speeds, 1.
     friction_identification_speed_over_slip: float = 0.0
+    # Identify friction in a program that runs the wind too (false: the identification is off there).
+    friction_identification_with_wind: bool = False
 
 
 def _positive(path, field, value):

@@ -39,6 +39,7 @@ import math
 
 import numpy as np
 
+from wdpr_hil.config.aero import wind_on
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.design.observer_lmi import (check_lmi, check_Y, design_observer_P,
                                           measure_eta, sampled_observer_radii,
@@ -143,6 +144,10 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
             + (f"; it needs at least {need:.4g} rad/s" if need else ""))
     P = np.asarray(obs["P"])
     rate = t.friction_identification_rate_over_observer_bandwidth * w_obs
+    # a program that runs the wind: its load moves with every move, as the regressor does
+    identification_off = wind_on(trajectory) and not t.friction_identification_with_wind
+    if identification_off:
+        rate = 0.0
     hold = t.friction_hold_observer_time_constants / w_obs
     highpass = t.friction_highpass_over_observer_bandwidth * w_obs
     window = t.friction_window_observer_time_constants / w_obs
@@ -173,8 +178,12 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
          f"{t.tension_reference_over_minimum:g} x the rig's tension_min_N"),
         ("friction_compensation_N_m", float(rig.coulomb_N_m),
          "Initial Coulomb level of the compensation, N m: the rig file's"),
-        ("friction_adaptation_rate_per_s", float(rate), f"Friction identification rate, "
-         f"1/s: {t.friction_identification_rate_over_observer_bandwidth:g} x the observer "
+        ("friction_adaptation_rate_per_s", float(rate),
+         "Friction identification rate, 1/s: off, the program runs the wind (its load "
+         "changes along every move as the regressor does; targets: "
+         "friction_identification_with_wind)" if identification_off else
+         f"Friction identification rate, 1/s: "
+         f"{t.friction_identification_rate_over_observer_bandwidth:g} x the observer "
          "bandwidth"),
         ("friction_adaptation_hold_s", float(hold), f"Pause after a reversal, s: "
          f"{t.friction_hold_observer_time_constants:g} observer time constants"),
