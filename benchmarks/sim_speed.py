@@ -167,20 +167,28 @@ def system_costs(rig, gains, trajectory, periods=3000):
 
 
 def controller_step_time(rig, gains, trajectory, repeats=2000):
-    """Median wall time (s) of one control-law evaluation at points of the trajectory."""
-    from drake_systems.controller import BacksteppingSmcController, _model_args
+    """Median wall time (s) of one control-law evaluation at points of the trajectory.
+
+    The kernel and its arguments are the controller system's own
+    (``BacksteppingSmcController.law_kernel`` and ``law_arguments``, what its update
+    calls), at the measured state = the desired one, the drives at rest, and the
+    observer's outputs at the start of a run (its default Context).
+    """
+    from drake_systems.controller import BacksteppingSmcController, NonlinearDisturbanceObserver
     ctrl = BacksteppingSmcController(rig, gains, simulation_diagram.home_tensions(rig, gains))
-    # the identified friction parameters the observer hands the law: [Coulomb level N m,
-    # viscous correction N m s/rad], as at the start of a run
-    friction = np.array([gains.friction_compensation_N_m, 0.0])
-    D_hat, theta_dot = np.zeros(6), np.zeros(8)
+    observer = NonlinearDisturbanceObserver(rig, gains)
+    observer_context = observer.CreateDefaultContext()
+    D_hat = observer.disturbance_estimate_output.Eval(observer_context)
+    friction = observer.friction_parameters_output.Eval(observer_context)
+    theta_dot = np.zeros(law.NUM_DRIVES)
+    kernel = ctrl.law_kernel
     times = []
     for k in range(repeats):
         X, Xd, Xdd = trajectory.evaluate(k * rig.period_s)
+        args = ctrl.law_arguments(np.concatenate([X, Xd, Xdd]), np.concatenate([X, Xd]),
+                                  D_hat, theta_dot, friction)
         start = time.perf_counter()
-        # the arguments of BacksteppingSmcController._compute_torques' call, in its order
-        law.controller_step(X, Xd, X, Xd, Xdd, D_hat, theta_dot, friction,
-                            *_model_args(rig), *ctrl._args)
+        kernel(*args)
         times.append(time.perf_counter() - start)
     return statistics.median(times)
 

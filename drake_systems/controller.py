@@ -161,8 +161,41 @@ class BacksteppingSmcController(LeafSystem):
                       g.tension_reference_N, rig.tension_min_N, rig.tension_max_N,
                       g.friction_slip_speed_rad_s, g.drive_damping_N_m_s_per_rad,
                       g.joint_speed_gain_N_m_s_per_rad)
+        self._law = law.controller_step if jacobian_table is None else \
+            law.controller_step_tabulated
         declare_controller_ports(self, rig, initial_tensions, g.friction_compensation_N_m)
         self.DeclarePeriodicDiscreteUpdateEvent(rig.period_s, 0.0, self._compute_torques)
+
+    @property
+    def law_kernel(self):
+        """The numba kernel each update calls: :func:`wdpr_hil.model.control_law.controller_step`,
+        or ``controller_step_tabulated`` with a Jacobian table (which returns ``in_range``
+        after the six results)."""
+        return self._law
+
+    def law_arguments(self, desired_state, measured_state, disturbance_estimate,
+                      motor_velocity, friction_parameters):
+        """The arguments of :attr:`law_kernel` for these input values, in its order: what
+        each update passes (the one place they are listed, so that a benchmark or a test
+        calling the kernel cannot drift from the system).
+
+        Parameters
+        ----------
+        desired_state : (18,) [X_d; X_d_dot; X_d_ddot], m, rad and their rates
+        measured_state : (12,) [X; X_dot], m, rad, m/s, rad/s
+        disturbance_estimate : (6,) D_hat, N m
+        motor_velocity : (8,) measured drive speeds, rad/s
+        friction_parameters : (2,) [Coulomb level N m, viscous correction N m s/rad]
+
+        Returns
+        -------
+        tuple
+            The pose and rate slices, the inputs, the rig's model arguments (from the
+            geometry or the table) and the gain set's arguments.
+        """
+        d, y = desired_state, measured_state
+        return (y[:6], y[6:], d[:6], d[6:12], d[12:], disturbance_estimate, motor_velocity,
+                friction_parameters, *self._model, *self._args)
 
     def _compute_torques(self, context, discrete_state):
         d = self.desired_state_input.Eval(context)
@@ -170,16 +203,12 @@ class BacksteppingSmcController(LeafSystem):
         D_hat = self.disturbance_estimate_input.Eval(context)
         theta_dot = self.motor_velocity_input.Eval(context)
         friction = self.friction_parameters_input.Eval(context)
-        if self._table is None:
-            tau, tau_model, s1, T, feasible, regressor = law.controller_step(
-                y[:6], y[6:], d[:6], d[6:12], d[12:], D_hat, theta_dot, friction,
-                *self._model, *self._args)
-        else:
-            tau, tau_model, s1, T, feasible, regressor, in_range = \
-                law.controller_step_tabulated(y[:6], y[6:], d[:6], d[6:12], d[12:], D_hat,
-                                              theta_dot, friction, *self._model, *self._args)
+        results = self._law(*self.law_arguments(d, y, D_hat, theta_dot, friction))
+        if self._table is not None:
+            *results, in_range = results
             if not in_range:
                 _raise_out_of_table(self.get_name(), self._table, y[:6], context.get_time())
+        tau, tau_model, s1, T, feasible, regressor = results
         discrete_state.set_value(self._friction_index, np.full(law.NUM_DRIVES, friction[0]))
         discrete_state.set_value(self._regressor_index, regressor)
         discrete_state.set_value(self._torque_index, tau)

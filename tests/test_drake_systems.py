@@ -609,3 +609,38 @@ def test_tension_distribution_keeps_tensions_in_bounds_at_home(rig, gains):
     assert_allclose(tau, rig.mu * T, rtol=1e-12, atol=1e-15)
     assert_allclose(T, home_tensions(rig, gains), rtol=1e-12, atol=0)
     assert_allclose(_commanded_tension_of_system(rig, gains), T, rtol=1e-12, atol=1e-12)
+
+
+def test_the_update_calls_the_law_with_law_arguments(rig, gains):
+    """BacksteppingSmcController's update gives what its law_kernel gives on its
+    law_arguments (the arguments a benchmark calls the kernel with), bit for bit, at a
+    moving state off home with a disturbance estimate, drive speeds and friction
+    parameters of their own."""
+    controller = BacksteppingSmcController(rig, gains, home_tensions(rig, gains))
+    context = controller.CreateDefaultContext()
+    offset = np.array([0.01, -0.005, 0.002, 0.02, 0.1, -0.03])   # m, rad off home
+    rates = np.array([0.02, 0.0, -0.01, 0.0, 0.3, 0.05])           # m/s, rad/s
+    desired = np.concatenate([rig.home_pose + offset, rates, 0.5 * rates])
+    measured = np.concatenate([rig.home_pose + 0.9 * offset, 1.1 * rates])
+    D_hat = np.array([0.01, -0.02, 0.03, 0.001, -0.002, 0.0005])
+    theta_dot = np.linspace(-2.0, 2.0, law.NUM_DRIVES)
+    friction = np.array([gains.friction_compensation_N_m, 1e-3])
+    inputs = ((controller.desired_state_input, desired),
+              (controller.measured_state_input, measured),
+              (controller.disturbance_estimate_input, D_hat),
+              (controller.motor_velocity_input, theta_dot),
+              (controller.friction_parameters_input, friction))
+    for port, value in inputs:
+        port.FixValue(context, value)
+    context.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(context))
+    tau, tau_model, s1, T, feasible, regressor = controller.law_kernel(
+        *controller.law_arguments(desired, measured, D_hat, theta_dot, friction))
+    for port, expected in ((controller.motor_torque_command_output, tau),
+                           (controller.model_torque_output, tau_model),
+                           (controller.sliding_surface_output, s1),
+                           (controller.commanded_tension_output, T),
+                           (controller.tension_feasible_output, [float(feasible)]),
+                           (controller.friction_regressor_output, regressor)):
+        assert_array_equal(port.Eval(context), expected)
+    assert np.any(tau != controller.motor_torque_command_output.Eval(
+        controller.CreateDefaultContext()))   # the update did change the torque
