@@ -80,21 +80,19 @@ def kernel_costs(rig, calls):
 
 class _SameCallbacks(LeafSystem):
     """AeroLoads' ports, state and update without the kernel: what pydrake's Python
-    update costs by itself (one Eval, one state read, one state write)."""
+    update costs by itself (the state written in place, one Eval, the time)."""
 
     def __init__(self, period_s):
         super().__init__()
-        self._next = np.zeros(SYSTEM_STATE_SIZE)
         self.q_pose_twist_input = self.DeclareVectorInputPort("q_pose_twist", INPUT_SIZE)
         self._index = self.DeclareDiscreteState(SYSTEM_STATE_SIZE)
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
         self.aero_state_output = self.DeclareStateOutputPort("aero_state", self._index)
 
     def _update(self, context, discrete_state):
+        discrete_state.get_mutable_value(self._index)
         self.q_pose_twist_input.Eval(context)
         context.get_time()
-        context.get_discrete_state(self._index).value()
-        discrete_state.set_value(self._index, self._next)
 
 
 def _simulator(rig, system):

@@ -112,7 +112,6 @@ class AeroLoads(LeafSystem):
         self._args = (aero_parameters(model, tunnel, period_s, turbulence_seed,
                                       dynamic_pressure_scale, coefficient_scale),
                       model.alpha_rad, model.beta_rad, model.coefficients)
-        self._next = np.zeros(kernel.SYSTEM_STATE_SIZE)   # scratch of the update's result
         self.q_pose_twist_input = self.DeclareVectorInputPort("q_pose_twist",
                                                               kernel.INPUT_SIZE)
         self._state_index = self.DeclareDiscreteState(kernel.SYSTEM_STATE_SIZE)
@@ -120,17 +119,25 @@ class AeroLoads(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(float(period_s), 0.0, self._advance)
         self.aero_state_output = self.DeclareStateOutputPort("aero_state", self._state_index)
 
-    def _update(self, context, discrete_state, first):
-        kernel.aero_period_into(self.q_pose_twist_input.Eval(context), context.get_time(),
-                                context.get_discrete_state(self._state_index).value(),
-                                *self._args, first, self._next)
-        discrete_state.set_value(self._state_index, self._next)
+    # Both updates run the kernel in place on the DiscreteValues Drake hands them, which
+    # it fills with a copy of the Context's discrete state before calling (so n_k is
+    # there; the kernel reads it before it writes): one accessor (get_mutable_value)
+    # instead of a read of the Context's state, a scratch array and a set_value, and no
+    # Python call between Drake's callback and the kernel.  Why: this update is the
+    # system's only Python a period (its output is a state port, read by C++ only), and
+    # in the closed loop every pydrake accessor in it costs 1-2 us; the in-place update
+    # took the load's cost from about 21 to 17 us a period (benchmarks/sim_speed.py
+    # --sections aero), with every logged signal bit-identical.
 
     def _initialize(self, context, discrete_state):
-        self._update(context, discrete_state, True)
+        state = discrete_state.get_mutable_value(self._state_index)
+        kernel.aero_period_into(self.q_pose_twist_input.Eval(context), context.get_time(),
+                                state, *self._args, True, state)
 
     def _advance(self, context, discrete_state):
-        self._update(context, discrete_state, False)
+        state = discrete_state.get_mutable_value(self._state_index)
+        kernel.aero_period_into(self.q_pose_twist_input.Eval(context), context.get_time(),
+                                state, *self._args, False, state)
 
     def turbulence(self, context):
         """n_k, the unit turbulence sample of the current period in ``context`` (this

@@ -289,6 +289,8 @@ def aero_period_into(u, t, state, params, alpha_grid, beta_grid, tables, first, 
     alpha_grid, beta_grid, tables : as :func:`aero_state_into`.
     first : bool, the initialization (t_0) rather than a periodic update.
     out : (16,) written: the state after it, [aero state of the next period; its n].
+        It may be ``state`` itself (the system updates in place): ``state`` is read (its
+        n_k) before anything is written.
     """
     intensity = params[P_INTENSITY]
     seed = np.int64(params[P_SEED])
