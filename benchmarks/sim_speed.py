@@ -1,46 +1,79 @@
 """What one control period of the closed-loop simulation costs, system by system.
 
-Run: ``taskset -c 0 python3 benchmarks/sim_speed.py`` (one core, as the issue measures).
-Prints
+Run: ``taskset -c 0 python3 benchmarks/sim_speed.py`` (one core, as the issue measures);
+``--sections`` picks some of the figures (a quick look: ``--sections sources aero
+controller``).  Prints
 
-1. the per-period cost of the whole loop (Simulator + every system + the signal
-   logger), median and minimum of repeated 0.5-s stretches after a warm-up;
-2. the exclusive cost of each Python system's callbacks per period (its calc and update
-   methods, timed in place in the running Diagram, minus what the callbacks it
-   triggers upstream cost, minus the timer's own overhead), and what is left for
-   Drake's framework, the C++ systems and the logger;
-3. the realtime factor of 10-s runs of the bundled trajectories, and one control-law
-   evaluation (numba) on its own.
+1. ``loop``: the per-period cost of the whole loop (Simulator + every system + the signal
+   logger), median and minimum of repeated 0.1-s stretches after a warm-up;
+2. ``systems``: the exclusive cost of each Python system's callbacks per period (its calc
+   and update methods, timed in place in the running Diagram, minus what the callbacks it
+   triggers upstream cost, minus the timer's own overhead), and what is left for Drake's
+   framework, the C++ systems and the logger;
+3. ``sources``: the desired-state source per period, Drake's C++ ``TrajectorySource`` of a
+   compiled test program's PiecewisePolynomial against the Python source of the sine
+   files (``DesiredTrajectorySource``), each alone before a C++ ``ZeroOrderHold`` that
+   reads it once a period, and their ratio;
+4. ``aero``: what the aerodynamic load (``drake_systems.aero_loads``) adds to a period of
+   the closed loop: the same wind-on program flown with and without it, in alternating
+   stretches, beside the goal of issue 20, and the exclusive cost of its callback;
+5. ``realtime``: the realtime factor of 10-s runs of the bundled trajectories;
+6. ``controller``: one control-law evaluation (numba) on its own, called with the
+   arguments the controller system builds (``BacksteppingSmcController.law_arguments``).
 
-The same script runs against an older checkout to give the "before" figures:
-``PYTHONPATH=/path/to/old/checkout python3 benchmarks/sim_speed.py`` (it uses only
-``build_simulation_diagram`` and the Drake Simulator).
+The figures move with the machine's load (up to 2x): each is a median of several
+repetitions, and the pairs that are compared run interleaved.  A benchmark prints
+figures and ratios; it fails on no timing.
+
+The script measures the checkout it is in (before site-packages, so before an editable
+install of another checkout); the same script runs against an older checkout to give the
+"before" figures: ``PYTHONPATH=/path/to/old/checkout python3 benchmarks/sim_speed.py
+--sections loop systems aero realtime`` (those use only ``build_simulation_diagram``,
+the Drake Simulator and the systems' callbacks; ``sources`` and ``controller`` call
+functions an older checkout may not have).
 """
 
 import argparse
 import functools
+import gc
 import inspect
+import os
 import statistics
+import sys
 import time
 from collections import defaultdict
+from pathlib import Path
 
-import numpy as np
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import EventStatus, LeafSystem
+# The checkout this script is in, after the PYTHONPATH entries (Python puts them at
+# sys.path[1:]) and before site-packages, where an editable install may map the packages
+# to another checkout.
+_PYTHONPATH = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+sys.path.insert(1 + len(_PYTHONPATH), str(Path(__file__).resolve().parents[1]))
 
-import drake_systems
-from drake_systems import simulation_diagram
-from wdpr_hil.config.acceptance import load_acceptance
-from wdpr_hil.config.gains import load_gains
-from wdpr_hil.config.rig import load_rig
-from wdpr_hil.config.desired_motion import load_desired_motion
-from wdpr_hil.defaults import (DEFAULT_ACCEPTANCE, DEFAULT_GAINS, DEFAULT_RIG,
+import numpy as np  # noqa: E402
+from pydrake.systems.analysis import Simulator  # noqa: E402
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem  # noqa: E402
+from pydrake.systems.primitives import ConstantVectorSource, ZeroOrderHold  # noqa: E402
+
+import drake_systems  # noqa: E402
+from drake_systems import simulation_diagram  # noqa: E402
+from wdpr_hil.config.acceptance import load_acceptance  # noqa: E402
+from wdpr_hil.config.aero import aero_loading_for  # noqa: E402
+from wdpr_hil.config.gains import load_gains  # noqa: E402
+from wdpr_hil.config.rig import load_rig  # noqa: E402
+from wdpr_hil.config.desired_motion import load_desired_motion  # noqa: E402
+from wdpr_hil.defaults import (DEFAULT_ACCEPTANCE, DEFAULT_GAINS, DEFAULT_RIG,  # noqa: E402
                                PITCH_TRAJECTORY, resolve_input)
-from wdpr_hil.model import control_law as law
-from wdpr_hil.runs.simulation import run_simulation
+from wdpr_hil.model import control_law as law  # noqa: E402
+from wdpr_hil.runs.simulation import freeze_heap, run_simulation  # noqa: E402
 
 # Name prefixes of the LeafSystem methods Drake calls back each period.
 CALLBACK_PREFIXES = ("_calc", "_advance", "_compute", "_estimate", "_shift", "_exchange")
+# The bundled wind-on test program the sources and the aero load are measured on.
+WIND_PROGRAM = "alpha_sweep_pitch_pause"
+# Issue 20's goal for the aerodynamic load's cost in the closed loop, us per period.
+AERO_GOAL_US = 15.0
+SECTIONS = ("loop", "systems", "sources", "aero", "realtime", "controller")
 
 
 def per_period_cost(sd, period_s, stretch_s=0.1, stretches=50, warm_up_s=0.2):
@@ -148,22 +181,125 @@ def _loop_time(fn, repeats):
     return best
 
 
-def system_costs(rig, gains, trajectory, periods=3000):
-    """{system class: (calls per period, exclusive s per period)} in a running loop."""
+def system_costs(rig, gains, trajectory, periods=3000, aero=None, start_s=0.2):
+    """{system class: (calls per period, exclusive s per period)} in a running loop (with
+    the aerodynamic load ``aero``, an AeroLoading, if given), over ``periods`` periods from
+    ``start_s`` s."""
     timer = CallbackTimer().install()
     try:
-        sd = simulation_diagram.build_simulation_diagram(rig, gains, trajectory)
+        sd = simulation_diagram.build_simulation_diagram(rig, gains, trajectory, aero=aero)
         simulator = Simulator(sd.diagram)
         simulator.Initialize()
-        simulator.AdvanceTo(0.2)
+        simulator.AdvanceTo(start_s)
         timer.reset()
-        simulator.AdvanceTo(0.2 + periods * rig.period_s)
+        simulator.AdvanceTo(start_s + periods * rig.period_s)
     finally:
         timer.uninstall()
     overhead = timer_overhead()
     return {name: (timer.calls[name] / periods,
                    max(0.0, timer.seconds[name] - overhead * timer.calls[name]) / periods)
             for name in timer.seconds}
+
+
+def _first_move_s(program):
+    """Start (s) of the first move of a test program: the wind is on (the bundled programs
+    ramp it first) and the pose moves."""
+    return next((seg.start_s for seg in program.segments if seg.kind == "move"), 0.0)
+
+
+def _source_diagram(source, period_s, start_s):
+    """A Simulator of ``source`` alone before a C++ ``ZeroOrderHold`` at ``period_s``
+    (one periodic update a period that Evals the source, as the controller does), started
+    at ``start_s`` s and run one period."""
+    builder = DiagramBuilder()
+    system = builder.AddSystem(source)
+    size = system.get_output_port(0).size()
+    hold = builder.AddSystem(ZeroOrderHold(period_s, size))
+    builder.Connect(system.get_output_port(0), hold.get_input_port())
+    simulator = Simulator(builder.Build())
+    simulator.get_mutable_context().SetTime(start_s)
+    simulator.Initialize()
+    simulator.AdvanceTo(start_s + period_s)
+    return simulator
+
+
+def trajectory_source_costs(rig, sine, program, seconds=1.0, rounds=7):
+    """Per-period cost of the desired-state sources, s: (C++, Python) medians.
+
+    C++: Drake's ``TrajectorySource`` of ``program``'s PiecewisePolynomial (value and two
+    derivatives); Python: the ``DesiredTrajectorySource`` of the sine trajectory
+    ``sine``; each made by :func:`drake_systems.simulation_diagram.desired_state_source`,
+    as the loop makes it.  Each is alone in a Diagram with a C++ ``ZeroOrderHold`` that
+    reads it once a period, run ``seconds`` simulated s from the program's first move;
+    its cost is that Diagram's minus the same one with a C++ ``ConstantVectorSource`` (18)
+    in its place, paired within each of ``rounds`` rounds (the three run in turn).
+    """
+    start_s = _first_move_s(program)
+    sources = {"constant": lambda: ConstantVectorSource(np.zeros(18)),
+               "cpp": lambda: simulation_diagram.desired_state_source(program),
+               "python": lambda: simulation_diagram.desired_state_source(sine)}
+    costs = defaultdict(list)
+    for _ in range(rounds):
+        per_period = {}
+        for name, make in sources.items():
+            simulator = _source_diagram(make(), rig.period_s, start_s)
+            t = simulator.get_context().get_time()
+            start = time.perf_counter()
+            simulator.AdvanceTo(t + seconds)
+            per_period[name] = (time.perf_counter() - start) * rig.period_s / seconds
+        for name in ("cpp", "python"):
+            costs[name].append(per_period[name] - per_period["constant"])
+    return statistics.median(costs["cpp"]), statistics.median(costs["python"])
+
+
+def aero_cost(rig, gains, program, stretches=100, stretch_s=0.05):
+    """What the aerodynamic load adds to a period of the closed loop, s.
+
+    Two Simulators of the same wind-on ``program``, one with its aerodynamic load
+    (:func:`wdpr_hil.config.aero.aero_loading_for`: the AeroLoads system, its q source,
+    Multiplexer and Demultiplexer, its logged state) and one without (the plant's wrench
+    a constant zero), both warmed up to the program's first move (wind on) with the heap
+    frozen as runs freeze it, then advanced in ``stretches`` alternating stretches of
+    ``stretch_s`` simulated s (the order swapped every stretch, the loggers emptied as runs
+    empty them), so that both see the same load of the machine.
+
+    Returns
+    -------
+    (difference, quartiles, with, without)
+        Median of the paired per-period differences (s), their first and third quartiles
+        (s), and each loop's median (s).
+    """
+    aero = aero_loading_for(rig, program)
+    if aero is None:
+        raise SystemExit(f"{program.name} runs no wind on rig {rig.name}: give a wind-on "
+                         "test program (--program)")
+    start_s = _first_move_s(program)
+    loops = []
+    for loading in (aero, None):
+        sd = simulation_diagram.build_simulation_diagram(rig, gains, program, aero=loading)
+        simulator = Simulator(sd.diagram)
+        simulator.set_monitor(lambda context: EventStatus.Succeeded())
+        simulator.Initialize()
+        simulator.AdvanceTo(start_s)
+        sd.logger.take_raw(simulator.get_context())
+        loops.append((simulator, sd.logger))
+    freeze_heap()
+    costs = ([], [])
+    try:
+        for k in range(stretches):
+            for i in ((0, 1) if k % 2 == 0 else (1, 0)):
+                simulator, logger = loops[i]
+                t = simulator.get_context().get_time()
+                start = time.perf_counter()
+                simulator.AdvanceTo(t + stretch_s)
+                costs[i].append((time.perf_counter() - start) * rig.period_s / stretch_s)
+                logger.take_raw(simulator.get_context())
+    finally:
+        gc.unfreeze()
+    differences = [a - b for a, b in zip(*costs)]
+    quartiles = statistics.quantiles(differences, n=4)
+    return (statistics.median(differences), (quartiles[0], quartiles[2]),
+            statistics.median(costs[0]), statistics.median(costs[1]))
 
 
 def controller_step_time(rig, gains, trajectory, repeats=2000):
@@ -203,39 +339,84 @@ def main():
                         help="desired motions of the realtime-factor runs: bundled names or "
                              "paths of sine trajectories or test programs (a program's "
                              "desired state comes from Drake's C++ TrajectorySource)")
+    parser.add_argument("--program", default=WIND_PROGRAM,
+                        help="the wind-on test program (bundled name or path) of the "
+                             "sources' and the aero load's figures")
+    parser.add_argument("--rounds", type=int, default=7,
+                        help="rounds of the sources' figure (median)")
+    parser.add_argument("--aero-stretches", type=int, default=100,
+                        help="pairs of 0.05-s stretches of the aero load's figure (median)")
+    parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS),
+                        help="the figures to print (default: all, in this order)")
     args = parser.parse_args()
+    sections = set(args.sections)
     rig = load_rig(resolve_input("rig", args.rig))
     gains = load_gains(resolve_input("gains", args.gains))
     acceptance = load_acceptance(resolve_input("acceptance", DEFAULT_ACCEPTANCE))
     pitch = load_desired_motion(resolve_input("trajectory", PITCH_TRAJECTORY), rig)
+    program = load_desired_motion(resolve_input("trajectory", args.program), rig)
     print(f"control period {rig.period_s * 1e6:.0f} us; code: {drake_systems.__file__}")
 
-    sd = simulation_diagram.build_simulation_diagram(rig, gains, pitch)
-    median, best = per_period_cost(sd, rig.period_s)
-    print(f"closed loop, pitch_sine: {median * 1e6:.1f} us a period (median; min "
-          f"{best * 1e6:.1f}), {rig.period_s / median:.1f} x real time")
+    median = None
+    if "loop" in sections:
+        sd = simulation_diagram.build_simulation_diagram(rig, gains, pitch)
+        median, best = per_period_cost(sd, rig.period_s)
+        print(f"closed loop, pitch_sine: {median * 1e6:.1f} us a period (median; min "
+              f"{best * 1e6:.1f}), {rig.period_s / median:.1f} x real time")
 
-    costs = system_costs(rig, gains, pitch)
-    python_total = sum(cost for _, cost in costs.values())
-    print("exclusive cost of each Python system's callbacks, per period:")
-    for name, (calls, cost) in sorted(costs.items(), key=lambda kv: -kv[1][1]):
-        print(f"  {name:32s} {cost * 1e6:6.1f} us  ({calls:.0f} callbacks)")
-    print(f"  {'all Python systems':32s} {python_total * 1e6:6.1f} us")
-    print(f"  {'Drake, C++ systems, logger':32s} {(median - python_total) * 1e6:6.1f} us "
-          "(loop median minus the above)")
+    if "systems" in sections:
+        costs = system_costs(rig, gains, pitch)
+        python_total = sum(cost for _, cost in costs.values())
+        print("exclusive cost of each Python system's callbacks, per period (pitch_sine):")
+        for name, (calls, cost) in sorted(costs.items(), key=lambda kv: -kv[1][1]):
+            print(f"  {name:32s} {cost * 1e6:6.1f} us  ({calls:.0f} callbacks)")
+        print(f"  {'all Python systems':32s} {python_total * 1e6:6.1f} us")
+        if median is not None:
+            print(f"  {'Drake, C++ systems, logger':32s} "
+                  f"{(median - python_total) * 1e6:6.1f} us (loop median minus the above)")
 
-    for name in args.trajectories:
-        trajectory = load_desired_motion(resolve_input("trajectory", name), rig)
-        run_simulation(rig, gains, trajectory, 0.05, acceptance, progress=None)  # warm-up
-        for model in ("elastic", "bilateral_rigid"):
-            r = run_simulation(rig, gains, trajectory, args.duration, acceptance, model,
-                               progress=None)
-            print(f"{name:13s} {model:16s} simulated {r.simulated_s:5.2f} s in "
-                  f"{r.wall_time_s:6.2f} s wall: realtime factor "
-                  f"{r.simulated_s / r.wall_time_s:6.2f}  ({r.stop_reason})")
-    controller_step_time(rig, gains, pitch, repeats=50)
-    print(f"controller step (control law, numba): median "
-          f"{controller_step_time(rig, gains, pitch) * 1e6:.1f} us")
+    if "sources" in sections:
+        cpp, python = trajectory_source_costs(rig, pitch, program, rounds=args.rounds)
+        print(f"desired-state source alone, per period (median of {args.rounds} rounds, "
+              "net of a constant source):")
+        print(f"  C++ TrajectorySource, {program.name} "
+              f"({program.pose.get_number_of_segments()} pieces): {cpp * 1e6:5.2f} us")
+        print(f"  Python DesiredTrajectorySource, {pitch.name}: {python * 1e6:5.2f} us")
+        print(f"  ratio Python / C++: {python / cpp:.1f}")
+
+    if "aero" in sections:
+        difference, (low, high), with_aero, without = aero_cost(
+            rig, gains, program, stretches=args.aero_stretches)
+        print(f"aerodynamic load in the closed loop, {program.name} from its first move: "
+              f"{with_aero * 1e6:.1f} us a period with it, {without * 1e6:.1f} without "
+              f"(medians)")
+        print(f"  aero cost: {difference * 1e6:.1f} us a period (median of "
+              f"{args.aero_stretches} paired stretches, quartiles {low * 1e6:.1f} .. "
+              f"{high * 1e6:.1f}); goal <= {AERO_GOAL_US:g} us: "
+              f"{difference * 1e6 / AERO_GOAL_US:.2f} x the goal")
+        aero_systems = system_costs(rig, gains, program, aero=aero_loading_for(rig, program),
+                                    start_s=_first_move_s(program))
+        for name, (calls, cost) in aero_systems.items():
+            if "Aero" in name:
+                print(f"  {name} callback in place: {cost * 1e6:.1f} us exclusive "
+                      f"({calls:.0f} callback a period; its output is a state port, "
+                      "no Python per evaluation)")
+
+    if "realtime" in sections:
+        for name in args.trajectories:
+            trajectory = load_desired_motion(resolve_input("trajectory", name), rig)
+            run_simulation(rig, gains, trajectory, 0.05, acceptance, progress=None)  # warm-up
+            for model in ("elastic", "bilateral_rigid"):
+                r = run_simulation(rig, gains, trajectory, args.duration, acceptance, model,
+                                   progress=None)
+                print(f"{name:13s} {model:16s} simulated {r.simulated_s:5.2f} s in "
+                      f"{r.wall_time_s:6.2f} s wall: realtime factor "
+                      f"{r.simulated_s / r.wall_time_s:6.2f}  ({r.stop_reason})")
+
+    if "controller" in sections:
+        controller_step_time(rig, gains, pitch, repeats=50)
+        print(f"controller step (control law, numba): median "
+              f"{controller_step_time(rig, gains, pitch) * 1e6:.1f} us")
 
 
 if __name__ == "__main__":
