@@ -231,11 +231,13 @@ def trajectory_source_costs(rig, sine, program, seconds=1.0, rounds=7):
     ``sine``; each made by :func:`drake_systems.simulation_diagram.desired_state_source`,
     as the loop makes it.  Each is alone in a Diagram with a C++ ``ZeroOrderHold`` that
     reads it once a period, run ``seconds`` simulated s from the program's first move;
-    its cost is that Diagram's minus the same one with a C++ ``ConstantVectorSource`` (18)
-    in its place, paired within each of ``rounds`` rounds (the three run in turn).
+    its cost is that Diagram's minus the same one with a C++ ``ConstantVectorSource`` of
+    the same size in its place, paired within each of ``rounds`` rounds (the three run in
+    turn).
     """
     start_s = _first_move_s(program)
-    sources = {"constant": lambda: ConstantVectorSource(np.zeros(18)),
+    size = simulation_diagram.desired_state_source(sine).get_output_port(0).size()
+    sources = {"constant": lambda: ConstantVectorSource(np.zeros(size)),
                "cpp": lambda: simulation_diagram.desired_state_source(program),
                "python": lambda: simulation_diagram.desired_state_source(sine)}
     costs = defaultdict(list)
