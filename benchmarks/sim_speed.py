@@ -22,8 +22,11 @@ controller``).  Prints
    arguments the controller system builds (``BacksteppingSmcController.law_arguments``).
 
 The figures move with the machine's load (up to 2x): each is a median of several
-repetitions, and the pairs that are compared run interleaved.  A benchmark prints
-figures and ratios; it fails on no timing.
+repetitions, and the pairs that are compared run interleaved and are timed in CPU time
+of this thread (``time.thread_time``: the wall time of a stretch on a shared machine
+holds whatever the scheduler gave other processes meanwhile; the loop's own figure is
+wall time, as its realtime factor is).  A benchmark prints figures and ratios; it fails
+on no timing.
 
 The script measures the checkout it is in (before site-packages, so before an editable
 install of another checkout); the same script runs against an older checkout to give the
@@ -246,9 +249,9 @@ def trajectory_source_costs(rig, sine, program, seconds=1.0, rounds=7):
         for name, make in sources.items():
             simulator = _source_diagram(make(), rig.period_s, start_s)
             t = simulator.get_context().get_time()
-            start = time.perf_counter()
+            start = time.thread_time()
             simulator.AdvanceTo(t + seconds)
-            per_period[name] = (time.perf_counter() - start) * rig.period_s / seconds
+            per_period[name] = (time.thread_time() - start) * rig.period_s / seconds
         for name in ("cpp", "python"):
             costs[name].append(per_period[name] - per_period["constant"])
     return statistics.median(costs["cpp"]), statistics.median(costs["python"])
@@ -263,7 +266,7 @@ def aero_cost(rig, gains, program, stretches=100, stretch_s=0.05):
     a constant zero), both warmed up to the program's first move (wind on) with the heap
     frozen as runs freeze it, then advanced in ``stretches`` alternating stretches of
     ``stretch_s`` simulated s (the order swapped every stretch, the loggers emptied as runs
-    empty them), so that both see the same load of the machine.
+    empty them), so that both see the same load of the machine; CPU time of this thread.
 
     Returns
     -------
@@ -292,9 +295,9 @@ def aero_cost(rig, gains, program, stretches=100, stretch_s=0.05):
             for i in ((0, 1) if k % 2 == 0 else (1, 0)):
                 simulator, logger = loops[i]
                 t = simulator.get_context().get_time()
-                start = time.perf_counter()
+                start = time.thread_time()
                 simulator.AdvanceTo(t + stretch_s)
-                costs[i].append((time.perf_counter() - start) * rig.period_s / stretch_s)
+                costs[i].append((time.thread_time() - start) * rig.period_s / stretch_s)
                 logger.take_raw(simulator.get_context())
     finally:
         gc.unfreeze()
