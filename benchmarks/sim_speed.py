@@ -260,27 +260,33 @@ def trajectory_source_costs(rig, sine, program, seconds=1.0, rounds=7):
 def aero_cost(rig, gains, program, stretches=100, stretch_s=0.05):
     """What the aerodynamic load adds to a period of the closed loop, s.
 
-    Two Simulators of the same wind-on ``program``, one with its aerodynamic load
+    Simulators of the same wind-on ``program`` with its aerodynamic load
     (:func:`wdpr_hil.config.aero.aero_loading_for`: the AeroLoads system, its q source,
-    Multiplexer and Demultiplexer, its logged state) and one without (the plant's wrench
-    a constant zero), both warmed up to the program's first move (wind on) with the heap
-    frozen as runs freeze it, then advanced in ``stretches`` alternating stretches of
-    ``stretch_s`` simulated s (the order swapped every stretch, the loggers emptied as runs
-    empty them), so that both see the same load of the machine; CPU time of this thread.
+    Multiplexer and Demultiplexer, its logged state) and without it (the plant's wrench a
+    constant zero), two of each, built with, without, without, with (the order a Diagram
+    is built in moves its cost by a few us: the two pairs cancel that), all warmed up to
+    the program's first move (wind on) with the heap frozen as runs freeze it, then
+    advanced in ``stretches`` rounds of one stretch of ``stretch_s`` simulated s each (the
+    order rotated every round, the loggers emptied as runs empty them), so that all see
+    the same load of the machine; CPU time of this thread.  The difference also holds
+    what the load's motion changes in the other systems' work (the controller's, about
+    2 us a period on the shipped rig).
 
     Returns
     -------
     (difference, quartiles, with, without)
         Median of the paired per-period differences (s), their first and third quartiles
-        (s), and each loop's median (s).
+        (s), and the median per-period cost with and without the load (s).
     """
     aero = aero_loading_for(rig, program)
     if aero is None:
         raise SystemExit(f"{program.name} runs no wind on rig {rig.name}: give a wind-on "
                          "test program (--program)")
     start_s = _first_move_s(program)
+    built = (aero, None, None, aero)
+    pairs = ((0, 1), (3, 2))   # (with, without)
     loops = []
-    for loading in (aero, None):
+    for loading in built:
         sd = simulation_diagram.build_simulation_diagram(rig, gains, program, aero=loading)
         simulator = Simulator(sd.diagram)
         simulator.set_monitor(lambda context: EventStatus.Succeeded())
@@ -289,10 +295,11 @@ def aero_cost(rig, gains, program, stretches=100, stretch_s=0.05):
         sd.logger.take_raw(simulator.get_context())
         loops.append((simulator, sd.logger))
     freeze_heap()
-    costs = ([], [])
+    costs = [[] for _ in loops]
     try:
         for k in range(stretches):
-            for i in ((0, 1) if k % 2 == 0 else (1, 0)):
+            for j in range(len(loops)):
+                i = (j + k) % len(loops)
                 simulator, logger = loops[i]
                 t = simulator.get_context().get_time()
                 start = time.thread_time()
@@ -301,10 +308,11 @@ def aero_cost(rig, gains, program, stretches=100, stretch_s=0.05):
                 logger.take_raw(simulator.get_context())
     finally:
         gc.unfreeze()
-    differences = [a - b for a, b in zip(*costs)]
+    differences = [a - b for w, wo in pairs for a, b in zip(costs[w], costs[wo])]
     quartiles = statistics.quantiles(differences, n=4)
     return (statistics.median(differences), (quartiles[0], quartiles[2]),
-            statistics.median(costs[0]), statistics.median(costs[1]))
+            statistics.median(c for w, _ in pairs for c in costs[w]),
+            statistics.median(c for _, wo in pairs for c in costs[wo]))
 
 
 def controller_step_time(rig, gains, trajectory, repeats=2000):
@@ -350,7 +358,8 @@ def main():
     parser.add_argument("--rounds", type=int, default=7,
                         help="rounds of the sources' figure (median)")
     parser.add_argument("--aero-stretches", type=int, default=100,
-                        help="pairs of 0.05-s stretches of the aero load's figure (median)")
+                        help="rounds of 0.05-s stretches of the aero load's figure (two "
+                             "pairs a round; median)")
     parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS),
                         help="the figures to print (default: all, in this order)")
     args = parser.parse_args()
@@ -396,7 +405,7 @@ def main():
               f"{with_aero * 1e6:.1f} us a period with it, {without * 1e6:.1f} without "
               f"(medians)")
         print(f"  aero cost: {difference * 1e6:.1f} us a period (median of "
-              f"{args.aero_stretches} paired stretches, quartiles {low * 1e6:.1f} .. "
+              f"{2 * args.aero_stretches} paired stretches, quartiles {low * 1e6:.1f} .. "
               f"{high * 1e6:.1f}); goal <= {AERO_GOAL_US:g} us: "
               f"{difference * 1e6 / AERO_GOAL_US:.2f} x the goal")
         aero_systems = system_costs(rig, gains, program, aero=aero_loading_for(rig, program),
