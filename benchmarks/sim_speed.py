@@ -235,8 +235,8 @@ def trajectory_source_costs(rig, sine, program, seconds=1.0, rounds=7):
     as the loop makes it.  Each is alone in a Diagram with a C++ ``ZeroOrderHold`` that
     reads it once a period, run ``seconds`` simulated s from the program's first move;
     its cost is that Diagram's minus the same one with a C++ ``ConstantVectorSource`` of
-    the same size in its place, paired within each of ``rounds`` rounds (the three run in
-    turn).
+    the same size in its place, paired within each of ``rounds`` rounds (the three built,
+    then run in turn with the heap frozen as runs freeze it); CPU time of this thread.
     """
     start_s = _first_move_s(program)
     size = simulation_diagram.desired_state_source(sine).get_output_port(0).size()
@@ -245,13 +245,16 @@ def trajectory_source_costs(rig, sine, program, seconds=1.0, rounds=7):
                "python": lambda: simulation_diagram.desired_state_source(sine)}
     costs = defaultdict(list)
     for _ in range(rounds):
+        simulators = {name: _source_diagram(make(), rig.period_s, start_s)
+                      for name, make in sources.items()}
+        freeze_heap()   # as runs do: the Python source's garbage is collected cheaply
         per_period = {}
-        for name, make in sources.items():
-            simulator = _source_diagram(make(), rig.period_s, start_s)
+        for name, simulator in simulators.items():
             t = simulator.get_context().get_time()
             start = time.thread_time()
             simulator.AdvanceTo(t + seconds)
             per_period[name] = (time.thread_time() - start) * rig.period_s / seconds
+        gc.unfreeze()
         for name in ("cpp", "python"):
             costs[name].append(per_period[name] - per_period["constant"])
     return statistics.median(costs["cpp"]), statistics.median(costs["python"])
