@@ -169,6 +169,26 @@ def test_a_plant_check_that_cannot_be_computed_is_recorded_not_raised(rig):
     assert entry["error"].startswith("ValueError: aero wrench must be 6 finite numbers")
 
 
+
+def test_the_drawn_plant_check_carries_the_drawn_aero_scales(rig):
+    """With the wind on, a drawn plant is checked under its own load: the aero model's
+    loads along the program at the drawn q, times the drawn coefficient scale (as the run
+    applies them), not the rig's nominal ones."""
+    from wdpr_hil.config.desired_motion import load_desired_motion
+    from wdpr_hil.design.preflight import check_trajectory
+    program = load_desired_motion(ROOT / "rigs" / "programs" / "alpha_sweep_pitch_pause.yaml",
+                                  rig)
+    nominal = PlantVariation(plant_rig=rig, external_wrench=np.zeros(6),
+                             period_jitter=PeriodJitter())
+    windier = dataclasses.replace(nominal, aero_coefficient_scale=3.0,
+                                  dynamic_pressure_scale=2.0)
+    base = plant_preflight(nominal, program, 10.0, 8.0)
+    entry = plant_preflight(windier, program, 10.0, 8.0)
+    assert entry["tension_margin_min_N"] < base["tension_margin_min_N"]
+    assert entry == check_trajectory(rig, program, 10.0, duration_s=8.0,
+                                     aero_wrench_W=np.zeros(6), aero_coefficient_scale=3.0,
+                                     dynamic_pressure_scale=2.0).summary_entry()
+
 def test_ctrl_c_keeps_finished_runs_and_resume_completes_the_campaign(tmp_path):
     """Ctrl-C in a terminal reaches the whole process group (driver, nannies, workers):
     the driver closes the cluster, keeps every finished record and exits 130; --resume

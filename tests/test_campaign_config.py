@@ -103,6 +103,37 @@ def test_draws_follow_the_declared_distributions(campaign, rig):
     assert_allclose(ratio[:, 0], ratio[:, 2], rtol=1e-12)       # one factor for all three
 
 
+
+def test_shipped_campaign_draws_the_aero_coefficients_and_q(tmp_path, campaign, rig):
+    """The shipped file draws the aero model's coefficient scale and the program's q scale
+    (a wind-on program's load, ``campaign --trajectory alpha_sweep_pitch_pause``); they are
+    drawn after every other stream, so a file without them draws the rest as before."""
+    d = campaign.distributions()
+    assert d["aero_coefficient_scale"] == "Uniform(min=0.8, max=1.2)"
+    assert d["dynamic_pressure_scale"] == "Uniform(min=0.97, max=1.03)"
+    text = CAMPAIGN_PATH.read_text()
+    older = text[:text.index("# Factor on every coefficient")]
+    path = tmp_path / "older.yaml"
+    path.write_text(older)
+    without = load_campaign(path)
+    draws = [draw_parameters(campaign, rig, k) for k in range(200)]
+    for k, p in enumerate(draws[:5]):
+        before = draw_parameters(without, rig, k)
+        assert before["aero_coefficient_scale"] == before["dynamic_pressure_scale"] == 1.0
+        assert {n: v for n, v in p.items() if n not in _AERO_DRAWS} == \
+            {n: v for n, v in before.items() if n not in _AERO_DRAWS}
+        variation = plant_for(rig, p)
+        assert variation.aero_coefficient_scale == p["aero_coefficient_scale"]
+        assert variation.dynamic_pressure_scale == p["dynamic_pressure_scale"]
+    scale = np.array([p["aero_coefficient_scale"] for p in draws])
+    q = np.array([p["dynamic_pressure_scale"] for p in draws])
+    assert 0.8 <= scale.min() and scale.max() <= 1.2 and scale.std() > 0.08
+    assert 0.97 <= q.min() and q.max() <= 1.03 and q.std() > 0.012
+    assert abs(np.corrcoef(scale, q)[0, 1]) < 0.25      # two streams, independent draws
+
+
+_AERO_DRAWS = ("aero_coefficient_scale", "dynamic_pressure_scale")
+
 def test_plant_for_perturbs_the_plant_only(campaign, rig):
     p = draw_parameters(campaign, rig, 5)
     v = plant_for(rig, p)

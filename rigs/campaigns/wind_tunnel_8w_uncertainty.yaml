@@ -36,3 +36,11 @@ attitude_noise_rad: !Uniform {min: 0.0, max: 2.0e-5}
 # Host jitter: the scale of each torque command's late arrival at the drives (half-normal, clipped
 # to half a period), s (estimate: up to 20 us, an RT-Linux or IMAC interrupt).
 period_jitter_s: !Uniform {min: 0.0, max: 2.0e-5}
+# Factor on every coefficient and damping derivative of the aero model (rigs/aero/), runs of a
+# program with the wind on only, 1 (estimate: +-20 %, the model's tables are handbook estimates
+# with no balance data behind them, and its two lift-slope estimates differ by 21 %).
+aero_coefficient_scale: !Uniform {min: 0.8, max: 1.2}
+# Factor on the program's dynamic pressure q, runs of a program with the wind on only, 1
+# (estimate: +-3 %, a low-speed tunnel's q set from its reference pressures, calibration and
+# regulation together).
+dynamic_pressure_scale: !Uniform {min: 0.97, max: 1.03}

@@ -686,7 +686,8 @@ def _aero(rig, aero_wrench_W):
     return aero
 
 
-def aero_loads_along(rig, trajectory, times, X, G, X_dot):
+def aero_loads_along(rig, trajectory, times, X, G, X_dot, coefficient_scale=1.0,
+                     dynamic_pressure_scale=1.0):
     """The aerodynamic loads of the rig's aero model along a desired motion, at the peak
     dynamic pressure of the tunnel's turbulence.
 
@@ -696,6 +697,10 @@ def aero_loads_along(rig, trajectory, times, X, G, X_dot):
     trajectory : MotionProgram or Trajectory (``dynamic_pressure_Pa``, Pa)
     times : (n,) s; X, X_dot : (n, 6) poses (m, rad) and pose rates; G : (n, 6, 6) the
         pose-rate matrices (twist = G X_dot)
+    coefficient_scale, dynamic_pressure_scale : float, optional
+        Factors on every coefficient of the aero model and on the program's q, 1 (a
+        campaign's drawn plant; as :func:`wdpr_hil.model.aero_loads.aero_period_into`
+        applies them in a run: the load at the scaled q, times the coefficient scale)
 
     Returns
     -------
@@ -710,12 +715,15 @@ def aero_loads_along(rig, trajectory, times, X, G, X_dot):
     if rig.tunnel is None or not wind_on(trajectory):
         return q_peak, None
     q_mean = np.asarray(trajectory.dynamic_pressure_Pa.vector_values(times)).reshape(-1)
-    q_peak = np.maximum(q_mean, 0.0) * gust_factor(rig.tunnel.turbulence_intensity)
+    q_peak = (np.maximum(q_mean, 0.0) * gust_factor(rig.tunnel.turbulence_intensity)
+              * float(dynamic_pressure_scale))
     twist = np.einsum("nij,nj->ni", G, X_dot)
-    return q_peak, rig.tunnel.aero_model.aero_states(X, twist, q_peak, rig.tunnel)[:, :6]
+    wrench = rig.tunnel.aero_model.aero_states(X, twist, q_peak, rig.tunnel)[:, :6]
+    return q_peak, wrench if coefficient_scale == 1.0 else wrench * float(coefficient_scale)
 
 
-def check_trajectory(rig, trajectory, tension_reference_N, duration_s=None, aero_wrench_W=None):
+def check_trajectory(rig, trajectory, tension_reference_N, duration_s=None, aero_wrench_W=None,
+                     aero_coefficient_scale=1.0, dynamic_pressure_scale=1.0):
     """Pre-flight check of ``trajectory`` on ``rig`` (see the module docstring).
 
     Parameters
@@ -728,6 +736,9 @@ def check_trajectory(rig, trajectory, tension_reference_N, duration_s=None, aero
     duration_s : checked span 0 .. duration_s, s (default: the trajectory's duration_s)
     aero_wrench_W : (6,) aerodynamic wrench [f; m about P] in W, N and N m
         (default: the rig's ``preflight.aero_wrench_W``)
+    aero_coefficient_scale, dynamic_pressure_scale : float, optional
+        With the wind on: factors on the aero model's coefficients and on the program's
+        q, 1 (a campaign's drawn plant, :func:`aero_loads_along`; default 1, the rig's)
 
     Returns
     -------
@@ -740,7 +751,8 @@ def check_trajectory(rig, trajectory, tension_reference_N, duration_s=None, aero
     times = sample_times(duration, rig.preflight.sample_period_s)
     X, X_dot, X_ddot = trajectory.sample(times)
     kin = sample_kinematics(rig, X, X_dot)
-    q_peak, wind_aero = aero_loads_along(rig, trajectory, times, X, kin.G, X_dot)
+    q_peak, wind_aero = aero_loads_along(rig, trajectory, times, X, kin.G, X_dot,
+                                         aero_coefficient_scale, dynamic_pressure_scale)
     aero = constant_aero if wind_aero is None else wind_aero
     w, inertial = required_wrench(rig, X, X_dot, X_ddot, aero)
     wrench, lp = wrench_part(rig, trajectory, (times, X, w, inertial), kin, aero)

@@ -161,9 +161,10 @@ def crashed_record(inputs, index, parameters, worker):
 def plant_preflight(variation, trajectory, tension_reference_N, duration_s):
     """The pre-flight check of a drawn plant: can the trajectory be followed with every
     tension in bounds and the drives within their limits, with the plant's drawn mass,
-    inertia, friction and aerodynamic load?  (The campaign's own check is of the nominal
-    rig, which is what the controller assumes.)  A check that cannot be computed is an
-    entry with ``pass`` None and the ``error``; the run is simulated anyway.
+    inertia, friction and aerodynamic load (with the wind on: the aero model's loads along
+    the program with the drawn coefficient and q scales)?  (The campaign's own check is of
+    the nominal rig, which is what the controller assumes.)  A check that cannot be
+    computed is an entry with ``pass`` None and the ``error``; the run is simulated anyway.
 
     Parameters
     ----------
@@ -179,9 +180,11 @@ def plant_preflight(variation, trajectory, tension_reference_N, duration_s):
         ``wrench_infeasible_fraction``, ``tension_margin_min_N`` (N).
     """
     try:
-        return check_trajectory(variation.plant_rig, trajectory, tension_reference_N,
-                                duration_s=duration_s,
-                                aero_wrench_W=variation.external_wrench).summary_entry()
+        return check_trajectory(
+            variation.plant_rig, trajectory, tension_reference_N, duration_s=duration_s,
+            aero_wrench_W=variation.external_wrench,
+            aero_coefficient_scale=variation.aero_coefficient_scale,
+            dynamic_pressure_scale=variation.dynamic_pressure_scale).summary_entry()
     except Exception as err:  # noqa: BLE001 - the check failing must not cost the run
         return {"pass": None, "failed": [], "wrench_infeasible_fraction": None,
                 "tension_margin_min_N": None, "error": f"{type(err).__name__}: {err}"}
