@@ -170,6 +170,27 @@ def test_a_plant_check_that_cannot_be_computed_is_recorded_not_raised(rig):
 
 
 
+
+def test_a_local_cluster_runs_the_drivers_own_wdpr_hil(monkeypatch):
+    """The workers of the local cluster import the driver's wdpr_hil (a spawned worker
+    does not inherit the driver's sys.path: from a checkout beside an editable install
+    elsewhere it ran the installed code)."""
+    import wdpr_hil
+    from wdpr_hil.runs.campaign import _cluster_client
+    monkeypatch.setenv("PYTHONPATH", "/nonexistent-elsewhere")
+    client, _, cluster = _cluster_client(None, 1, 60)
+    try:
+        def where():
+            import os
+            import wdpr_hil as theirs
+            return theirs.__file__, os.environ["PYTHONPATH"]
+        (path, pythonpath), = client.run(where).values()
+    finally:
+        client.close()
+        cluster.close()
+    assert path == wdpr_hil.__file__
+    assert pythonpath.split(os.pathsep) == [str(ROOT), "/nonexistent-elsewhere"]
+
 def test_the_drawn_plant_check_carries_the_drawn_aero_scales(rig):
     """With the wind on, a drawn plant is checked under its own load: the aero model's
     loads along the program at the drawn q, times the drawn coefficient scale (as the run

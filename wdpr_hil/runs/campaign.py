@@ -351,8 +351,21 @@ def _cluster_client(scheduler, workers, connect_timeout_s):
     n = workers or _usable_cores()
     with _sigint_ignored():
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               env=_worker_environment())
     return Client(cluster), f"local Dask cluster, {n} worker processes", cluster
+
+
+def _worker_environment():
+    """Environment of the local cluster's worker processes: ``PYTHONPATH`` with the folder
+    of the driver's own ``wdpr_hil`` first.  A spawned worker does not inherit the driver's
+    ``sys.path``: from a checkout other than the installed one (an editable install
+    elsewhere, ``python -m wdpr_hil.cli.app`` in a git worktree) it would import the
+    installed package and run other code than the driver's."""
+    import wdpr_hil
+    root = str(Path(wdpr_hil.__file__).resolve().parents[1])
+    inherited = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    return {"PYTHONPATH": os.pathsep.join([root] + [p for p in inherited if p != root])}
 
 
 def _progress(done, total, record, started, stream, several=False):
