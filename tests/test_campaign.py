@@ -58,6 +58,15 @@ def test_every_run_is_recorded_with_its_drawn_parameters(local_campaign, rig):
     assert meta["seed"] == campaign.seed and meta["samples"] == SAMPLES
     assert meta["scheduler"] == "local Dask cluster, 2 worker processes"
     assert meta["preflight"]["pass"] is True
+    timing = meta["timing"]           # the throughput of the command's runs
+    assert timing["runs"] == SAMPLES
+    assert timing["simulated_s"] == pytest.approx(SAMPLES * RUN_S)
+    assert 0 < timing["cluster_start_s"] and 0 < timing["runs_wall_s"]
+    assert timing["simulated_s_per_wall_s"] == pytest.approx(
+        timing["simulated_s"] / timing["runs_wall_s"])
+    assert timing["simulated_s_per_wall_s_with_start"] < timing["simulated_s_per_wall_s"]
+    assert timing["run_wall_time_s_sum"] == pytest.approx(sum(r["wall_time_s"]
+                                                              for r in runs.values()))
     for k, r in runs.items():
         assert r["parameters"] == pytest.approx(draw_parameters(campaign, rig, k), rel=1e-15)
         assert r["status"] == "completed" and r["stop_reason"] == "completed"

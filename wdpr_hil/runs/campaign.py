@@ -442,12 +442,15 @@ def run_campaign(inputs, campaign, samples, out_dir, identity, scheduler=None, w
     interrupted = False
     client = cluster = None
     futures = {}
+    session = []            # the records this command's runs returned
+    clock = {"start": time.perf_counter()}
     try:
         if todo:
             client, described, cluster = _cluster_client(scheduler, workers, connect_timeout_s)
             identity["scheduler"] = described
         else:
             described = "nothing to run"
+        clock["cluster_up"] = time.perf_counter()
         write_json_atomically(Path(out_dir) / CAMPAIGN_FILE, identity)
         if progress is not None:
             asked = samples * len(sets)
@@ -471,6 +474,8 @@ def run_campaign(inputs, campaign, samples, out_dir, identity, scheduler=None, w
                     record = lost_run_record(i, k, drawn[k], err)
                 write_json_atomically(
                     run_path(gain_set_folder(out_dir, i.gain_set, several), k), record)
+                session.append(record)
+                clock["last_record"] = time.perf_counter()
                 _progress(done, len(todo), record, started, progress, several)
     except KeyboardInterrupt:
         interrupted = True
@@ -481,10 +486,47 @@ def run_campaign(inputs, campaign, samples, out_dir, identity, scheduler=None, w
             client.close()
         if cluster is not None:
             cluster.close()
+    if session:
+        identity["timing"] = session_timing(session, clock)
+        write_json_atomically(Path(out_dir) / CAMPAIGN_FILE, identity)
     # a record written before records named their gain set belongs to its folder's
     return {name: {k: dict(r, gains=r.get("gains") or name)
                    for k, r in read_records(gain_set_folder(out_dir, name, several)).items()}
             for name in names}, interrupted
+
+
+def session_timing(records, clock):
+    """campaign.json's ``timing`` of this command's runs (a resumed campaign: of the last
+    command): how much it simulated and how fast.
+
+    Parameters
+    ----------
+    records : list of dict
+        The records the command's runs returned.
+    clock : dict
+        ``time.perf_counter()`` readings, s: ``start`` (before the cluster), ``cluster_up``
+        (its workers ready, or the existing cluster's client connected) and
+        ``last_record`` (the last record written).
+
+    Returns
+    -------
+    dict
+        ``runs``; ``simulated_s`` (their simulated time, s); ``cluster_start_s``;
+        ``runs_wall_s`` (from the cluster up to the last record: the tasks, their first
+        imports on each worker included); ``simulated_s_per_wall_s`` (throughput, the
+        cluster's start-up excluded) and ``simulated_s_per_wall_s_with_start`` (included);
+        ``run_wall_time_s_sum`` (the runs' own ``wall_time_s``, s).
+    """
+    simulated = float(sum(r["simulated_s"] for r in records))
+    runs_wall = clock["last_record"] - clock["cluster_up"]
+    with_start = clock["last_record"] - clock["start"]
+    return {"runs": len(records), "simulated_s": simulated,
+            "cluster_start_s": clock["cluster_up"] - clock["start"],
+            "runs_wall_s": runs_wall,
+            "simulated_s_per_wall_s": simulated / runs_wall if runs_wall > 0 else None,
+            "simulated_s_per_wall_s_with_start": simulated / with_start if with_start > 0
+            else None,
+            "run_wall_time_s_sum": float(sum(r["wall_time_s"] for r in records))}
 
 
 def _task_key(gain_set, index, tag, several):
