@@ -1,15 +1,33 @@
-"""Scaling of a robustness campaign with the number of Dask workers.
+"""Throughput of a robustness campaign against the single-run realtime factor
+(issue 20 item 7: efficiency = throughput / (workers x single-run realtime factor)).
 
-Runs the same campaign (default: 64 runs of the pitch test, 2 simulated seconds each)
-with ``wdpr-hil campaign --workers 1`` and ``--workers 2`` (a local cluster each time,
-start-up included) and prints the wall times and their ratio, plus the sum of the
-runs' own wall times (the work) and the overhead of Dask and the start-up.
+    python3 benchmarks/campaign_scaling.py [--samples 16] [--duration 10]
+        [--trajectory alpha_sweep_pitch_pause] [--workers 1 2] [--single-runs 2]
 
-    python3 benchmarks/campaign_scaling.py [--samples 64] [--duration 2] [--workers 1 2]
+Measured side by side, in one invocation:
+
+(a) the single-run realtime factor (RTF) of the loop alone: ``run_simulation`` of a plant
+    of the campaign (drawn plant k, k = 0, 1, ...) in this process, simulated s per wall s
+    of ``RunResult.wall_time_s``, the simulator's ``AdvanceTo`` (not the Diagram's build,
+    its warm-up, the pre-flight or the summary: the loop, as the issue means it).
+    --single-runs runs before the first campaign and as many after each; the median of
+    all of them;
+(b) for each --workers count, ``wdpr-hil campaign`` as a subprocess (a local Dask cluster
+    the command starts and stops): the throughput, total simulated s per wall s,
+    - "runs": the cluster's start-up excluded: campaign.json's ``timing``, from the
+      cluster up to the last record (the first imports on each worker included);
+    - "command": everything included: the command's wall time (its imports, the nominal
+      pre-flight, the cluster's start-up, the runs, the table and the page, the shut-down);
+(c) efficiency = throughput / (workers x single-run RTF), both ways.
+
+The development machine's 2 cores are shared with other work: the load average (1 min)
+is printed beside each measurement; a figure taken while other processes ran is low.
 """
 
 import argparse
 import json
+import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -17,42 +35,137 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+def load_average():
+    """The 1-min load average, or NaN where the system gives none."""
+    try:
+        return os.getloadavg()[0]
+    except OSError:
+        return float("nan")
+
+
+class SingleRuns:
+    """The single-run loop RTF of drawn plants of the campaign, in this process."""
+
+    def __init__(self, trajectory, duration_s):
+        from wdpr_hil import defaults
+        from wdpr_hil.config.acceptance import load_acceptance
+        from wdpr_hil.config.campaign import load_campaign
+        from wdpr_hil.config.desired_motion import load_desired_motion
+        from wdpr_hil.config.gains import load_gains
+        from wdpr_hil.config.rig import load_rig
+
+        self.rig = load_rig(defaults.resolve_input("rig", defaults.DEFAULT_RIG))
+        self.gains = load_gains(defaults.resolve_input("gains", defaults.DEFAULT_GAINS))
+        self.trajectory = load_desired_motion(
+            defaults.resolve_input("trajectory", trajectory), self.rig)
+        self.acceptance = load_acceptance(
+            defaults.resolve_input("acceptance", defaults.DEFAULT_ACCEPTANCE))
+        self.campaign = load_campaign(
+            defaults.resolve_input("campaign", defaults.DEFAULT_CAMPAIGN))
+        self.duration_s = duration_s
+        self.rtf, self.full_wall_s = [], []
+        self._next = 0
+
+    def measure(self, count):
+        """Run ``count`` more plants; returns their loop RTFs."""
+        from wdpr_hil.config.aero import aero_loading_for
+        from wdpr_hil.config.campaign import draw_parameters, plant_for
+        from wdpr_hil.runs.simulation import run_simulation
+
+        out = []
+        for _ in range(count):
+            k, self._next = self._next, self._next + 1
+            variation = plant_for(self.rig, draw_parameters(self.campaign, self.rig, k))
+            aero = variation.aero_loading(aero_loading_for(self.rig, self.trajectory))
+            start = time.perf_counter()
+            result = run_simulation(
+                self.rig, self.gains, self.trajectory, self.duration_s, self.acceptance,
+                self.rig.wire_model, external_wrench=None if aero is not None
+                else variation.external_wrench, aero=aero, progress=None,
+                plant_rig=variation.plant_rig, period_jitter=variation.period_jitter)
+            self.full_wall_s.append(time.perf_counter() - start)
+            out.append(result.simulated_s / result.wall_time_s)
+        self.rtf += out
+        return out
 
 
 def time_campaign(workers, samples, duration, trajectory, out):
+    """Run the campaign; (command wall s, campaign.json's timing, records)."""
     command = [sys.executable, "-m", "wdpr_hil.cli.app", "campaign", "--trajectory", trajectory,
                "--samples", str(samples), "--duration", str(duration), "--workers",
                str(workers), "--out", str(out), "--quiet"]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
     start = time.perf_counter()
-    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"campaign failed (exit {done.returncode}):\n{done.stderr}")
     runs = [json.loads(p.read_text()) for p in (out / "runs").glob("run_*.json")]
     assert len(runs) == samples, f"{len(runs)} of {samples} runs recorded"
-    return wall, sum(r["wall_time_s"] for r in runs), sum(r["pass"] for r in runs)
+    timing = json.loads((out / "campaign.json").read_text()).get("timing")
+    return wall, timing, runs
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=64)
-    parser.add_argument("--duration", type=float, default=2.0, help="simulated s per run")
-    parser.add_argument("--trajectory", default="pitch_sine", help="bundled name or path")
+    parser.add_argument("--samples", type=int, default=16, help="runs of each campaign")
+    parser.add_argument("--duration", type=float, default=10.0, help="simulated s per run")
+    parser.add_argument("--trajectory", default="alpha_sweep_pitch_pause",
+                        help="bundled name or path (a program or a sine trajectory)")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--single-runs", type=int, default=2,
+                        help="single runs before the first campaign and after each")
     args = parser.parse_args()
-    print(f"campaign of {args.samples} runs x {args.duration:g} s of {args.trajectory}")
-    walls = {}
+    single = SingleRuns(args.trajectory, args.duration)
+    print(f"campaign of {args.samples} runs x {args.duration:g} s of {args.trajectory} "
+          f"(rig {single.rig.name}, gains {single.gains.name}, {single.campaign.name}); "
+          f"{os.cpu_count()} cores")
+    single.measure(1)    # this process's first run: imports and kernels, not counted
+    single.rtf.clear()
+    single.full_wall_s.clear()
+    load = load_average()
+    rtf = single.measure(args.single_runs)
+    print(f"  single run, loop alone: RTF {' '.join(f'{r:.2f}' for r in rtf)} "
+          f"(load {load:.1f})")
+    results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.workers:
-            wall, work, passed = time_campaign(n, args.samples, args.duration,
+            load = load_average()
+            wall, timing, runs = time_campaign(n, args.samples, args.duration,
                                                args.trajectory, Path(tmp) / f"w{n}")
-            walls[n] = wall
-            print(f"  {n} worker(s): wall {wall:7.1f} s, runs' own time {work:7.1f} s, "
-                  f"{wall / args.samples:5.2f} s per run, {passed}/{args.samples} pass")
-    base = args.workers[0]
-    for n in args.workers[1:]:
-        print(f"  speed-up {base} -> {n} workers: {walls[base] / walls[n]:.2f}x "
-              f"(ideal {n / base:.0f}x)")
+            after = load_average()
+            rtf = single.measure(args.single_runs)
+            results[n] = (wall, timing, runs)
+            simulated = sum(r["simulated_s"] for r in runs)
+            member = statistics.median(r["wall_time_s"] for r in runs)
+            runs_text = (f"runs {timing['runs_wall_s']:6.1f} s (cluster start-up "
+                         f"{timing['cluster_start_s']:.1f} s before)" if timing else
+                         "runs: no timing in campaign.json")
+            print(f"  {n} worker(s): {simulated:g} simulated s; {runs_text}; command "
+                  f"{wall:6.1f} s; a run's record {member:.2f} s (median); "
+                  f"{sum(r['pass'] for r in runs)}/{len(runs)} pass (load {load:.1f} -> "
+                  f"{after:.1f}); then single runs RTF {' '.join(f'{r:.2f}' for r in rtf)}")
+    single_rtf = statistics.median(single.rtf)
+    print(f"  single-run RTF of the loop alone: median {single_rtf:.2f} of {len(single.rtf)} "
+          f"runs (min {min(single.rtf):.2f}, max {max(single.rtf):.2f}); a whole "
+          f"run_simulation (build, warm-up, loop) {statistics.median(single.full_wall_s):.2f} s")
+    for n, (wall, timing, runs) in results.items():
+        simulated = sum(r["simulated_s"] for r in runs)
+        ideal = n * single_rtf
+        parts = []
+        if timing:
+            throughput = simulated / timing["runs_wall_s"]
+            parts.append(f"start-up excluded {throughput:.2f} sim s/s, efficiency "
+                         f"{throughput / ideal:.3f}")
+        throughput = simulated / wall
+        parts.append(f"start-up included (the whole command) {throughput:.2f} sim s/s, "
+                     f"efficiency {throughput / ideal:.3f}")
+        print(f"  {n} worker(s), ideal {ideal:.2f} sim s/s: " + "; ".join(parts))
 
 
 if __name__ == "__main__":
