@@ -22,7 +22,9 @@ pydrake accessor in a Python callback costs microseconds.
 """
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import (BasicVector, LeafSystem, NumericParameterIndex,
+                                       ValueProducer)
 from pydrake.systems.primitives import Demultiplexer, Multiplexer, TrajectorySource
 
 from wdpr_hil.model import aero_loads as kernel
@@ -91,9 +93,11 @@ class AeroLoads(LeafSystem):
         calc, no direct feedthrough; the module docstring says when it was computed).
 
     All the system's state is that one discrete state group (16,) of the Context: the
-    turbulence sample n_k that the next update advances is its last element.  The tables,
-    the reference geometry, the tunnel, the seed and the scales are the system's
-    parameters (:func:`aero_parameters`), fixed at construction.
+    turbulence sample n_k that the next update advances is its last element.  The
+    reference geometry, the tunnel, the seed and the scales are the system's numeric
+    parameter (:func:`aero_parameters`, in the Context; default: the constructor's), so
+    one built system runs the loads of any drawn plant (:meth:`set_loading`); the
+    coefficient tables and their grids are its structure, fixed at construction.
 
     Parameters
     ----------
@@ -109,9 +113,19 @@ class AeroLoads(LeafSystem):
     def __init__(self, model, tunnel, period_s, turbulence_seed, dynamic_pressure_scale=1.0,
                  coefficient_scale=1.0):
         super().__init__()
-        self._args = (aero_parameters(model, tunnel, period_s, turbulence_seed,
-                                      dynamic_pressure_scale, coefficient_scale),
-                      model.alpha_rad, model.beta_rad, model.coefficients)
+        self._period_s = float(period_s)
+        self._tables = (model.alpha_rad, model.beta_rad, model.coefficients)
+        default = aero_parameters(model, tunnel, period_s, turbulence_seed,
+                                  dynamic_pressure_scale, coefficient_scale)
+        self._parameter_index = self.DeclareNumericParameter(BasicVector(default))
+        # the kernel's arguments after the state (the parameter, copied once per Context
+        # into an array of its own, then the tables)
+        self._args_cache = self.DeclareCacheEntry(
+            "aero kernel arguments", ValueProducer(
+                allocate=lambda: AbstractValue.Make((default.copy(), *self._tables)),
+                calc=self._calc_args),
+            prerequisites_of_calc={self.numeric_parameter_ticket(
+                NumericParameterIndex(self._parameter_index))})
         self._next = np.zeros(kernel.SYSTEM_STATE_SIZE)   # scratch of the update's result
         self.q_pose_twist_input = self.DeclareVectorInputPort("q_pose_twist",
                                                               kernel.INPUT_SIZE)
@@ -120,10 +134,35 @@ class AeroLoads(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(float(period_s), 0.0, self._advance)
         self.aero_state_output = self.DeclareStateOutputPort("aero_state", self._state_index)
 
+    def set_loading(self, context, loading):
+        """Put the load ``loading`` (a :class:`wdpr_hil.config.aero.AeroLoading`: a drawn
+        plant's seed and scales) into ``context`` (this system's), with the state at zero
+        (the initialization event computes period 0's load).
+
+        Raises
+        ------
+        ValueError
+            Its aero model's tables or grids are not the built ones (the structure).
+        """
+        model = loading.tunnel.aero_model
+        tables = (model.alpha_rad, model.beta_rad, model.coefficients)
+        if not all(a is b or np.array_equal(a, b) for a, b in zip(tables, self._tables)):
+            raise ValueError("AeroLoads: the aero model's tables differ from the ones the "
+                             "system was built with: build another system")
+        context.get_mutable_numeric_parameter(self._parameter_index).SetFromVector(
+            aero_parameters(model, loading.tunnel, self._period_s, loading.seed,
+                            loading.dynamic_pressure_scale, loading.coefficient_scale))
+        context.get_mutable_discrete_state(self._state_index).SetFromVector(
+            np.zeros(kernel.SYSTEM_STATE_SIZE))
+
+    def _calc_args(self, context, value):
+        value.set_value((np.array(context.get_numeric_parameter(self._parameter_index).value()),
+                         *self._tables))
+
     def _update(self, context, discrete_state, first):
         kernel.aero_period_into(self.q_pose_twist_input.Eval(context), context.get_time(),
                                 context.get_discrete_state(self._state_index).value(),
-                                *self._args, first, self._next)
+                                *self._args_cache.Eval(context), first, self._next)
         discrete_state.set_value(self._state_index, self._next)
 
     def _initialize(self, context, discrete_state):

@@ -1,8 +1,12 @@
 """MotorDrives: the 8 servo drives in torque mode (amplifier side and encoders)."""
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import (BasicVector, LeafSystem, NumericParameterIndex,
+                                       ValueProducer)
 
+from drake_systems.cable_plant import PARAMETER_FIELDS
+from drake_systems.rig_structure import require_same_structure
 from wdpr_hil.model.drive_electronics import (delayed_command_response, encoder_angle,
                                               encoder_counts, encoder_velocity,
                                               saturated_torque, torque_loop_response)
@@ -46,14 +50,22 @@ class MotorDrives(LeafSystem):
     period_jitter : wdpr_hil.model.period_jitter.PeriodJitter, optional
         Arrival delays of the host's commands (none by default).  The command in
         effect before the new one arrives is kept in the discrete state.
+
+    Parameters in the Context: the jitter's scale and seed are a numeric parameter
+    [std_s s, seed] (default: ``period_jitter``'s); the delay of the period at the
+    Context's time is a cache entry of it.  Whether the jitter is active at all is the
+    system's structure.  :meth:`set_plant` puts another drawn plant's jitter and initial
+    torque into a Context.
     """
 
     def __init__(self, rig, initial_torque, period_jitter=None):
         super().__init__()
         self._rig = rig
         h = rig.period_s
-        self._jitter = PeriodJitter() if period_jitter is None else period_jitter
-        self._delay_memo = (None, 0.0)   # (k, j_k): a cache of a pure function of k
+        jitter = PeriodJitter() if period_jitter is None else period_jitter
+        self._jitter_active = jitter.active
+        self._jitter_index = self.DeclareNumericParameter(BasicVector(_jitter_vector(jitter)))
+        jitter_ticket = self.numeric_parameter_ticket(NumericParameterIndex(self._jitter_index))
         self._decay = np.exp(-h / rig.torque_tau_s)
         # mean over [0, h] of exp(-t / tau):
         self._mean_decay = rig.torque_tau_s / h * (1.0 - self._decay)
@@ -62,12 +74,18 @@ class MotorDrives(LeafSystem):
         self._torque_index = self.DeclareDiscreteState(np.asarray(initial_torque, float))
         self._counts_index = self.DeclareDiscreteState(np.zeros(8))
         torque_tickets = {self.discrete_state_ticket(self._torque_index)}
-        if self._jitter.active:
+        if self._jitter_active:
             # the command in effect until the period's new one arrives, N m
             self._previous_command_index = self.DeclareDiscreteState(
                 np.asarray(initial_torque, float))
+            # j_k of the period at the Context's time, s (a pure function of the time and
+            # the jitter parameter, computed once a period though read twice)
+            self._delay_cache = self.DeclareCacheEntry(
+                "command delay", ValueProducer(allocate=lambda: AbstractValue.Make(0.0),
+                                               calc=self._calc_command_delay),
+                prerequisites_of_calc={self.time_ticket(), jitter_ticket})
             torque_tickets |= {self.discrete_state_ticket(self._previous_command_index),
-                               self.time_ticket()}
+                               self.time_ticket(), jitter_ticket}
         self.torque_command_input = self.DeclareVectorInputPort("torque_command", 8)
         torque_tickets.add(self.torque_command_input.ticket())
         self.rotor_angle_input = self.DeclareVectorInputPort("rotor_angle", 8)
@@ -100,14 +118,51 @@ class MotorDrives(LeafSystem):
         each period for the log alone."""
         return encoder_angle(rotor_angle, self._rad_per_count)
 
+    @property
+    def jitter_active(self):
+        """Whether the system was built with host jitter (its structure)."""
+        return self._jitter_active
+
+    def period_jitter(self, context):
+        """The :class:`PeriodJitter` of the parameters in ``context`` (this system's)."""
+        std_s, seed = context.get_numeric_parameter(self._jitter_index).value()
+        return PeriodJitter(std_s=float(std_s), seed=int(seed))
+
+    def set_plant(self, context, plant_rig, initial_torque, period_jitter=None):
+        """Make ``context`` (this system's) the drives of a drawn plant before its run:
+        the torque loop and the command at ``initial_torque`` (8,) N m, the encoders at
+        zero, the jitter parameter ``period_jitter`` (None: none).
+
+        Raises
+        ------
+        ValueError
+            ``plant_rig`` differs from the built rig in a drive field (period, torque
+            loop, saturation, encoders), or the jitter is active where the system was
+            built without (or the reverse): both are the system's structure.
+        """
+        require_same_structure(self._rig, plant_rig, (), "MotorDrives",
+                               unused=PARAMETER_FIELDS + ("sensor",))
+        jitter = PeriodJitter() if period_jitter is None else period_jitter
+        if jitter.active != self._jitter_active:
+            raise ValueError(f"MotorDrives: built {'with' if self._jitter_active else 'without'}"
+                             f" host jitter, cannot run a plant "
+                             f"{'without' if self._jitter_active else 'with'} it: build another")
+        context.get_mutable_numeric_parameter(self._jitter_index).SetFromVector(
+            _jitter_vector(jitter))
+        state = context.get_mutable_discrete_state()
+        torque = np.asarray(initial_torque, float)
+        state.set_value(self._torque_index, torque)
+        state.set_value(self._counts_index, np.zeros(8))
+        if self._jitter_active:
+            state.set_value(self._previous_command_index, torque)
+
+    def _calc_command_delay(self, context, value):
+        k = int(round(context.get_time() / self._rig.period_s))
+        value.set_value(self.period_jitter(context).command_delay(k, self._rig.period_s))
+
     def _command_delay(self, context):
         """Delay j_k (s) of the command of the period that starts now."""
-        k = int(round(context.get_time() / self._rig.period_s))
-        memo_k, delay = self._delay_memo
-        if memo_k != k:
-            delay = self._jitter.command_delay(k, self._rig.period_s)
-            self._delay_memo = (k, delay)
-        return delay
+        return self._delay_cache.Eval(context)
 
     def _delayed_response(self, context):
         """(mean, end) of the torque loop over the period that starts now, the new
@@ -119,7 +174,7 @@ class MotorDrives(LeafSystem):
             self._rig.period_s, self._rig.torque_tau_s)
 
     def _calc_applied_torque(self, context, output):
-        if self._jitter.active:
+        if self._jitter_active:
             output.SetFromVector(self._delayed_response(context)[0])
             return
         start = context.get_discrete_state().value(self._torque_index)
@@ -135,7 +190,7 @@ class MotorDrives(LeafSystem):
                                               self._rad_per_count, self._rig.period_s))
 
     def _advance_drives(self, context, discrete_state):
-        if self._jitter.active:
+        if self._jitter_active:
             discrete_state.set_value(self._torque_index, self._delayed_response(context)[1])
             discrete_state.set_value(self._previous_command_index,
                                      self.torque_command_input.Eval(context))
@@ -145,3 +200,10 @@ class MotorDrives(LeafSystem):
                 self.torque_command_input.Eval(context), start, self._peak, self._decay))
         discrete_state.set_value(self._counts_index, encoder_counts(
             self.rotor_angle_input.Eval(context), self._rad_per_count))
+
+
+def _jitter_vector(jitter):
+    """The drives' numeric parameter of a :class:`PeriodJitter`: [std_s s, seed]."""
+    if not 0 <= int(jitter.seed) < 2 ** 53:   # a float64 holds every integer below 2^53
+        raise ValueError(f"jitter seed must be in [0, 2^53), got {jitter.seed}")
+    return np.array([float(jitter.std_s), float(jitter.seed)])

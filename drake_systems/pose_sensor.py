@@ -3,8 +3,10 @@
 import dataclasses
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.primitives import Multiplexer
+
+from drake_systems.rig_structure import require_same_structure
 
 from drake_systems.vision_filter import vision_tracking_filter
 
@@ -35,16 +37,20 @@ class PoseSensor(LeafSystem):
     Output ports
     ------------
     measured_state : (12,) [X; X_dot] as measured
+
+    Parameters in the Context: the noise's standard deviations and seed are a numeric
+    parameter [sigma (6) m and rad; seed] (default: ``sensor_config``'s;
+    :meth:`set_sensor` sets a drawn plant's); the latency is the system's structure.
     """
 
     def __init__(self, sensor_config, period_s):
         super().__init__()
         c = sensor_config
+        self._config = c
         self._period = period_s
-        self._sigma = np.array([c.position_noise_m] * 3 + [c.attitude_noise_rad] * 3)
-        self._seed = int(c.seed)
         self._latency = int(c.latency_periods)
-        self._recent_noise = {}   # k -> noise of sample k (see _noise)
+        self._noise_index = self.DeclareNumericParameter(BasicVector(_noise_vector(c)))
+        self._recent_noise = {}   # (seed, k) -> unit noise of sample k (see _noise)
         self.pose_input = self.DeclareVectorInputPort("pose", 6)
         self.pose_rate_input = self.DeclareVectorInputPort("pose_rate", 6)
         tickets = {self.pose_input.ticket(), self.pose_rate_input.ticket(), self.time_ticket()}
@@ -55,18 +61,37 @@ class PoseSensor(LeafSystem):
         self.measured_state_output = self.DeclareVectorOutputPort(
             "measured_state", 12, self._calc_measured_state, prerequisites_of_calc=tickets)
 
-    def _noise(self, k):
-        """Pose noise (6,) m, rad of sample k, a pure function of (seed, k).  The last
-        two samples' noises are memoised (a cache, not state: each period needs the
-        noise of k and of k - 1, and the next period the noise of k again)."""
-        if not np.any(self._sigma > 0) or k < 0:
+    def set_sensor(self, context, sensor_config):
+        """Put the noise of ``sensor_config`` (a drawn plant's ``sensor``: its standard
+        deviations and seed) into ``context`` (this system's), and its latency buffer
+        back to its start.
+
+        Raises
+        ------
+        ValueError
+            ``sensor_config`` differs from the built one in more than the noise and seed.
+        """
+        require_same_structure(self._config, sensor_config, _NOISE_FIELDS, "PoseSensor")
+        context.get_mutable_numeric_parameter(self._noise_index).SetFromVector(
+            _noise_vector(sensor_config))
+        if self._latency > 0:
+            context.get_mutable_discrete_state(self._buffer_index).SetFromVector(
+                np.full(12 * self._latency, np.nan))
+
+    def _noise(self, k, sigma, seed):
+        """Pose noise (6,) m, rad of sample k, a pure function of (seed, k) times the
+        standard deviations ``sigma`` (6,).  The last two samples' unit noises are
+        memoised by (seed, k) (a cache, not state: each period needs the noise of k and
+        of k - 1, and the next period the noise of k again)."""
+        if k < 0:
             return np.zeros(6)
-        cached = self._recent_noise.get(k)
-        if cached is None:
-            cached = np.random.default_rng([self._seed, k]).normal(0.0, 1.0, 6) * self._sigma
-            self._recent_noise = {j: v for j, v in self._recent_noise.items() if j == k - 1}
-            self._recent_noise[k] = cached
-        return cached.copy()
+        unit = self._recent_noise.get((seed, k))
+        if unit is None:
+            unit = np.random.default_rng([seed, k]).normal(0.0, 1.0, 6)
+            self._recent_noise = {key: v for key, v in self._recent_noise.items()
+                                  if key == (seed, k - 1)}
+            self._recent_noise[(seed, k)] = unit
+        return unit * sigma
 
     def _true_state(self, context):
         return np.concatenate([self.pose_input.Eval(context), self.pose_rate_input.Eval(context)])
@@ -79,8 +104,11 @@ class PoseSensor(LeafSystem):
             if np.all(np.isfinite(oldest)):
                 y = oldest.copy()
             k -= self._latency
-        if np.any(self._sigma > 0):
-            n_k, n_prev = self._noise(k), self._noise(k - 1)
+        noise = context.get_numeric_parameter(self._noise_index).value()
+        sigma = noise[:6]
+        if np.any(sigma > 0):
+            seed = int(noise[6])
+            n_k, n_prev = self._noise(k, sigma, seed), self._noise(k - 1, sigma, seed)
             y[:6] += n_k
             y[6:] += (n_k - n_prev) / self._period
         output.SetFromVector(y)
@@ -89,6 +117,20 @@ class PoseSensor(LeafSystem):
         buf = context.get_discrete_state().value(self._buffer_index)
         discrete_state.set_value(self._buffer_index,
                                  np.concatenate([buf[12:], self._true_state(context)]))
+
+
+# The fields of a rig's ``sensor`` section that are PoseSensor's numeric parameter.
+_NOISE_FIELDS = ("position_noise_m", "attitude_noise_rad", "seed")
+
+
+def _noise_vector(sensor_config):
+    """PoseSensor's numeric parameter of a ``sensor`` section: [sigma (6); seed], the
+    position noise's m three times, the attitude noise's rad three times."""
+    c = sensor_config
+    if not 0 <= int(c.seed) < 2 ** 53:   # a float64 holds every integer below 2^53
+        raise ValueError(f"sensor noise seed must be in [0, 2^53), got {c.seed}")
+    return np.array([c.position_noise_m] * 3 + [c.attitude_noise_rad] * 3 + [float(c.seed)],
+                    dtype=float)
 
 
 @dataclasses.dataclass

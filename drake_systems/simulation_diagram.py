@@ -12,7 +12,8 @@ from drake_systems.cable_plant import CablePlant
 from drake_systems.controller import build_controller_subsystem
 from drake_systems.encoder_pose_sensor import EncoderPoseSensor
 from drake_systems.motor_drives import MotorDrives
-from drake_systems.pose_sensor import add_pose_sensor
+from drake_systems.pose_sensor import PoseSensor, add_pose_sensor, sensor_is_ideal
+from drake_systems.rig_structure import require_same_structure
 from drake_systems.signal_logger import add_signal_logger
 from drake_systems.trajectory_source import DesiredTrajectorySource
 from wdpr_hil.config.motion_program import MotionProgram
@@ -33,7 +34,15 @@ def home_tensions(rig, gains):
 
 @dataclasses.dataclass
 class SimulationDiagram:
-    """The built Diagram, its named subsystems and the logger of every signal."""
+    """The built Diagram, its named subsystems and the logger of every signal.
+
+    The drawn parameters of the plant (masses, stiffness, friction, the host jitter, the
+    load and the sensor noise) are parameters of its systems' Contexts: the Diagram's
+    default Context is the plant it was built with, and :meth:`create_context` (or
+    :meth:`set_plant`) makes a Context of another plant of the same structure, so one
+    built Diagram runs any number of them (robustness campaigns), each from a Context of
+    its own.
+    """
 
     diagram: object
     plant: CablePlant
@@ -41,6 +50,12 @@ class SimulationDiagram:
     controller: object
     logger: object  # drake_systems.signal_logger.SignalLogger
     aero: object = None  # drake_systems.aero_loads.AeroLoads, or None (constant wrench)
+    rig: object = None      # the controller's (nominal) rig
+    gains: object = None
+    plant_rig: object = None  # the plant it was built with (its default Context's)
+    aero_loading: object = None  # the AeroLoading it was built with, or None
+    wrench_source: object = None  # the ConstantVectorSource of the constant wrench, or None
+    pose_sensor: object = None  # the pose sensor system whose noise is a parameter, or None
 
     @property
     def block_layout(self):
@@ -50,6 +65,68 @@ class SimulationDiagram:
         for them)."""
         return BlockLayout(columns=dict(self.logger.layout),
                            encoder_rad_per_count=self.drives.rad_per_count)
+
+    def create_context(self, plant_rig=None, external_wrench=None, period_jitter=None,
+                       aero=None):
+        """A new default Context of the Diagram with the plant of :meth:`set_plant`."""
+        context = self.diagram.CreateDefaultContext()
+        self.set_plant(context, plant_rig, external_wrench, period_jitter, aero)
+        return context
+
+    def set_plant(self, context, plant_rig=None, external_wrench=None, period_jitter=None,
+                  aero=None):
+        """Make the Diagram's ``context`` (before its run) the plant ``plant_rig`` (default:
+        the controller's rig) at rest at home on the tensions of its own weight, with the
+        host jitter ``period_jitter`` and the load ``aero`` (a
+        :class:`wdpr_hil.config.aero.AeroLoading`) or the constant ``external_wrench``
+        (6,) N, N m (None: zero), exactly as a Diagram built with them starts
+        (:func:`build_simulation_diagram`'s arguments of the same names).  Every parameter
+        of the plant is set, whatever the Context held.
+
+        Raises
+        ------
+        ValueError
+            The plant is another structure than the built one (geometry, transmission,
+            period, wire model, the sensor's mode or latency, jitter on or off, the
+            aerodynamic load on or off, another program's q): build another Diagram.
+        """
+        rig = self.rig
+        plant_rig = rig if plant_rig is None else plant_rig
+        _require_same_mechanism(rig, plant_rig)
+        T0 = home_tensions(plant_rig, self.gains)
+        self.plant.set_plant(self.plant.GetMyMutableContextFromRoot(context), plant_rig, T0)
+        self.drives.set_plant(self.drives.GetMyMutableContextFromRoot(context), plant_rig,
+                              plant_rig.mu * T0, period_jitter)
+        wrench = np.zeros(6) if external_wrench is None else np.asarray(external_wrench, float)
+        if self.aero is None:
+            if aero is not None:
+                raise ValueError("this Diagram was built without the aerodynamic load: "
+                                 "build another for a plant with it")
+            self.wrench_source.get_mutable_source_value(
+                self.wrench_source.GetMyMutableContextFromRoot(context)).SetFromVector(wrench)
+        else:
+            if aero is None or np.any(wrench != 0):
+                raise ValueError("this Diagram was built with the aerodynamic load: give "
+                                 "its loading (aero), and no constant wrench")
+            if aero.motion is not self.aero_loading.motion:
+                raise ValueError("the aerodynamic load's program (its q schedule) is not "
+                                 "the one this Diagram was built with")
+            self.aero.set_loading(self.aero.GetMyMutableContextFromRoot(context), aero)
+        self._set_sensor(context, plant_rig.sensor)
+
+    def _set_sensor(self, context, sensor):
+        """The sensor's noise parameter; refuses another measurement structure."""
+        built = self.plant_rig.sensor
+        if self.pose_sensor is not None:   # a PoseSensor: its noise is its parameter
+            self.pose_sensor.set_sensor(
+                self.pose_sensor.GetMyMutableContextFromRoot(context), sensor)
+            return
+        if built.mode != "encoders" and not sensor_is_ideal(sensor):
+            raise ValueError("this Diagram measures the pose without noise: build another "
+                             "for a plant whose sensor has noise or latency")
+        # the encoders' estimator knows the nominal rig; an ideal sensor has no parameter
+        require_same_structure(built, sensor, ("position_noise_m", "attitude_noise_rad",
+                                               "seed"), "the pose sensor")
 
 
 def desired_state_source(trajectory):
@@ -87,6 +164,10 @@ def controller_log_ports(controller):
         ("tension_feasible", "tension_feasible"), ("friction_estimate", "friction_estimate"))}
 
 
+# Name of the constant wrench's source (the plant's load without the aerodynamic one).
+EXTERNAL_WRENCH_NAME = "external_wrench"
+
+
 def add_drives_and_plant(builder, rig, initial_tensions, wire_model="elastic",
                          external_wrench=None, period_jitter=None, aero=None):
     """Add the 8 drives and the mechanism, connected, to ``builder``, with the load on
@@ -120,7 +201,7 @@ def add_drives_and_plant(builder, rig, initial_tensions, wire_model="elastic",
     builder.Connect(plant.motor_angle_output, drives.rotor_angle_input)
     wrench = np.zeros(6) if external_wrench is None else np.asarray(external_wrench, float)
     if aero is None:
-        source = builder.AddNamedSystem("external_wrench", ConstantVectorSource(wrench))
+        source = builder.AddNamedSystem(EXTERNAL_WRENCH_NAME, ConstantVectorSource(wrench))
         builder.Connect(source.get_output_port(), plant.external_wrench_input)
         return drives, plant, None
     if np.any(wrench != 0):
@@ -130,6 +211,10 @@ def add_drives_and_plant(builder, rig, initial_tensions, wire_model="elastic",
                                              plant.twist_output)
     builder.Connect(aero_wrench, plant.external_wrench_input)
     return drives, plant, aero_loads
+
+
+# Name of the pose measurement's system (the encoders' or the vision or ideal sensor).
+POSE_SENSOR_NAME = "pose_sensor"
 
 
 def add_measurement(builder, rig, gains, plant_rig, plant, drives, controller,
@@ -147,14 +232,15 @@ def add_measurement(builder, rig, gains, plant_rig, plant, drives, controller,
         model_rig = rig if wire_model == "elastic" else dataclasses.replace(
             rig, wire_EA_N=np.inf)
         estimator = EncoderPoseEstimator.for_rig(model_rig, home_tensions(rig, gains))
-        sensor = builder.AddNamedSystem("pose_sensor", EncoderPoseSensor(
+        sensor = builder.AddNamedSystem(POSE_SENSOR_NAME, EncoderPoseSensor(
             rig, estimator, rig.home_pose, sensor_config.latency_periods))
         builder.Connect(drives.motor_angle_output, sensor.motor_angle_input)
         builder.Connect(drives.motor_velocity_output, sensor.motor_velocity_input)
         builder.Connect(controller.GetOutputPort("commanded_tension"),
                         sensor.commanded_tension_input)
         return sensor.measured_state_output
-    sensor = add_pose_sensor(builder, sensor_config, plant_rig.period_s, rig.home_pose)
+    sensor = add_pose_sensor(builder, sensor_config, plant_rig.period_s, rig.home_pose,
+                             name=POSE_SENSOR_NAME)
     builder.Connect(plant.pose_output, sensor.pose_input)
     builder.Connect(plant.pose_rate_output, sensor.pose_rate_input)
     return sensor.measured_state_output
@@ -231,5 +317,10 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
     logger = add_signal_logger(builder, ports, rig.period_s)
     diagram = builder.Build()
     diagram.set_name("wdpr_simulation")
-    return SimulationDiagram(diagram=diagram, plant=plant, drives=drives,
-                             controller=controller, logger=logger, aero=aero_loads)
+    sensor = diagram.GetSubsystemByName(POSE_SENSOR_NAME)
+    return SimulationDiagram(
+        diagram=diagram, plant=plant, drives=drives, controller=controller, logger=logger,
+        aero=aero_loads, rig=rig, gains=gains, plant_rig=plant_rig, aero_loading=aero,
+        wrench_source=(diagram.GetSubsystemByName(EXTERNAL_WRENCH_NAME) if aero is None
+                       else None),
+        pose_sensor=sensor if isinstance(sensor, PoseSensor) else None)

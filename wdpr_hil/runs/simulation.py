@@ -234,13 +234,36 @@ def run_simulation(rig, gains, trajectory, duration_s, acceptance, wire_model="e
     the logger forgets it, so the run's memory stays flat (a live log,
     :mod:`wdpr_hil.runs.live_log`); the result's ``times`` and ``signals`` are then
     None.  Without it the blocks are kept and the result holds every signal.
+
+    The Diagram is built for this one run (:func:`simulate_on` runs a built one on a
+    Context of its own, as a campaign's worker does for each drawn plant).
     """
     sd = build_simulation_diagram(rig, gains, trajectory, wire_model, external_wrench,
                                   jacobian_table=jacobian_table, plant_rig=plant_rig,
                                   period_jitter=period_jitter, aero=aero)
     warm_up_diagram(sd.diagram, rig.period_s)   # the loop's wall time is the loop's
+    return simulate_on(sd, sd.diagram.CreateDefaultContext(), trajectory, duration_s,
+                       acceptance, check_every_s=check_every_s, progress=progress,
+                       progress_every_s=progress_every_s, on_block=on_block,
+                       block_s=block_s)
+
+
+def simulate_on(sd, context, trajectory, duration_s, acceptance, check_every_s=0.05,
+                progress=sys.stderr, progress_every_s=1.0, on_block=None, block_s=0.1):
+    """Simulate the built Diagram ``sd`` (a
+    :class:`drake_systems.simulation_diagram.SimulationDiagram`, warmed up:
+    :func:`warm_up_diagram`) from ``context``, a Context of its own that nothing has
+    run yet (``sd.diagram.CreateDefaultContext()``: the plant ``sd`` was built with, or
+    ``sd.create_context(...)``: another drawn plant), for ``duration_s`` seconds;
+    :func:`run_simulation`'s loop, whose other arguments it takes.  ``context`` is
+    advanced; the Diagram itself holds nothing of the run.
+
+    Returns
+    -------
+    RunResult
+    """
     freeze_heap()
-    simulator = Simulator(sd.diagram)
+    simulator = Simulator(sd.diagram, context)
     context = simulator.get_mutable_context()
     plant_context = sd.plant.GetMyContextFromRoot(context)
     blocks = BlockCollector() if on_block is None else None
