@@ -24,6 +24,7 @@ sign conventions and the measured results.  Wires and capsules are numbered
 from 1 in the outputs, in the order of the rig file.
 """
 
+import copy
 import dataclasses
 import math
 
@@ -158,13 +159,14 @@ def _cause(solved, margin_N, static_margin_N):
     return "inertial_wrench" if margin_feasible(static_margin_N) else "static_workspace"
 
 
-def _instant(k, sampled, lp, static_margin_N, rig, trajectory):
-    """Details (dict) of the worst instant k: pose, wrench, LP solution, static margin, cause."""
+def _instant(k, sampled, lp, static_margin_N, rig, centre_amplitude):
+    """Details (dict) of the worst instant k: pose, wrench, LP solution, static margin, cause
+    (``centre_amplitude``: the desired motion's ``pose_centre_and_amplitude()``)."""
     times, X, w, inertial = sampled
     s = float(lp.margin_N[k])
     lower, upper = (wires_at_bounds(lp.tensions_N[k], s, rig.tension_min_N, rig.tension_max_N)
                     if lp.solved[k] else ([], []))
-    pose_text, near, fraction = _pose_words(X[k], *trajectory.pose_centre_and_amplitude())
+    pose_text, near, fraction = _pose_words(X[k], *centre_amplitude)
     return {"index": int(k), "t_s": float(times[k]), "margin_N": s,
             "cause": _cause(lp.solved[k], s, static_margin_N),
             "pose": X[k], "pose_text": pose_text, "axes_near_extreme": near,
@@ -203,11 +205,12 @@ def _interval_causes(spans, lp, static, times):
     return spans
 
 
-def wrench_part(rig, trajectory, sampled, kin, aero):
+def wrench_part(rig, centre_amplitude, sampled, kin, aero):
     """Details (dict) of the wrench feasibility along the samples, and the MarginSolution.
 
     ``sampled`` is (times s, X, w, inertial): the sample times, poses (n, 6) and the
-    required wrench and its inertial part (n, 6), N and N m.
+    required wrench and its inertial part (n, 6), N and N m; ``centre_amplitude`` the
+    desired motion's ``pose_centre_and_amplitude()``.
     """
     times, X, w, _ = sampled
     T_min, T_max = rig.tension_min_N, rig.tension_max_N
@@ -224,7 +227,7 @@ def wrench_part(rig, trajectory, sampled, kin, aero):
             "margin_max_N": float(margin.max()),
             "solver_failures": int((~lp.solved).sum()),
             "pose_step_max": np.abs(np.diff(X, axis=0)).max(axis=0, initial=0.0),
-            "worst_instants": [_instant(k, sampled, lp, static[k], rig, trajectory)
+            "worst_instants": [_instant(k, sampled, lp, static[k], rig, centre_amplitude)
                                for k in worst]}, lp
 
 
@@ -722,8 +725,80 @@ def aero_loads_along(rig, trajectory, times, X, G, X_dot, coefficient_scale=1.0,
     return q_peak, wrench if coefficient_scale == 1.0 else wrench * float(coefficient_scale)
 
 
+# The fields of a rig that :class:`TrajectorySamples` depend on (the geometry and the
+# check's own settings): a drawn plant (other masses, friction, load) shares them.
+SAMPLED_RIG_FIELDS = ("p_PA", "p_WB", "body_capsules_P", "preflight")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrajectorySamples:
+    """What the pre-flight check computes of a desired motion on a rig's geometry alone,
+    whatever the plant's masses, friction and load (:func:`sample_trajectory`): a
+    campaign's worker computes it once for every drawn plant it checks.
+
+    Attributes
+    ----------
+    trajectory : object
+        The desired motion sampled.
+    duration_s : float
+        Checked span 0 .. duration_s, s.
+    rig_fields : tuple
+        The values of :data:`SAMPLED_RIG_FIELDS` of the rig sampled on.
+    times : numpy.ndarray
+        (n,) sample times, s.
+    X, X_dot, X_ddot : numpy.ndarray
+        (n, 6) desired pose (m, rad), rate and acceleration.
+    kin : wdpr_hil.design.wrench_feasibility.SampledKinematics
+    lengths, interference, jacobian : dict
+        The wire-length, interference and conditioning parts of the check's details.
+    cond : numpy.ndarray
+        (n,) cond(J).
+    centre_amplitude : tuple
+        The motion's ``pose_centre_and_amplitude()``, two (6,) arrays (m, rad).
+    """
+
+    trajectory: object
+    duration_s: float
+    rig_fields: tuple
+    times: np.ndarray
+    X: np.ndarray
+    X_dot: np.ndarray
+    X_ddot: np.ndarray
+    kin: object
+    lengths: dict
+    interference: dict
+    jacobian: dict
+    cond: np.ndarray
+    centre_amplitude: tuple
+
+    def fits(self, rig, trajectory, duration_s):
+        """Whether these are the samples of ``trajectory`` over ``duration_s`` s on the
+        geometry and check settings of ``rig``."""
+        if trajectory is not self.trajectory or float(duration_s) != self.duration_s:
+            return False
+        return all(a is b or (np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b)
+                   for a, b in zip(self.rig_fields,
+                                   (getattr(rig, f) for f in SAMPLED_RIG_FIELDS)))
+
+
+def sample_trajectory(rig, trajectory, duration_s=None):
+    """The :class:`TrajectorySamples` of ``trajectory`` on ``rig`` over 0 .. ``duration_s``
+    s (default: the trajectory's ``duration_s``), every ``rig.preflight.sample_period_s``."""
+    duration = float(trajectory.duration_s if duration_s is None else duration_s)
+    times = sample_times(duration, rig.preflight.sample_period_s)
+    X, X_dot, X_ddot = trajectory.sample(times)
+    kin = sample_kinematics(rig, X, X_dot)
+    jacobian, cond = conditioning_part(times, kin)
+    return TrajectorySamples(
+        trajectory=trajectory, duration_s=duration,
+        rig_fields=tuple(getattr(rig, f) for f in SAMPLED_RIG_FIELDS), times=times, X=X,
+        X_dot=X_dot, X_ddot=X_ddot, kin=kin, lengths=length_part(times, kin),
+        interference=interference_part(rig, times, X, kin), jacobian=jacobian, cond=cond,
+        centre_amplitude=trajectory.pose_centre_and_amplitude())
+
+
 def check_trajectory(rig, trajectory, tension_reference_N, duration_s=None, aero_wrench_W=None,
-                     aero_coefficient_scale=1.0, dynamic_pressure_scale=1.0):
+                     aero_coefficient_scale=1.0, dynamic_pressure_scale=1.0, samples=None):
     """Pre-flight check of ``trajectory`` on ``rig`` (see the module docstring).
 
     Parameters
@@ -739,31 +814,46 @@ def check_trajectory(rig, trajectory, tension_reference_N, duration_s=None, aero
     aero_coefficient_scale, dynamic_pressure_scale : float, optional
         With the wind on: factors on the aero model's coefficients and on the program's
         q, 1 (a campaign's drawn plant, :func:`aero_loads_along`; default 1, the rig's)
+    samples : TrajectorySamples, optional
+        :func:`sample_trajectory` of this trajectory, duration and rig geometry, computed
+        before (a campaign's drawn plants share them); computed here when None.  The
+        result is the same either way.
 
     Returns
     -------
     PreflightResult
+
+    Raises
+    ------
+    ValueError
+        ``samples`` of another trajectory, duration or geometry.
     """
     duration = float(trajectory.duration_s if duration_s is None else duration_s)
     constant_aero = _aero(rig, aero_wrench_W)
     if not math.isfinite(tension_reference_N):
         raise ValueError(f"tension reference must be finite (N), got {tension_reference_N}")
-    times = sample_times(duration, rig.preflight.sample_period_s)
-    X, X_dot, X_ddot = trajectory.sample(times)
-    kin = sample_kinematics(rig, X, X_dot)
+    if samples is None:
+        samples = sample_trajectory(rig, trajectory, duration)
+    elif not samples.fits(rig, trajectory, duration):
+        raise ValueError("the pre-flight samples given are of another trajectory, duration "
+                         "or rig geometry")
+    times, X, X_dot, X_ddot, kin = (samples.times, samples.X, samples.X_dot, samples.X_ddot,
+                                    samples.kin)
     q_peak, wind_aero = aero_loads_along(rig, trajectory, times, X, kin.G, X_dot,
                                          aero_coefficient_scale, dynamic_pressure_scale)
     aero = constant_aero if wind_aero is None else wind_aero
     w, inertial = required_wrench(rig, X, X_dot, X_ddot, aero)
-    wrench, lp = wrench_part(rig, trajectory, (times, X, w, inertial), kin, aero)
+    wrench, lp = wrench_part(rig, samples.centre_amplitude, (times, X, w, inertial), kin, aero)
     drives, tau, theta_dot, distributed = drive_part(rig, times, kin, w, X_dot, X_ddot,
                                          tension_reference_N)
-    interference = interference_part(rig, times, X, kin)
-    jacobian, cond = conditioning_part(times, kin)
+    cond = samples.cond
+    # the sampled parts are shared (a campaign's drawn plants): each result gets a copy
     parts = {"times_s": times, "tension_reference_N": float(tension_reference_N),
              "aero_wrench_W": aero,
-             "wrench": wrench, "drives": drives, "wire_lengths": length_part(times, kin),
-             "interference": interference, "jacobian": jacobian}
+             "wrench": wrench, "drives": drives,
+             "wire_lengths": copy.deepcopy(samples.lengths),
+             "interference": copy.deepcopy(samples.interference),
+             "jacobian": copy.deepcopy(samples.jacobian)}
     criteria = _criteria(rig, parts)
     wind = wind_part(rig, trajectory, times, lp, q_peak)
     if wind is not None:
@@ -782,9 +872,9 @@ def check_trajectory(rig, trajectory, tension_reference_N, duration_s=None, aero
               "tension_min_N": rig.tension_min_N, "tension_max_N": rig.tension_max_N}
     details = {k: parts[k] for k in ("wrench", "drives", "wire_lengths", "interference",
                                      "jacobian", "wind") if k in parts}
-    series = {"times_s": times, "lp_margin_N": lp.margin_N, "lp_feasible": lp.feasible,
+    series = {"times_s": times.copy(), "lp_margin_N": lp.margin_N, "lp_feasible": lp.feasible,
               "q_peak_Pa": q_peak,
-              "distribution_feasible": distributed, "cond_J": cond,
+              "distribution_feasible": distributed, "cond_J": cond.copy(),
               "torque_abs_max_N_m": np.abs(tau).max(axis=1),
               "speed_abs_max_rad_s": np.abs(theta_dot).max(axis=1)}
     return PreflightResult(inputs=inputs, criteria=criteria, details=details,
