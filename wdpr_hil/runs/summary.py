@@ -25,6 +25,34 @@ def theoretical_motor_velocity(rig, desired_state):
     return out
 
 
+class MotorSpeedMemo:
+    """:func:`theoretical_motor_velocity` of the desired states of many runs, computed once.
+
+    Every run of a campaign logs the same desired states (the same program at the same
+    sample times; a run that stopped early, the first of them): a campaign's worker keeps
+    the speeds of the longest run judged and hands out their first rows where the desired
+    states are equal to those it computed them of (compared element by element, so the
+    result is exactly :func:`theoretical_motor_velocity`'s).  It holds nothing of a run
+    but the program's desired states.
+    """
+
+    def __init__(self):
+        self._rig = self._desired = self._speeds = None
+
+    def __call__(self, rig, desired_state):
+        """The (n, 8) theoretical motor speeds, rad/s, of ``desired_state`` (n, 18) on
+        ``rig`` (the controller's)."""
+        n = len(desired_state)
+        known = self._desired
+        if (rig is self._rig and known is not None and n <= len(known)
+                and np.array_equal(known[:n], desired_state)):
+            return self._speeds[:n].copy()
+        speeds = theoretical_motor_velocity(rig, desired_state)
+        if rig is not self._rig or known is None or n > len(known):
+            self._rig, self._desired, self._speeds = rig, np.array(desired_state), speeds.copy()
+        return speeds
+
+
 def lumped_disturbance(rig, times, pose, pose_rate, torque):
     """The total disturbance of eq. (17) as the plant realised it (n, 6), N m for the
     position rows and N m^2 for the angle rows (the equation is scaled by mu):
@@ -242,8 +270,10 @@ class SummaryAccumulator:
     what the former whole-run code gave.
     """
 
-    def __init__(self, rig, acceptance, holds=()):
+    def __init__(self, rig, acceptance, holds=(), motor_speeds=None):
         self._rig = rig
+        # theoretical_motor_velocity, or a MotorSpeedMemo of it (a campaign's worker)
+        self._motor_speeds = theoretical_motor_velocity if motor_speeds is None else motor_speeds
         self._judge = JudgeAccumulator(acceptance.settle_s)
         # a test program's hold points (its ``holds``; none for a sine trajectory)
         self._holds = HoldPointAccumulator(holds, acceptance.hold_attitude_error_max_deg)
@@ -256,7 +286,7 @@ class SummaryAccumulator:
         if len(times) == 0:
             return
         s = signals
-        theory = theoretical_motor_velocity(self._rig, s["desired_state"])
+        theory = self._motor_speeds(self._rig, s["desired_state"])
         # On the rig nothing measures the tensions: judge the commanded ones there.
         self.tensions_measured = "tensions" in s
         tensions = s["tensions"] if self.tensions_measured else s["commanded_tension"]
@@ -315,9 +345,10 @@ class SummaryAccumulator:
 
 
 def summarize(result, rig, gains, trajectory, acceptance, duration_s, wire_model,
-              target="sim"):
-    """The summary dict of a run whose signals ``result`` holds (see the README)."""
-    accumulator = SummaryAccumulator(rig, acceptance, trajectory.holds)
+              target="sim", motor_speeds=None):
+    """The summary dict of a run whose signals ``result`` holds (see the README);
+    ``motor_speeds`` (optional) a :class:`MotorSpeedMemo` the runs of a campaign share."""
+    accumulator = SummaryAccumulator(rig, acceptance, trajectory.holds, motor_speeds)
     accumulator.add_block(result.times, with_balance_reading(rig, trajectory, result.times,
                                                              result.signals))
     return accumulator.summary(result, gains, trajectory, acceptance, duration_s,
