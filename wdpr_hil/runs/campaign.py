@@ -333,6 +333,13 @@ def _sigint_ignored():
         signal.signal(signal.SIGINT, previous)
 
 
+# Dask settings of the local cluster's processes (their Nannies hand them to the workers).
+# A campaign's task is one long pure-Python simulation: the worker's statistical profiler
+# (a thread that takes the GIL every 10 ms to walk the running task's stack) only slows
+# it down, and nobody reads its profile (the cluster has no dashboard).
+LOCAL_WORKER_DASK_CONFIG = {"distributed.worker.profile.enabled": False}
+
+
 def _cluster_client(scheduler, workers, connect_timeout_s):
     """(client, description, cluster or None): a client of the cluster at ``scheduler``,
     or of a new LocalCluster of ``workers`` single-threaded worker processes."""
@@ -348,8 +355,10 @@ def _cluster_client(scheduler, workers, connect_timeout_s):
                                 f"{connect_timeout_s:g} s ({type(err).__name__}: {err})") from None
         n = len(client.scheduler_info()["workers"])
         return client, f"Dask cluster at {scheduler} ({n} workers)", None
+    import dask
+
     n = workers or _usable_cores()
-    with _sigint_ignored():
+    with _sigint_ignored(), dask.config.set(LOCAL_WORKER_DASK_CONFIG):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.ERROR,
                                env=_worker_environment())
