@@ -22,8 +22,21 @@ records of gain set NAME go to ``DIR/NAME/runs/run_NNNNN.json`` (see
 Scheduling is Dask's: a ``distributed.LocalCluster`` of one single-threaded
 worker process per core, started and stopped by the driver, or an existing
 cluster named by its scheduler address.
+
+Set-up once per worker
+----------------------
+What does not depend on the draw is made once per worker process and kept in its
+:class:`WorkerCache` (:data:`WORKER_CACHE`): the simulation Diagram of a (rig, gains,
+trajectory, wire model) and the plant's structure (sensor, jitter on or off, wind on or
+off), built and warmed up once; the pre-flight check's samples of the trajectory on the
+rig's geometry; the theoretical motor speeds of the program's desired states.  Each
+run puts its drawn plant into a new Context of that Diagram (the plant's masses,
+stiffness, friction, jitter, load and sensor noise are parameters of its systems'
+Contexts: ``SimulationDiagram.set_plant``), so a run's records are those of a Diagram
+built for its draw alone (tested), and nothing of a draw outlives its run.
 """
 
+import collections
 import contextlib
 import dataclasses
 import json
@@ -36,12 +49,14 @@ import uuid
 from datetime import datetime, timezone
 from pathlib import Path
 
+from drake_systems.pose_sensor import sensor_is_ideal
+from drake_systems.simulation_diagram import build_simulation_diagram
 from wdpr_hil.config.aero import aero_loading_for
 from wdpr_hil.config.campaign import draw_parameters, plant_for
-from wdpr_hil.design.preflight import check_trajectory
+from wdpr_hil.design.preflight import check_trajectory, sample_trajectory
 from wdpr_hil.json_values import json_safe
-from wdpr_hil.runs.summary import run_completed, summarize
-from wdpr_hil.runs.simulation import run_simulation
+from wdpr_hil.runs.summary import MotorSpeedMemo, run_completed, summarize
+from wdpr_hil.runs.simulation import simulate_on, warm_up_diagram
 from wdpr_hil.errors import CampaignError
 from wdpr_hil.files import atomic_write_text
 
@@ -152,13 +167,105 @@ def crashed_record(inputs, index, parameters, worker):
     return {"index": int(index), "gains": inputs.gain_set, "seed": inputs.seed,
             "status": "crashed", "pass": False,
             "stop_reason": "", "parameters": parameters, "criteria": [], "figures": {},
-            "plant_preflight": None, "simulated_s": 0.0, "wall_time_s": 0.0, "worker": worker,
+            "plant_preflight": None, "simulated_s": 0.0, "wall_time_s": 0.0,
+            "loop_wall_time_s": 0.0, "worker": worker,
             "reproduce": f"{inputs.reproduce_prefix} --campaign-run {int(index)} "
                          "--out NEW_DIR",
             "error": None}
 
 
-def plant_preflight(variation, trajectory, tension_reference_N, duration_s):
+# How many entries of each kind (Diagrams, pre-flight samples, motor speeds) a worker
+# keeps, the least recently used dropped first: a campaign of up to this many gain sets
+# reuses all of its Diagrams (its tasks go index by index, each with every gain set).
+WORKER_CACHE_ENTRIES = 8
+
+
+class WorkerCache:
+    """What a worker process keeps from one campaign run to the next: only what does not
+    depend on the draw, made for the first run that needs it.
+
+    - ``simulation``: the built and warmed-up Diagram of the inputs' rig, gains,
+      trajectory and wire model, for a plant of the draw's structure (sensor mode and
+      noise or not, jitter on or off, the wind on or off); its default Context is never
+      run (each run makes a Context of its own plant);
+    - ``preflight_samples``: the pre-flight check's samples of the trajectory on the
+      rig's geometry (:func:`wdpr_hil.design.preflight.sample_trajectory`);
+    - ``motor_speeds``: a :class:`wdpr_hil.runs.summary.MotorSpeedMemo` of the program.
+
+    Entries are keyed by the identity of the inputs' objects (the campaign's scattered
+    inputs are one object per worker) and hold them, so a key is never reused for other
+    inputs; at most :data:`WORKER_CACHE_ENTRIES` of each kind are kept.
+
+    Attributes
+    ----------
+    builds : int
+        How many Diagrams this cache built.
+    """
+
+    def __init__(self, entries=WORKER_CACHE_ENTRIES):
+        self._entries = entries
+        self._kinds = {"simulation": collections.OrderedDict(),
+                       "preflight": collections.OrderedDict(),
+                       "motor_speeds": collections.OrderedDict()}
+        self.builds = 0
+
+    def _get(self, kind, key, holds, make):
+        """The entry ``key`` of ``kind``, made by ``make()`` when missing; ``holds`` are the
+        objects whose identities ``key`` uses (kept with the entry)."""
+        table = self._kinds[kind]
+        entry = table.get(key)
+        if entry is not None and all(a is b for a, b in zip(entry[0], holds)):
+            table.move_to_end(key)
+            return entry[1]
+        value = make()
+        table[key] = (tuple(holds), value)
+        table.move_to_end(key)
+        while len(table) > self._entries:
+            table.popitem(last=False)
+        return value
+
+    def simulation(self, inputs, variation, aero):
+        """The :class:`drake_systems.simulation_diagram.SimulationDiagram` for the plant
+        ``variation`` (a :class:`wdpr_hil.config.campaign.PlantVariation`) with the load
+        ``aero`` (an AeroLoading, or None: the constant wrench) under ``inputs``: built
+        and warmed up for the first plant of its structure, then the same object."""
+        sensor = variation.plant_rig.sensor
+        holds = (inputs.rig, inputs.gains, inputs.trajectory,
+                 None if aero is None else aero.motion)
+        key = (*(id(h) for h in holds), inputs.wire_model, sensor.mode,
+               sensor_is_ideal(sensor), variation.period_jitter.active, aero is None)
+
+        def build():
+            sd = build_simulation_diagram(
+                inputs.rig, inputs.gains, inputs.trajectory, inputs.wire_model,
+                external_wrench=variation.external_wrench if aero is None else None,
+                plant_rig=variation.plant_rig, period_jitter=variation.period_jitter,
+                aero=aero)
+            warm_up_diagram(sd.diagram, inputs.rig.period_s)
+            self.builds += 1
+            return sd
+        return self._get("simulation", key, holds, build)
+
+    def preflight_samples(self, inputs):
+        """The :class:`wdpr_hil.design.preflight.TrajectorySamples` of the inputs'
+        trajectory over their duration on their rig's geometry."""
+        holds = (inputs.rig, inputs.trajectory)
+        return self._get("preflight", (*(id(h) for h in holds), inputs.duration_s), holds,
+                         lambda: sample_trajectory(inputs.rig, inputs.trajectory,
+                                                   inputs.duration_s))
+
+    def motor_speeds(self, inputs):
+        """The :class:`wdpr_hil.runs.summary.MotorSpeedMemo` of the inputs' rig and
+        trajectory."""
+        holds = (inputs.rig, inputs.trajectory)
+        return self._get("motor_speeds", tuple(id(h) for h in holds), holds, MotorSpeedMemo)
+
+
+# The cache of this process's campaign runs (a Dask worker's: one per worker process).
+WORKER_CACHE = WorkerCache()
+
+
+def plant_preflight(variation, trajectory, tension_reference_N, duration_s, samples=None):
     """The pre-flight check of a drawn plant: can the trajectory be followed with every
     tension in bounds and the drives within their limits, with the plant's drawn mass,
     inertia, friction and aerodynamic load (with the wind on: the aero model's loads along
@@ -172,6 +279,11 @@ def plant_preflight(variation, trajectory, tension_reference_N, duration_s):
     trajectory : wdpr_hil.config.trajectory.Trajectory
     tension_reference_N : the controller's reference tension, N
     duration_s : checked span, s
+    samples : TrajectorySamples or callable, optional
+        The check's samples of the trajectory on the rig's geometry
+        (:func:`wdpr_hil.design.preflight.sample_trajectory`), or a callable giving them
+        (called inside the protection), shared by a campaign's drawn plants; the entry is
+        the same without (they are computed here then).
 
     Returns
     -------
@@ -184,45 +296,54 @@ def plant_preflight(variation, trajectory, tension_reference_N, duration_s):
             variation.plant_rig, trajectory, tension_reference_N, duration_s=duration_s,
             aero_wrench_W=variation.external_wrench,
             aero_coefficient_scale=variation.aero_coefficient_scale,
-            dynamic_pressure_scale=variation.dynamic_pressure_scale).summary_entry()
+            dynamic_pressure_scale=variation.dynamic_pressure_scale,
+            samples=samples() if callable(samples) else samples).summary_entry()
     except Exception as err:  # noqa: BLE001 - the check failing must not cost the run
         return {"pass": None, "failed": [], "wrench_infeasible_fraction": None,
                 "tension_margin_min_N": None, "error": f"{type(err).__name__}: {err}"}
 
 
-def run_member(inputs, index, parameters):
+def run_member(inputs, index, parameters, cache=None):
     """Run ``index`` of the campaign with its drawn ``parameters`` (see
     :func:`wdpr_hil.config.campaign.draw_parameters`): check the drawn plant before
     flight, simulate, judge.  Never raises for a failing run: a crash is a record with
     ``status`` "crashed" and the traceback.
+
+    ``cache`` (default: the process's :data:`WORKER_CACHE`) is the :class:`WorkerCache`
+    whose Diagram, pre-flight samples and motor speeds the run reuses; the record is the
+    same with a new one (a Diagram built for this draw), but for the wall times.
 
     Returns
     -------
     dict
         The run record (see ``docs/campaigns.md``): index, gains, seed, status, pass,
         stop_reason, parameters, criteria, figures, plant_preflight, simulated_s,
-        wall_time_s, worker, reproduce, error.
+        wall_time_s, loop_wall_time_s, worker, reproduce, error.
     """
     start = time.perf_counter()
+    cache = WORKER_CACHE if cache is None else cache
     record = crashed_record(inputs, index, parameters, _worker_name())
     try:
         variation = plant_for(inputs.rig, parameters)
-        record["plant_preflight"] = plant_preflight(variation, inputs.trajectory,
-                                                    inputs.gains.tension_reference_N,
-                                                    inputs.duration_s)
+        record["plant_preflight"] = plant_preflight(
+            variation, inputs.trajectory, inputs.gains.tension_reference_N,
+            inputs.duration_s, samples=lambda: cache.preflight_samples(inputs))
         # a program with wind: the drawn aerodynamic load instead of the constant wrench
         aero = variation.aero_loading(aero_loading_for(inputs.rig, inputs.trajectory))
-        result = run_simulation(inputs.rig, inputs.gains, inputs.trajectory, inputs.duration_s,
-                                inputs.acceptance, inputs.wire_model,
-                                external_wrench=variation.external_wrench if aero is None
-                                else None, aero=aero, progress=None,
-                                plant_rig=variation.plant_rig,
-                                period_jitter=variation.period_jitter)
+        wrench = variation.external_wrench if aero is None else None
+        sd = cache.simulation(inputs, variation, aero)
+        # the run's own Context (the Simulator takes it: it goes with the run)
+        result = simulate_on(sd, sd.create_context(variation.plant_rig, wrench,
+                                                   variation.period_jitter, aero),
+                             inputs.trajectory, inputs.duration_s, inputs.acceptance,
+                             progress=None)
         summary = summarize(result, inputs.rig, inputs.gains, inputs.trajectory,
-                            inputs.acceptance, inputs.duration_s, inputs.wire_model)
+                            inputs.acceptance, inputs.duration_s, inputs.wire_model,
+                            motor_speeds=cache.motor_speeds(inputs))
         record.update(
             status=_status(result, inputs.duration_s), stop_reason=result.stop_reason,
             criteria=summary["criteria"], simulated_s=result.simulated_s,
+            loop_wall_time_s=result.wall_time_s,
             figures={k: summary[k] for k in ("pose_error_max", "motor1_velocity_error_max_rad_s",
                                              "torque_abs_max_Nm", "tension_min_N",
                                              "tension_max_N")})
