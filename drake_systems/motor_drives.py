@@ -78,12 +78,13 @@ class MotorDrives(LeafSystem):
             # the command in effect until the period's new one arrives, N m
             self._previous_command_index = self.DeclareDiscreteState(
                 np.asarray(initial_torque, float))
-            # j_k of the period at the Context's time, s (a pure function of the time and
-            # the jitter parameter, computed once a period though read twice)
-            self._delay_cache = self.DeclareCacheEntry(
-                "command delay", ValueProducer(allocate=lambda: AbstractValue.Make(0.0),
-                                               calc=self._calc_command_delay),
-                prerequisites_of_calc={self.time_ticket(), jitter_ticket})
+            # the delays of the Context's jitter parameter (a cache entry: made once per
+            # Context, it memoises the delay of the current period, read twice a period)
+            self._delays_cache = self.DeclareCacheEntry(
+                "command delays", ValueProducer(
+                    allocate=lambda: AbstractValue.Make(CommandDelays(jitter, h)),
+                    calc=self._calc_command_delays),
+                prerequisites_of_calc={jitter_ticket})
             torque_tickets |= {self.discrete_state_ticket(self._previous_command_index),
                                self.time_ticket(), jitter_ticket}
         self.torque_command_input = self.DeclareVectorInputPort("torque_command", 8)
@@ -156,13 +157,13 @@ class MotorDrives(LeafSystem):
         if self._jitter_active:
             state.set_value(self._previous_command_index, torque)
 
-    def _calc_command_delay(self, context, value):
-        k = int(round(context.get_time() / self._rig.period_s))
-        value.set_value(self.period_jitter(context).command_delay(k, self._rig.period_s))
+    def _calc_command_delays(self, context, value):
+        value.set_value(CommandDelays(self.period_jitter(context), self._rig.period_s))
 
     def _command_delay(self, context):
         """Delay j_k (s) of the command of the period that starts now."""
-        return self._delay_cache.Eval(context)
+        return self._delays_cache.Eval(context).delay(
+            int(round(context.get_time() / self._rig.period_s)))
 
     def _delayed_response(self, context):
         """(mean, end) of the torque loop over the period that starts now, the new
@@ -200,6 +201,23 @@ class MotorDrives(LeafSystem):
                 self.torque_command_input.Eval(context), start, self._peak, self._decay))
         discrete_state.set_value(self._counts_index, encoder_counts(
             self.rotor_angle_input.Eval(context), self._rad_per_count))
+
+
+class CommandDelays:
+    """The command delays j_k of one Context's :class:`PeriodJitter` (the value of the
+    drives' cache entry of the jitter parameter, so each Context has its own), with the
+    last period's memoised: each period reads it twice (the applied torque and the
+    update), and j_k costs a generator seeding."""
+
+    def __init__(self, jitter, period_s):
+        self._jitter, self._period_s = jitter, period_s
+        self._k, self._delay = None, 0.0
+
+    def delay(self, k):
+        """j_k, s, of drive period k (:meth:`PeriodJitter.command_delay`)."""
+        if k != self._k:
+            self._k, self._delay = k, self._jitter.command_delay(k, self._period_s)
+        return self._delay
 
 
 def _jitter_vector(jitter):
