@@ -117,6 +117,8 @@ class SimulationDiagram:
     def _set_sensor(self, context, sensor):
         """The sensor's noise parameter; refuses another measurement structure."""
         built = self.plant_rig.sensor
+        if sensor.mode == "ideal":   # as add_pose_sensor builds it: no noise in ideal mode
+            sensor = dataclasses.replace(sensor, position_noise_m=0.0, attitude_noise_rad=0.0)
         if self.pose_sensor is not None:   # a PoseSensor: its noise is its parameter
             self.pose_sensor.set_sensor(
                 self.pose_sensor.GetMyMutableContextFromRoot(context), sensor)
