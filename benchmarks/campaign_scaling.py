@@ -1,10 +1,11 @@
 """Throughput of a robustness campaign against the single-run realtime factor
 (issue 20 item 7: efficiency = throughput / (workers x single-run realtime factor)).
 
-    python3 benchmarks/campaign_scaling.py [--samples 16] [--duration 10]
+    python3 benchmarks/campaign_scaling.py [--samples 32] [--duration 10]
         [--trajectory alpha_sweep_pitch_pause] [--workers 1 2] [--single-runs 2]
 
-Measured side by side, in one invocation:
+Default: 32 runs x 10 s of alpha_sweep_pitch_pause on 1 and 2 workers, as the issue
+measured.  Measured side by side, in one invocation:
 
 (a) the single-run realtime factor (RTF) of the loop alone: ``run_simulation`` of a plant
     of the campaign (drawn plant k, k = 0, 1, ...) in this process, simulated s per wall s
@@ -113,7 +114,9 @@ def time_campaign(workers, samples, duration, trajectory, out):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=16, help="runs of each campaign")
+    parser.add_argument("--samples", type=int, default=32,
+                        help="runs of each campaign (the issue's 32: each worker's first "
+                             "run imports and loads its kernels, a few s)")
     parser.add_argument("--duration", type=float, default=10.0, help="simulated s per run")
     parser.add_argument("--trajectory", default="alpha_sweep_pitch_pause",
                         help="bundled name or path (a program or a sine trajectory)")
@@ -143,11 +146,13 @@ def main():
             results[n] = (wall, timing, runs)
             simulated = sum(r["simulated_s"] for r in runs)
             member = statistics.median(r["wall_time_s"] for r in runs)
+            loops = [r["loop_wall_time_s"] for r in runs if "loop_wall_time_s" in r]
+            loop = f", its loop {statistics.median(loops):.2f} s" if loops else ""
             runs_text = (f"runs {timing['runs_wall_s']:6.1f} s (cluster start-up "
                          f"{timing['cluster_start_s']:.1f} s before)" if timing else
                          "runs: no timing in campaign.json")
             print(f"  {n} worker(s): {simulated:g} simulated s; {runs_text}; command "
-                  f"{wall:6.1f} s; a run's record {member:.2f} s (median); "
+                  f"{wall:6.1f} s; a run's record {member:.2f} s{loop} (medians); "
                   f"{sum(r['pass'] for r in runs)}/{len(runs)} pass (load {load:.1f} -> "
                   f"{after:.1f}); then single runs RTF {' '.join(f'{r:.2f}' for r in rtf)}")
     single_rtf = statistics.median(single.rtf)
