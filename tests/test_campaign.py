@@ -58,6 +58,15 @@ def test_every_run_is_recorded_with_its_drawn_parameters(local_campaign, rig):
     assert meta["seed"] == campaign.seed and meta["samples"] == SAMPLES
     assert meta["scheduler"] == "local Dask cluster, 2 worker processes"
     assert meta["preflight"]["pass"] is True
+    timing = meta["timing"]           # the throughput of the command's runs
+    assert timing["runs"] == SAMPLES
+    assert timing["simulated_s"] == pytest.approx(SAMPLES * RUN_S)
+    assert 0 < timing["cluster_start_s"] and 0 < timing["runs_wall_s"]
+    assert timing["simulated_s_per_wall_s"] == pytest.approx(
+        timing["simulated_s"] / timing["runs_wall_s"])
+    assert timing["simulated_s_per_wall_s_with_start"] < timing["simulated_s_per_wall_s"]
+    assert timing["run_wall_time_s_sum"] == pytest.approx(sum(r["wall_time_s"]
+                                                              for r in runs.values()))
     for k, r in runs.items():
         assert r["parameters"] == pytest.approx(draw_parameters(campaign, rig, k), rel=1e-15)
         assert r["status"] == "completed" and r["stop_reason"] == "completed"
@@ -168,6 +177,47 @@ def test_a_plant_check_that_cannot_be_computed_is_recorded_not_raised(rig):
     assert entry["pass"] is None and entry["failed"] == []
     assert entry["error"].startswith("ValueError: aero wrench must be 6 finite numbers")
 
+
+
+
+def test_a_local_cluster_runs_the_drivers_own_wdpr_hil(monkeypatch):
+    """The workers of the local cluster import the driver's wdpr_hil (a spawned worker
+    does not inherit the driver's sys.path: from a checkout beside an editable install
+    elsewhere it ran the installed code)."""
+    import wdpr_hil
+    from wdpr_hil.runs.campaign import _cluster_client
+    monkeypatch.setenv("PYTHONPATH", "/nonexistent-elsewhere")
+    client, _, cluster = _cluster_client(None, 1, 60)
+    try:
+        def where():
+            import os
+            import wdpr_hil as theirs
+            return theirs.__file__, os.environ["PYTHONPATH"]
+        (path, pythonpath), = client.run(where).values()
+    finally:
+        client.close()
+        cluster.close()
+    assert path == wdpr_hil.__file__
+    assert pythonpath.split(os.pathsep) == [str(ROOT), "/nonexistent-elsewhere"]
+
+def test_the_drawn_plant_check_carries_the_drawn_aero_scales(rig):
+    """With the wind on, a drawn plant is checked under its own load: the aero model's
+    loads along the program at the drawn q, times the drawn coefficient scale (as the run
+    applies them), not the rig's nominal ones."""
+    from wdpr_hil.config.desired_motion import load_desired_motion
+    from wdpr_hil.design.preflight import check_trajectory
+    program = load_desired_motion(ROOT / "rigs" / "programs" / "alpha_sweep_pitch_pause.yaml",
+                                  rig)
+    nominal = PlantVariation(plant_rig=rig, external_wrench=np.zeros(6),
+                             period_jitter=PeriodJitter())
+    windier = dataclasses.replace(nominal, aero_coefficient_scale=3.0,
+                                  dynamic_pressure_scale=2.0)
+    base = plant_preflight(nominal, program, 10.0, 8.0)
+    entry = plant_preflight(windier, program, 10.0, 8.0)
+    assert entry["tension_margin_min_N"] < base["tension_margin_min_N"]
+    assert entry == check_trajectory(rig, program, 10.0, duration_s=8.0,
+                                     aero_wrench_W=np.zeros(6), aero_coefficient_scale=3.0,
+                                     dynamic_pressure_scale=2.0).summary_entry()
 
 def test_ctrl_c_keeps_finished_runs_and_resume_completes_the_campaign(tmp_path):
     """Ctrl-C in a terminal reaches the whole process group (driver, nannies, workers):
