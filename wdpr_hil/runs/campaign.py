@@ -455,10 +455,17 @@ def _sigint_ignored():
 
 
 # Dask settings of the local cluster's processes (their Nannies hand them to the workers).
-# A campaign's task is one long pure-Python simulation: the worker's statistical profiler
-# (a thread that takes the GIL every 10 ms to walk the running task's stack) only slows
-# it down, and nobody reads its profile (the cluster has no dashboard).
-LOCAL_WORKER_DASK_CONFIG = {"distributed.worker.profile.enabled": False}
+# A campaign's task is one long pure-Python simulation, and every wake-up of a worker's
+# other threads takes the GIL from it: the statistical profiler (every 10 ms it walks the
+# running task's stack) is off, and nobody reads its profile (the cluster has no
+# dashboard); the event loop's responsiveness tick (every 20 ms), the memory monitor
+# (100 ms) and the system monitor (500 ms, the dashboard's figures) run every 1 s, 1 s
+# and 5 s.  Measured here: an idle worker took 2.3 % of a core, 0.3 % with these, and the
+# driver's scheduler and nannies 2.3 % and 0.6 %.
+LOCAL_WORKER_DASK_CONFIG = {"distributed.worker.profile.enabled": False,
+                            "distributed.admin.tick.interval": "1000ms",
+                            "distributed.worker.memory.monitor-interval": "1s",
+                            "distributed.admin.system-monitor.interval": "5s"}
 
 
 def _cluster_client(scheduler, workers, connect_timeout_s):
