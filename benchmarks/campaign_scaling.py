@@ -2,7 +2,8 @@
 (issue 20 item 7: efficiency = throughput / (workers x single-run realtime factor)).
 
     python3 benchmarks/campaign_scaling.py [--samples 32] [--duration 10]
-        [--trajectory alpha_sweep_pitch_pause] [--workers 1 2] [--single-runs 2]
+        [--trajectory alpha_sweep_pitch_pause] [--workers 1 2] [--repeats 1]
+        [--single-runs 2]
 
 Default: 32 runs x 10 s of alpha_sweep_pitch_pause on 1 and 2 workers, as the issue
 measured.  Measured side by side, in one invocation:
@@ -19,7 +20,8 @@ measured.  Measured side by side, in one invocation:
       cluster up to the last record (the first imports on each worker included);
     - "command": everything included: the command's wall time (its imports, the nominal
       pre-flight, the cluster's start-up, the runs, the table and the page, the shut-down);
-(c) efficiency = throughput / (workers x single-run RTF), both ways.
+(c) efficiency = throughput / (workers x single-run RTF), both ways; with --repeats N,
+    each campaign runs N times (worker counts in turn) and the throughput is the median.
 
 The development machine's 2 cores are shared with other work: the load average (1 min)
 is printed beside each measurement; a figure taken while other processes ran is low.
@@ -121,6 +123,8 @@ def main():
     parser.add_argument("--trajectory", default="alpha_sweep_pitch_pause",
                         help="bundled name or path (a program or a sine trajectory)")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="campaigns of each worker count; the median throughput counts")
     parser.add_argument("--single-runs", type=int, default=2,
                         help="single runs before the first campaign and after each")
     args = parser.parse_args()
@@ -135,42 +139,52 @@ def main():
     rtf = single.measure(args.single_runs)
     print(f"  single run, loop alone: RTF {' '.join(f'{r:.2f}' for r in rtf)} "
           f"(load {load:.1f})")
-    results = {}
+    results = {n: [] for n in args.workers}
     with tempfile.TemporaryDirectory() as tmp:
-        for n in args.workers:
-            load = load_average()
-            wall, timing, runs = time_campaign(n, args.samples, args.duration,
-                                               args.trajectory, Path(tmp) / f"w{n}")
-            after = load_average()
-            rtf = single.measure(args.single_runs)
-            results[n] = (wall, timing, runs)
-            simulated = sum(r["simulated_s"] for r in runs)
-            member = statistics.median(r["wall_time_s"] for r in runs)
-            loops = [r["loop_wall_time_s"] for r in runs if "loop_wall_time_s" in r]
-            loop = f", its loop {statistics.median(loops):.2f} s" if loops else ""
-            runs_text = (f"runs {timing['runs_wall_s']:6.1f} s (cluster start-up "
-                         f"{timing['cluster_start_s']:.1f} s before)" if timing else
-                         "runs: no timing in campaign.json")
-            print(f"  {n} worker(s): {simulated:g} simulated s; {runs_text}; command "
-                  f"{wall:6.1f} s; a run's record {member:.2f} s{loop} (medians); "
-                  f"{sum(r['pass'] for r in runs)}/{len(runs)} pass (load {load:.1f} -> "
-                  f"{after:.1f}); then single runs RTF {' '.join(f'{r:.2f}' for r in rtf)}")
+        for repeat in range(args.repeats):
+            for n in args.workers:
+                load = load_average()
+                wall, timing, runs = time_campaign(n, args.samples, args.duration,
+                                                   args.trajectory,
+                                                   Path(tmp) / f"w{n}-{repeat}")
+                after = load_average()
+                rtf = single.measure(args.single_runs)
+                simulated = sum(r["simulated_s"] for r in runs)
+                results[n].append((simulated, wall, timing))
+                member = statistics.median(r["wall_time_s"] for r in runs)
+                loops = [r["loop_wall_time_s"] for r in runs if "loop_wall_time_s" in r]
+                loop = f", its loop {statistics.median(loops):.2f} s" if loops else ""
+                runs_text = (f"runs {timing['runs_wall_s']:6.1f} s (cluster start-up "
+                             f"{timing['cluster_start_s']:.1f} s before)" if timing else
+                             "runs: no timing in campaign.json")
+                print(f"  {n} worker(s): {simulated:g} simulated s; {runs_text}; command "
+                      f"{wall:6.1f} s; a run's record {member:.2f} s{loop} (medians); "
+                      f"{sum(r['pass'] for r in runs)}/{len(runs)} pass (load {load:.1f} -> "
+                      f"{after:.1f}); then single runs RTF "
+                      f"{' '.join(f'{r:.2f}' for r in rtf)}", flush=True)
     single_rtf = statistics.median(single.rtf)
     print(f"  single-run RTF of the loop alone: median {single_rtf:.2f} of {len(single.rtf)} "
           f"runs (min {min(single.rtf):.2f}, max {max(single.rtf):.2f}); a whole "
           f"run_simulation (build, warm-up, loop) {statistics.median(single.full_wall_s):.2f} s")
-    for n, (wall, timing, runs) in results.items():
-        simulated = sum(r["simulated_s"] for r in runs)
+    item7 = {}
+    for n, repeats in results.items():
         ideal = n * single_rtf
         parts = []
-        if timing:
-            throughput = simulated / timing["runs_wall_s"]
+        if all(timing for _, _, timing in repeats):
+            throughput = statistics.median(simulated / timing["runs_wall_s"]
+                                           for simulated, _, timing in repeats)
+            item7[n] = throughput / ideal
             parts.append(f"start-up excluded {throughput:.2f} sim s/s, efficiency "
                          f"{throughput / ideal:.3f}")
-        throughput = simulated / wall
+        throughput = statistics.median(simulated / wall for simulated, wall, _ in repeats)
         parts.append(f"start-up included (the whole command) {throughput:.2f} sim s/s, "
                      f"efficiency {throughput / ideal:.3f}")
-        print(f"  {n} worker(s), ideal {ideal:.2f} sim s/s: " + "; ".join(parts))
+        what = f" (median of {len(repeats)})" if len(repeats) > 1 else ""
+        print(f"  {n} worker(s){what}, ideal {ideal:.2f} sim s/s: " + "; ".join(parts))
+    if item7:
+        n = max(item7)
+        print(f"issue 20 item 7: efficiency = throughput / (workers x single-run RTF) on {n} "
+              f"worker(s), the cluster's start-up excluded: {item7[n]:.3f} (target 0.85)")
 
 
 if __name__ == "__main__":
