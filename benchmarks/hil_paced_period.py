@@ -21,8 +21,10 @@ Options: ``--periods 0.001 0.002 ...`` (s), ``--repeats N`` (runs per period),
 ``--duration S`` (simulated s per run), ``--channel vcan0``, ``--gains G`` (a gain set
 for the period, e.g. ``rigs/gains/designed_sampled_5ms.yaml``), ``--realtime-priority
 N`` and ``--rig-realtime-priority N`` (SCHED_FIFO priority of the harness's and of the
-emulator's loop, 0: normal scheduling), ``--keep DIR`` (keep each run's summary, logs
-and the emulator's output there).
+emulator's loop, 0: normal scheduling), ``--watchdog-periods N`` (both watchdogs of
+each run, control periods of its period, in a copy of the rig's bus given with
+``--bus``; default 3, the shipped buses' 3 ms at 1 ms), ``--keep DIR`` (keep each run's
+summary, logs and the emulator's output there).
 """
 
 import argparse
@@ -38,6 +40,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from wdpr_hil.config.bus_writer import write_bus_with_watchdogs  # noqa: E402
+from wdpr_hil.config.rig import load_rig  # noqa: E402
 from wdpr_hil.log.mcap_log import read_run_log  # noqa: E402
 
 # Wall time without any frame after which the emulator exits, s (the harness's first run
@@ -50,11 +54,17 @@ HELD_MISS_FRACTION = 0.01
 
 
 def run_at(period_s, duration_s, channel, out, gains=None, realtime_priority=0,
-           rig_realtime_priority=0):
+           rig_realtime_priority=0, watchdog_periods=3):
     """One paced run of ``duration_s`` s at ``period_s`` s over ``channel``, files in
     ``out``, the harness's loop at SCHED_FIFO ``realtime_priority`` and the emulator's
-    at ``rig_realtime_priority`` (0: normal scheduling); returns (summary dict or None,
-    the emulator's output and, without a summary, the harness's stderr)."""
+    at ``rig_realtime_priority`` (0: normal scheduling), both watchdogs
+    ``watchdog_periods`` periods long; returns (summary dict or None, the emulator's
+    output and, without a summary, the harness's stderr)."""
+    bus_file = out / "bus.yaml"
+    watchdog_s = watchdog_periods * period_s
+    write_bus_with_watchdogs(load_rig(ROOT / "rigs" / "wind_tunnel_8w.yaml").bus.path, bus_file,
+                             watchdog_s, watchdog_s)
+    bus = ["--bus", str(bus_file)]
     priority = ["--realtime-priority", str(realtime_priority)] if realtime_priority else []
     rig_priority = (["--realtime-priority", str(rig_realtime_priority)]
                     if rig_realtime_priority else [])
@@ -62,13 +72,14 @@ def run_at(period_s, duration_s, channel, out, gains=None, realtime_priority=0,
         [sys.executable, "-m", "wdpr_hil.cli.app", "emulate-rig", "--can-interface", "socketcan",
          "--can-channel", channel, "--mode", "paced", "--period", repr(period_s),
          "--log", str(out / "rig_emulator.mcap"), "--once",
-         "--idle-exit", repr(EMULATOR_IDLE_EXIT_S)] + rig_priority,
+         "--idle-exit", repr(EMULATOR_IDLE_EXIT_S)] + rig_priority + bus,
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     harness = subprocess.run(
         [sys.executable, "-m", "wdpr_hil.cli.app", "pitch-test", "--target", "hil",
          "--mode", "paced", "--can-interface", "socketcan", "--can-channel", channel,
          "--period", repr(period_s), "--duration", repr(duration_s), "--out", str(out),
-         "--quiet", "--no-report"] + priority + ([] if gains is None else ["--gains", gains]),
+         "--quiet", "--no-report"] + priority + bus
+        + ([] if gains is None else ["--gains", gains]),
         cwd=ROOT, capture_output=True, text=True)
     try:
         emulator_output, _ = emulator.communicate(timeout=EMULATOR_END_TIMEOUT_S)
@@ -147,6 +158,8 @@ def main(argv=None):
                         help="SCHED_FIFO priority of the harness's loop (0: normal scheduling)")
     parser.add_argument("--rig-realtime-priority", type=int, default=0,
                         help="SCHED_FIFO priority of the emulator's loop (0: normal scheduling)")
+    parser.add_argument("--watchdog-periods", type=int, default=3,
+                        help="both watchdogs, control periods of each run's period (default 3)")
     parser.add_argument("--keep", type=Path, default=None,
                         help="keep each run's files in DIR/<period ms>ms_<run>")
     args = parser.parse_args(argv)
@@ -164,7 +177,8 @@ def main(argv=None):
             with tempfile.TemporaryDirectory() as tmp:
                 out = Path(tmp)
                 summary, why = run_at(period, args.duration, args.channel, out, args.gains,
-                                      args.realtime_priority, args.rig_realtime_priority)
+                                      args.realtime_priority, args.rig_realtime_priority,
+                                      args.watchdog_periods)
                 if summary is None:
                     print(f"{period * 1e3:9.1f}  no summary: {why.strip().splitlines()[-4:]}",
                           flush=True)

@@ -5,13 +5,14 @@
 #    program, with vcan.ko/can.ko), kmod (insmod), can-utils (candump/cansend),
 #    iproute2 (ip link), and gcc + libc6-dev, which build the small ptrace shim
 #    wdpr_hil/testing/uml_vcan.py needs on CPUs with a large XSAVE area (AMX).
+#    rt-tests gives cyclictest, which `wdpr-hil check-host` measures the host with.
 #    Skipped quickly when they are already installed, so repeated runs are fast;
 #    needs root (or sudo) otherwise.
 # 2. The Python package itself with its test extras.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-APT_PACKAGES=(user-mode-linux kmod can-utils iproute2 gcc libc6-dev chromium chromium-driver)
+APT_PACKAGES=(user-mode-linux kmod can-utils iproute2 gcc libc6-dev chromium chromium-driver rt-tests)
 
 # missing_apt_packages: print the APT_PACKAGES that dpkg does not list as installed.
 missing_apt_packages() {

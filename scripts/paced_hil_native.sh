@@ -2,13 +2,15 @@
 # Paced HIL pitch test natively, across two processes, without kernel CAN.
 #
 #   bash scripts/paced_hil_native.sh DURATION_S OUT_DIR [--period S] [--rig R] [--gains G]
-#                                    [--realtime-priority N]
+#                                    [--bus B] [--realtime-priority N]
 #
 # Starts `wdpr-hil emulate-rig --mode paced` on a python-can `virtual` channel with a
 # python-can-remote server in the same process (bound to 127.0.0.1, on a free port), waits
 # for the server to listen, then runs `wdpr-hil pitch-test --target hil --mode paced` as a
 # second process over `--can-interface remote --can-channel ws://127.0.0.1:PORT/`, at the
-# rig's period unless --period says otherwise (--period, --rig and --gains go to both).
+# rig's period unless --period says otherwise (--period, --rig, --gains and --bus go to
+# both; --bus B is a bus file, a bundled name or a path, as the CLI's: for instance one
+# that `wdpr-hil check-host --write-bus imac_fd B` wrote with watchdogs this host holds).
 # With 2 or more CPUs (and taskset) the two processes run on CPUs of their own, and both
 # run under SCHED_FIFO at priority N (default 10; 0: normal scheduling) when `chrt -f`
 # is permitted: every thread of each process (the emulator's python-can-remote server
@@ -20,7 +22,7 @@
 set -euo pipefail
 
 usage() {
-    echo "usage: $0 DURATION_S OUT_DIR [--period S] [--rig R] [--gains G]" \
+    echo "usage: $0 DURATION_S OUT_DIR [--period S] [--rig R] [--gains G] [--bus B]" \
         "[--realtime-priority N]" >&2
     exit 2
 }
@@ -29,12 +31,18 @@ DURATION_S=$1
 OUT_DIR=$2
 shift 2
 SHARED=()
+# (wdpr_hil/defaults.py PACED_REALTIME_PRIORITY: what `wdpr-hil check-host` measures with)
 RT_PRIORITY=10
 while [ $# -gt 0 ]; do
     case "$1" in
-        --period|--rig|--gains)
+        --period|--rig|--gains|--bus)
             [ $# -ge 2 ] || usage
-            SHARED+=("$1" "$2")
+            # a relative path is the caller's: made absolute, as the processes run in ROOT
+            if [ "$1" != --period ] && [ -e "$2" ]; then
+                SHARED+=("$1" "$(cd "$(dirname "$2")" && pwd)/$(basename "$2")")
+            else
+                SHARED+=("$1" "$2")
+            fi
             shift 2 ;;
         --realtime-priority)
             [ $# -ge 2 ] && [[ "$2" =~ ^[0-9]+$ ]] || usage

@@ -9,6 +9,8 @@ import can
 import numpy as np
 import yaml
 
+from wdpr_hil.config.bus import Watchdog
+
 ROOT = Path(__file__).resolve().parents[1]
 EDS = ROOT / "rigs" / "can" / "cia402_servo.eds"
 RIG_FILE = ROOT / "rigs" / "wind_tunnel_8w.yaml"
@@ -30,8 +32,9 @@ class StandInBus:
     variant: str = "cst"
     bitrate: int = 1_000_000
     heartbeat_period_s: float = 0.05       # the bundled bus files' 20 Hz
-    command_timeout_periods: int = 3
-    feedback_timeout_periods: int = 3
+    # the bundled bus files' 3 ms, as in older files: 3 periods at any period
+    command_timeout: Watchdog = Watchdog("command_timeout_periods", None, 3)
+    feedback_timeout: Watchdog = Watchdog("feedback_timeout_periods", None, 3)
     max_consecutive_frame_errors: int = 3
     lockstep_timeout_s: float = 0.2
     lockstep_command_timeout_s: float = 3.0

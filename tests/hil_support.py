@@ -23,6 +23,7 @@ import can
 import yaml
 
 from drake_systems.simulation_diagram import home_tensions
+from wdpr_hil.config.bus import load_bus
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.log.mcap_log import IncrementalRunLog
 from wdpr_hil.config.rig import load_rig, with_period
@@ -186,12 +187,15 @@ def _virtual_cia402_drives(rig, tmp_path, mode, drive_faults, aero=None):
 
 
 @contextlib.contextmanager
-def socketcan_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=(), trajectory=None):
+def socketcan_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=(), trajectory=None,
+                  bus=None):
     """``wdpr-hil emulate-rig`` as its own process on the vcan channel (on vcan0, vcan1,
-    ... for a CiA 402 bus of several channels; ``trajectory``: its ``--trajectory``)."""
+    ... for a CiA 402 bus of several channels; ``trajectory``: its ``--trajectory``;
+    ``bus``: its ``--bus``, a bus file)."""
     log_path = tmp_path / "rig_emulator.mcap"
     err_path = tmp_path / "rig_emulator.err"
-    channel = ",".join(vcan_channels(len(load_rig(rig_path).bus.channels)))
+    channel = ",".join(vcan_channels(len((load_bus(bus) if bus is not None
+                                          else load_rig(rig_path).bus).channels)))
     cmd = [sys.executable, "-m", "wdpr_hil.cli.app", "emulate-rig", "--rig", str(rig_path),
            "--gains", str(GAINS), "--can-interface", "socketcan", "--can-channel",
            channel, "--mode", mode, "--log", str(log_path), "--once",
@@ -200,6 +204,8 @@ def socketcan_rig(rig_path, tmp_path, mode, period_s=None, drive_faults=(), traj
         cmd += ["--inject-fault", kind]
     if trajectory is not None:
         cmd += ["--trajectory", str(trajectory)]
+    if bus is not None:
+        cmd += ["--bus", str(bus)]
     with open(err_path, "w") as err:
         proc = subprocess.Popen(cmd, cwd=ROOT, stdout=err, stderr=subprocess.STDOUT)
     handle = _ProcessRig(proc, channel, log_path, err_path)

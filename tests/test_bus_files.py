@@ -26,6 +26,7 @@ CAN = ROOT / "rigs" / "can"
 RIG = ROOT / "rigs" / "wind_tunnel_8w.yaml"
 EDS = "cia402_servo.eds"   # the drive's EDS that the cia402 bus files name
 CIA402_BUSES = {"cia402_1x8": [8], "cia402_2x4": [4, 4], "cia402_4x2": [2, 2, 2, 2]}
+WATCHDOGS = ("command_timeout", "feedback_timeout")   # the Bus fields of the watchdogs
 
 
 def bus_path(name, tmp_path):
@@ -108,11 +109,22 @@ def test_imac_fd_holds_the_values_of_the_rig_files_can_section():
     """imac_fd is today's default: the values every rig file's can section carried
     (tests/rigs/*.yaml are rig files of that schema)."""
     bus = load_bus(CAN / "imac_fd.yaml")
-    legacy = load_rig(ROOT / "tests" / "rigs" / "moved_pulleys.yaml").bus
+    legacy_rig = load_rig(ROOT / "tests" / "rigs" / "moved_pulleys.yaml")
+    legacy = legacy_rig.bus
     assert legacy.path.endswith("moved_pulleys.yaml")
-    for field in dataclasses.fields(bus):
-        if field.name not in ("path", "sha256", "name"):
-            assert getattr(legacy, field.name) == getattr(bus, field.name), field.name
+    assert_same_bus(legacy, bus, legacy_rig.period_s)
+
+
+def assert_same_bus(a, b, period_s):
+    """Buses ``a`` and ``b`` are the same but for their names and files; their watchdogs
+    (one in periods, the other in seconds, maybe) last as long at ``period_s`` (s)."""
+    for field in dataclasses.fields(a):
+        if field.name in WATCHDOGS:
+            wa, wb = getattr(a, field.name), getattr(b, field.name)
+            assert_allclose(wa.seconds_at(period_s), wb.seconds_at(period_s), rtol=1e-12)
+            assert wa.periods_at(period_s) == wb.periods_at(period_s), field.name
+        elif field.name not in ("path", "sha256", "name"):
+            assert getattr(a, field.name) == getattr(b, field.name), field.name
 
 
 # ------------------------------------------------------------------ bad files
@@ -193,6 +205,9 @@ def _legacy_rig(tmp_path):
     bus = load_raw(CAN / "imac_fd.yaml")
     del rig["bus"]
     rig["can"] = {k: v for k, v in bus.items() if k not in ("name", "profile", "channels")}
+    for kind in ("command", "feedback"):   # the can section gives them in periods
+        seconds = rig["can"].pop(f"{kind}_timeout_s")
+        rig["can"][f"{kind}_timeout_periods"] = round(seconds / rig["control"]["period_s"])
     rig["can"]["dbc"] = str((CAN / bus["dbc"]).resolve())
     path = tmp_path / "legacy_rig.yaml"
     path.write_text(yaml.safe_dump(rig, sort_keys=False))
@@ -210,9 +225,7 @@ def test_the_shipped_rig_names_its_bus(rig):
 def test_a_rig_file_with_a_can_section_loads_as_imac_fd(tmp_path, rig):
     legacy = load_rig(_legacy_rig(tmp_path))
     assert legacy.bus.path == legacy.path and legacy.bus.sha256 == legacy.sha256
-    for field in dataclasses.fields(rig.bus):
-        if field.name not in ("path", "sha256", "name"):
-            assert getattr(legacy.bus, field.name) == getattr(rig.bus, field.name), field.name
+    assert_same_bus(legacy.bus, rig.bus, rig.period_s)
     assert legacy.dbc_path == rig.dbc_path
     assert legacy.can.lockstep_command_timeout_s == rig.can.lockstep_command_timeout_s
     # and the same bus load, figure for figure
@@ -416,3 +429,67 @@ def test_legacy_and_bus_rig_files_give_the_same_bus_load_table(tmp_path, capsys)
     shipped = capsys.readouterr().out.splitlines()
     assert legacy[1:] == shipped[1:]   # the first line names the bus file
     assert legacy[0] != shipped[0]
+
+
+# ------------------------------------------------------------------ watchdogs in seconds
+
+def _in_periods(data, period_s):
+    """A bus file's fields with its watchdogs in control periods of ``period_s`` (s), as
+    bus files were written before seconds."""
+    for kind in ("command", "feedback"):
+        data[f"{kind}_timeout_periods"] = round(data.pop(f"{kind}_timeout_s") / period_s)
+
+
+@pytest.mark.parametrize("name", defaults.bundled_names("bus"))
+def test_watchdogs_in_seconds_last_as_long_as_the_old_files_periods(name, tmp_path, rig):
+    """Every shipped bus gives its watchdogs in seconds; the same file in periods (3, as
+    they were shipped) gives the same timeouts at the rig's period, in wall time (paced)
+    and in periods (lock-step)."""
+    path = bus_path(name, tmp_path)
+    assert {"command_timeout_s", "feedback_timeout_s"} <= set(load_raw(path))
+    new = load_bus(path)
+    old = load_bus(write_bus(tmp_path, path, lambda d: _in_periods(d, rig.period_s),
+                             name="in_periods.yaml"))
+    assert old.command_timeout.periods == old.feedback_timeout.periods == 3
+    assert new.command_timeout.periods is None and new.command_timeout.seconds > 0
+    assert_same_bus(old, new, rig.period_s)
+    for watchdog in (new.command_timeout, new.feedback_timeout):
+        assert watchdog.seconds_at(rig.period_s) == 0.003   # the file's value, in wall time
+        assert watchdog.periods_at(rig.period_s) == 3       # 0.003 / 0.001 rounded up
+    # at another period an old file's watchdog scales with it, one in seconds does not
+    assert_allclose(old.feedback_timeout.seconds_at(0.002), 0.006, rtol=1e-12)
+    assert new.feedback_timeout.seconds_at(0.002) == 0.003
+    assert new.feedback_timeout.periods_at(0.002) == 2
+
+
+@pytest.mark.parametrize("kind", ["command", "feedback"])
+def test_a_watchdog_given_both_ways_is_refused_naming_both_fields(tmp_path, kind):
+    path = write_bus(tmp_path, CAN / "imac_fd.yaml",
+                     _set(f"{kind}_timeout_periods", 3))
+    err = expect_bus_error(path, f"{kind}_timeout_s")
+    assert f"{kind}_timeout_periods" in str(err) and "both given" in str(err)
+
+
+def test_a_watchdog_given_neither_way_is_refused(tmp_path):
+    path = write_bus(tmp_path, CAN / "imac_fd.yaml", lambda d: d.pop("feedback_timeout_s"))
+    err = expect_bus_error(path, "feedback_timeout_s")
+    assert "feedback_timeout_periods" in str(err)
+    path = write_bus(tmp_path, CAN / "imac_fd.yaml", _set("command_timeout_s", -0.001))
+    expect_bus_error(path, "command_timeout_s")
+
+
+def test_a_paced_run_with_a_watchdog_not_longer_than_a_period_is_refused(tmp_path, capsys):
+    bus = load_bus(CAN / "imac_fd.yaml")
+    bus.check_watchdogs(0.001)     # 3 ms at 1 ms: fine
+    bus.check_watchdogs(0.0029)
+    with pytest.raises(ConfigError) as info:
+        bus.check_watchdogs(0.005)
+    assert info.value.field == "command_timeout_s" and str(bus.path) in str(info.value)
+    assert "check-host --period 0.005 --write-bus imac_fd" in str(info.value)
+    # emulate-rig refuses before it opens a bus (exit 2, file and field named)
+    assert cli.main(["emulate-rig", "--can-interface", "virtual", "--can-channel",
+                     f"refused-{uuid.uuid4().hex}", "--mode", "paced", "--period", "0.005",
+                     "--log", str(tmp_path / "rig.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert "command_timeout_s" in err and "imac_fd.yaml" in err
+    assert not (tmp_path / "rig.mcap").exists()

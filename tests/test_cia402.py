@@ -26,6 +26,7 @@ from wdpr_hil.can.cia402.drive_link import CanopenDriveLink, DriveLinkFaults
 from wdpr_hil.can.cia402.emulated_drives import EmulatedDrives
 from wdpr_hil.can.cia402.pdo_layout import PdoLayout
 from wdpr_hil.can.cia402.scaling import Cia402Scaling, interpolation_period
+from wdpr_hil.config.bus import Watchdog
 from wdpr_hil.errors import RigLinkError
 
 S = ps.PowerState
@@ -543,7 +544,8 @@ def test_paced_periods_run_on_the_drives_clock():
     one interpreter here, on a shared machine (benchmarks/cia402_cycle.py has the cost
     of a period)."""
     rig = dataclasses.replace(RIG, period_s=0.005)
-    bus_config = bus_4x2(command_timeout_periods=20, feedback_timeout_periods=20)
+    bus_config = bus_4x2(command_timeout=Watchdog("command_timeout_periods", None, 20),
+                         feedback_timeout=Watchdog("feedback_timeout_periods", None, 20))
     with session(bus_config, mode="paced", rig=rig) as s:
         s.link.connect()
         s.link.enable(HOLD)

@@ -39,9 +39,11 @@ def _pitch_test(tmp_path, name, gains, periods_late):
 
 @pytest.fixture(scope="module")
 def watchdog_periods():
-    """The sensor latency the paced loop's watchdog lets a completed run reach, periods
-    (the rig file's ``can.feedback_timeout_periods``)."""
-    return load_rig(ROOT / "rigs" / "wind_tunnel_8w.yaml").can.feedback_timeout_periods
+    """The sensor latency the paced loop's watchdog lets a completed run reach, periods:
+    the shipped bus's 3 periods at the rig's own period (its feedback watchdog in
+    seconds is 3 ms; a bus for a 2-ms run, `check-host --write-bus`, gives it in time)."""
+    rig = load_rig(ROOT / "rigs" / "wind_tunnel_8w.yaml")
+    return rig.can.feedback_timeout.periods_at(rig.period_s)
 
 
 def _drive_side_speed_gain(gains):

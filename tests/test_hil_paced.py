@@ -60,6 +60,7 @@ import pytest
 
 from hil_support import ROOT, rig_file_variant, socketcan_rig
 from wdpr_hil.cli import app as cli
+from wdpr_hil.config.bus_writer import write_bus_with_watchdogs
 from wdpr_hil.log.mcap_log import read_run_log
 
 pytestmark = pytest.mark.socketcan
@@ -67,6 +68,9 @@ pytestmark = pytest.mark.socketcan
 PACED_PERIOD_S = float(os.environ.get("WDPR_PACED_PERIOD_S", "0.005"))
 GAINS = ROOT / "rigs" / "gains" / "designed_sampled_5ms.yaml"
 DURATION_S = 4.0
+# The watchdogs of the run, control periods: the shipped buses' 3 (3 ms at the rig's 1 ms),
+# here 3 periods of the test's period, in a copy of the bus given to both with --bus.
+WATCHDOG_PERIODS = 3
 
 
 def _run(tmp_path, target, extra, name=None):
@@ -86,9 +90,14 @@ def _pitch_error_median(out, settle_s):
 
 
 def test_paced_hil_pitch_test_keeps_real_time(tmp_path):
+    watchdog_s = WATCHDOG_PERIODS * PACED_PERIOD_S
+    bus = tmp_path / "imac_fd_paced.yaml"
+    write_bus_with_watchdogs(ROOT / "rigs" / "can" / "imac_fd.yaml", bus, watchdog_s,
+                             watchdog_s)
     with socketcan_rig(ROOT / "rigs" / "wind_tunnel_8w.yaml", tmp_path, "paced",
-                       PACED_PERIOD_S) as rig_handle:
-        hil = _run(tmp_path, "hil", ["--mode", "paced", "--connect-timeout", "60",
+                       PACED_PERIOD_S, bus=bus) as rig_handle:
+        hil = _run(tmp_path, "hil", ["--bus", str(bus), "--mode", "paced",
+                                     "--connect-timeout", "60",
                                      "--can-interface", "socketcan",
                                      "--can-channel", rig_handle.channel])
     assert rig_handle.wait(30)

@@ -37,12 +37,16 @@ from wdpr_hil.can.protocol import ImacProtocol
 from wdpr_hil.can.remote_server import loopback_address
 from wdpr_hil.cli import app as cli
 from wdpr_hil.cli.emulate_rig import remote_address
+from wdpr_hil.config.bus_writer import write_bus_with_watchdogs
 from wdpr_hil.config.rig import load_rig
 from wdpr_hil.errors import RigLinkError
 from wdpr_hil.log.mcap_log import read_run_log
 
 SCRIPT = ROOT / "scripts" / "paced_hil_native.sh"
 PERIOD_S = 0.005
+# The watchdogs of the run, control periods: the shipped buses' 3 (3 ms at the rig's 1 ms),
+# here 3 periods of 5 ms, in a copy of the bus passed with the script's --bus.
+WATCHDOG_PERIODS = 3
 GAINS = ROOT / "rigs" / "gains" / "designed_sampled_5ms.yaml"
 DURATION_S = 3.0
 
@@ -75,11 +79,14 @@ def _alive(pid):
 
 def test_script_runs_paced_hil_over_python_can_remote(tmp_path):
     out = tmp_path / "native"
+    bus_file = tmp_path / "imac_fd_5ms.yaml"
+    write_bus_with_watchdogs(ROOT / "rigs" / "can" / "imac_fd.yaml", bus_file,
+                             WATCHDOG_PERIODS * PERIOD_S, WATCHDOG_PERIODS * PERIOD_S)
     env = dict(os.environ, PYTHON=sys.executable)
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in
                                                       [os.environ.get("PYTHONPATH")] if p])
     proc = subprocess.run(["bash", str(SCRIPT), repr(DURATION_S), str(out), "--period",
-                           repr(PERIOD_S), "--gains", str(GAINS)],
+                           repr(PERIOD_S), "--gains", str(GAINS), "--bus", str(bus_file)],
                           capture_output=True, text=True, timeout=300, env=env)
     print(proc.stdout, proc.stderr[-3000:])
     # every process the script started is gone once it returned

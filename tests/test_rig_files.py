@@ -21,6 +21,7 @@ from wdpr_hil.model.kinematics import wire_jacobian
 from wdpr_hil.config.rig import load_rig
 
 ROOT = Path(__file__).resolve().parent.parent
+RIG_PATH = ROOT / "rigs" / "wind_tunnel_8w.yaml"
 
 
 def _numbers_as_floats(node):
@@ -48,10 +49,14 @@ def raw(rig_path):
 
 def legacy_can_section():
     """The ``can:`` section of a rig file of the schema before bus files: the values of
-    the bundled imac_fd bus, the DBC path absolute (so a copy anywhere loads)."""
+    the bundled imac_fd bus, the DBC path absolute (so a copy anywhere loads), its
+    watchdogs in control periods of the shipped rig's period (that schema had no seconds)."""
     bus = yaml.safe_load((ROOT / "rigs" / "can" / "imac_fd.yaml").read_text())
+    period_s = yaml.safe_load(RIG_PATH.read_text())["control"]["period_s"]
     section = {k: v for k, v in bus.items() if k not in ("name", "profile", "channels")}
     section["dbc"] = str((ROOT / "rigs" / "can" / bus["dbc"]).resolve())
+    for kind in ("command", "feedback"):
+        section[f"{kind}_timeout_periods"] = round(section.pop(f"{kind}_timeout_s") / period_s)
     return section
 
 

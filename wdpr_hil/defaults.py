@@ -13,7 +13,8 @@ from pathlib import Path
 # Kinds of input file -> their folder inside the bundled rigs folder.
 BUNDLED_FOLDERS = {"rig": ".", "gains": "gains", "trajectory": "trajectories",
                    "program": "programs", "acceptance": "acceptance",
-                   "campaign": "campaigns", "design": "design", "bus": "can", "aero": "aero"}
+                   "campaign": "campaigns", "design": "design", "bus": "can", "aero": "aero",
+                   "host_check": "host"}
 # Kinds whose bundled names are looked up in the folders of other kinds too, in order: a
 # desired motion (--trajectory) is a sine trajectory or a wind-tunnel test program.
 ALSO_BUNDLED_AS = {"trajectory": ("program",)}
@@ -25,6 +26,10 @@ PITCH_TRAJECTORY = "pitch_sine"                  # the single-DOF pitch test
 DEFAULT_CAMPAIGN = "wind_tunnel_8w_uncertainty"  # the rig's uncertain parameters
 DEFAULT_DESIGN_TARGETS = "sampled_loop"          # the rules of design-gains
 DEFAULT_BUS = "imac_fd"                          # a rig file that names no bus: IMAC-style, CAN FD
+DEFAULT_HOST_CHECK = "check_host"                # the rules of `wdpr-hil check-host`
+# SCHED_FIFO priority scripts/paced_hil_native.sh gives both processes by default (its
+# RT_PRIORITY; tests/test_check_host.py keeps the two equal): what check-host measures with.
+PACED_REALTIME_PRIORITY = 10
 # `wdpr-hil paper-simulation`: the paper's own simulation (Section 5, Figures 3-11)
 PAPER_RIG = "paper_assumptions"                  # rigid bilateral wires, no Coulomb friction
 PAPER_GAINS = "paper_simulation"                 # (J^T)^+, Table 2 where it runs at 1 kHz

@@ -24,10 +24,13 @@ max_bus_load: 0.8
 # Heartbeat period of the drives (0x1017) and of the host, s (estimate: 20 Hz, as CANopen
 # heartbeats are usually set; as for the imac buses).
 heartbeat_period_s: 0.05
-# Control periods without a valid RPDO before a drive turns torque off (issue 3: 3, as imac).
-command_timeout_periods: 3
-# Control periods without a fresh TPDO before the harness stops the run (issue 3: 3, as imac).
-feedback_timeout_periods: 3
+# Wall time without a valid RPDO (and SYNC) before a drive turns torque off in a paced
+# run, s (issue 3's 3 periods at the rig's 1-ms period, as imac; `wdpr-hil check-host`
+# says what this host needs).
+command_timeout_s: 0.003
+# Wall time without a fresh TPDO before the harness stops a paced run, s (issue 3's
+# 3 periods at the rig's 1-ms period, as imac; lock-step: that many periods, rounded up).
+feedback_timeout_s: 0.003
 # Consecutive bad frames before a drive turns torque off (estimate: 3, as imac).
 max_consecutive_frame_errors: 3
 # Lock-step only: wall time to wait for the peer's frames before counting them lost, s

@@ -18,10 +18,13 @@ data_bitrate: 5000000
 max_bus_load: 0.8
 # Heartbeat period each way, s (estimate: 20 Hz, as CANopen heartbeats are usually set).
 heartbeat_period_s: 0.05
-# Control periods without a valid command before the rig turns torque off (issue 3: 3).
-command_timeout_periods: 3
-# Control periods without fresh feedback before the harness stops the run (issue 3: 3).
-feedback_timeout_periods: 3
+# Wall time without a valid command before the rig turns torque off in a paced
+# run, s (issue 3's 3 periods at the rig's 1-ms period; `wdpr-hil check-host`
+# says what this host needs).
+command_timeout_s: 0.003
+# Wall time without fresh feedback before the harness stops a paced run, s (issue 3's
+# 3 periods at the rig's 1-ms period; lock-step: that many periods, rounded up).
+feedback_timeout_s: 0.003
 # Consecutive checksum or counter errors before the rig turns torque off (estimate: 3, as the
 # command and feedback timeouts of issue 3).
 max_consecutive_frame_errors: 3

@@ -500,8 +500,9 @@ class HostLink:
         Returns the fresh RigFeedback, or None when this period's feedback is
         missing (the caller predicts it from the last one).  Raises RigLinkError, after
         disabling the drives, when feedback is missing for
-        ``feedback_timeout_periods`` periods in a row (paced: for that many
-        periods of wall time) or the rig reports any state but ENABLED.
+        the bus file's feedback watchdog (lock-step: that many periods in a row,
+        rounded up; paced: that long in wall time) or the rig reports any state but
+        ENABLED.
         """
         if self._offline:
             return self.last_feedback
@@ -524,7 +525,7 @@ class HostLink:
                 f"{fault_name(gone.fault)}" + (f" on axis {gone.fault_axis}"
                                                if getattr(gone, "fault_axis", 0) else "")
                 + "; drives disabled")
-        limit = self._cfg.feedback_timeout_periods
+        watchdog = self._cfg.feedback_timeout
         slip_at = plan.encoder_slip_at_s
         if fb is not None and slip_at is not None and t >= slip_at:
             counts = fb.position_counts.copy()
@@ -536,13 +537,13 @@ class HostLink:
             # lock-step: periods without feedback; paced: wall time without feedback (a
             # host that catches up after a stall runs periods faster than the rig answers)
             silent_s = time.perf_counter() - self._last_fresh_wall
-            if (self._missing_streak >= limit if self.mode == LOCKSTEP
-                    else silent_s > limit * self.period_s):
+            if (self._missing_streak >= watchdog.periods_at(self.period_s)
+                    if self.mode == LOCKSTEP else silent_s > watchdog.seconds_at(self.period_s)):
                 self.disable()
                 raise RigLinkError(
                     f"no fresh feedback for {self._missing_streak} control periods "
-                    f"({silent_s * 1e3:.1f} ms) at t = {t:.3f} s (limit {limit} periods): "
-                    "link or rig lost; drives disabled")
+                    f"({silent_s * 1e3:.1f} ms) at t = {t:.3f} s (limit "
+                    f"{watchdog.describe(self.period_s)}): link or rig lost; drives disabled")
             return None
         self._missing_streak = 0
         self._last_fresh_wall = time.perf_counter()

@@ -13,8 +13,9 @@ import sys
 import can
 
 from wdpr_hil import defaults
-from wdpr_hil.cli import (bus_load, campaign, check_trajectory, design_gains, design_observer,
-                          emulate_rig, paper_simulation, report, run, tables, wind_envelope)
+from wdpr_hil.cli import (bus_load, campaign, check_host, check_trajectory, design_gains,
+                          design_observer, emulate_rig, paper_simulation, report, run, tables,
+                          wind_envelope)
 from wdpr_hil.cli.exit_codes import (EXIT_BAD_INPUT, EXIT_BUS_OVERLOADED, EXIT_CHECK_FAILED,
                                      EXIT_RIG_LINK)
 from wdpr_hil.errors import (BusOverloadError, ConfigError, JacobianTableError,
@@ -54,6 +55,10 @@ def build_parser():
                        help="pre-flight check of a trajectory on a rig: wrench feasibility, "
                             "drive limits, drum travel, interference, conditioning")
     check_trajectory.add_check_trajectory_arguments(p)
+    p = sub.add_parser("check-host",
+                       help="this host's wake-up latency (cyclictest, rt-tests) at the paced "
+                            "period, the watchdogs it holds, and a bus file with them")
+    check_host.add_check_host_arguments(p)
     p = sub.add_parser("tables", help="offline Jacobian tables")
     tables.add_tables_arguments(p)
     p = sub.add_parser("design-observer",

@@ -81,6 +81,8 @@ def emulate_rig_main(args):
     """Handler of ``wdpr-hil emulate-rig``."""
     rig = rig_with_bus_option(with_period(load_rig(args.rig), args.period), args)
     channels = can_channels(rig.bus, args.can_channel)  # one per channel of the bus file
+    if args.mode == PACED:  # a watchdog not longer than a period would trip at once
+        rig.bus.check_watchdogs(rig.period_s)
     aero = _aero_of_emulated_rig(args, rig)
     if rig.bus.profile == "cia402":
         return _emulate_cia402_drives(args, rig, channels, aero)

@@ -1,5 +1,6 @@
 """The exit codes of ``wdpr-hil``, one place for every command (README: Commands)."""
 
+EXIT_HOST_NOT_HELD = 1     # check-host: the host does not hold the bus file's watchdogs
 EXIT_BAD_INPUT = 2         # a bad file or argument (argparse's own code for a bad argument)
 EXIT_BUS_OVERLOADED = 3    # a bus configuration above its load limit
 EXIT_RIG_LINK = 4          # the rig link (CAN, or the rig itself) ended the run

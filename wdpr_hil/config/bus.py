@@ -11,6 +11,7 @@ another.  A rig file of the older schema carries a ``can:`` section instead, whi
 
 import dataclasses
 import hashlib
+import math
 import typing
 from pathlib import Path
 
@@ -28,6 +29,42 @@ MAX_NOMINAL_BITRATE = 1_000_000
 IMAC_AXES = tuple(range(1, NUM_DRIVES + 1))
 # Label of the single channel of a rig file's legacy ``can:`` section.
 LEGACY_CHANNEL_NAME = "can0"
+# The two watchdogs of a bus file -> (its field in seconds, its field in control periods).
+WATCHDOG_FIELDS = {"command": ("command_timeout_s", "command_timeout_periods"),
+                   "feedback": ("feedback_timeout_s", "feedback_timeout_periods")}
+# Digits a watchdog's length in periods is rounded to before it is rounded up to whole
+# periods: 0.003 s / 0.001 s is 2.9999999999999996 in binary floating point, 3 periods.
+_PERIODS_DIGITS = 9
+
+
+@dataclasses.dataclass(frozen=True)
+class Watchdog:
+    """One watchdog of a bus file, as the file gives it: in seconds (``seconds``), or in
+    control periods (``periods``, files written before seconds); the other is None.
+
+    In seconds it is wall time whatever the control period (a real drive's watchdog is
+    set in time); in periods it lasts that many periods of the run's period.
+    """
+
+    field: str                          # the bus file's field it comes from
+    seconds: typing.Optional[float]     # s
+    periods: typing.Optional[int]
+
+    def seconds_at(self, period_s):
+        """Its length at a control period of ``period_s`` (s), s."""
+        return float(self.seconds) if self.seconds is not None else self.periods * period_s
+
+    def periods_at(self, period_s):
+        """Its length at ``period_s`` (s) in whole control periods (rounded up, at least
+        1): the count a lock-step link, whose periods take no set wall time, waits."""
+        if self.periods is not None:
+            return int(self.periods)
+        return max(1, math.ceil(round(self.seconds / period_s, _PERIODS_DIGITS)))
+
+    def describe(self, period_s):
+        """``"3 ms (3 periods of 1 ms)"``: its length at ``period_s`` (s) for messages."""
+        return (f"{self.seconds_at(period_s) * 1e3:g} ms "
+                f"({self.seconds_at(period_s) / period_s:.3g} periods of {period_s * 1e3:g} ms)")
 
 
 @dataclasses.dataclass
@@ -57,9 +94,13 @@ class BusConfig:
     max_bus_load: float = 0.0
     # Period of the heartbeats each way, s.
     heartbeat_period_s: float = 0.0
-    # Control periods without a valid command after which the drives turn torque off.
+    # Wall time without a valid command after which the drives turn torque off (paced), s.
+    command_timeout_s: float = 0.0
+    # Wall time without fresh feedback after which the harness stops the run (paced), s.
+    feedback_timeout_s: float = 0.0
+    # Older files: the command watchdog in control periods instead (one or the other).
     command_timeout_periods: int = 0
-    # Control periods without fresh feedback after which the harness stops the run.
+    # Older files: the feedback watchdog in control periods instead (one or the other).
     feedback_timeout_periods: int = 0
     # Consecutive bad frames after which the drives turn torque off.
     max_consecutive_frame_errors: int = 0
@@ -72,8 +113,10 @@ class BusConfig:
     # cia402: the drive's electronic data sheet (EDS, CiA 306), relative to the bus file.
     eds: str = ""
 
-    # Each profile names only its own description file: dbc for imac, eds for cia402.
-    OPTIONAL_FIELDS: typing.ClassVar = ("dbc", "eds")
+    # Each profile names only its own description file: dbc for imac, eds for cia402.  Each
+    # watchdog is given in seconds or, as files written before seconds did, in periods.
+    OPTIONAL_FIELDS: typing.ClassVar = ("dbc", "eds", *WATCHDOG_FIELDS["command"],
+                                        *WATCHDOG_FIELDS["feedback"])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,8 +146,8 @@ class Bus:
     data_bitrate: int               # bit/s (imac fd; ignored by imac classic; cia402: 0)
     max_bus_load: float             # fraction of the bus
     heartbeat_period_s: float       # s
-    command_timeout_periods: int
-    feedback_timeout_periods: int
+    command_timeout: Watchdog       # the drives' command (cia402: SYNC and RPDO) watchdog
+    feedback_timeout: Watchdog      # the harness's feedback watchdog
     max_consecutive_frame_errors: int
     lockstep_timeout_s: float       # s
     lockstep_command_timeout_s: float  # s
@@ -134,6 +177,25 @@ class Bus:
     def node_id(self, i):
         """Node id of drive ``i`` (0..7)."""
         return self._drive(i)[1]
+
+    def check_watchdogs(self, period_s):
+        """Refuse a paced run at ``period_s`` (s) whose watchdogs would fire on a healthy
+        link: each must be longer than one control period (frames come once a period).
+
+        Raises
+        ------
+        ConfigError
+            Naming the bus file, the watchdog's field, its length and the period.
+        """
+        for watchdog in (self.command_timeout, self.feedback_timeout):
+            if watchdog.seconds_at(period_s) <= period_s:
+                raise ConfigError(
+                    self.path, watchdog.field,
+                    f"the watchdog of {watchdog.seconds_at(period_s) * 1e3:g} ms is not "
+                    f"longer than the control period of {period_s * 1e3:g} ms, so it would "
+                    "fire on a healthy link; give a longer one in seconds (`wdpr-hil "
+                    f"check-host --period {period_s:g} --write-bus {self.name} OUT` "
+                    "recommends one for this host)")
 
 
 def load_bus(path) -> Bus:
@@ -197,8 +259,9 @@ def _validated(path, cfg, prefix, legacy, sha256):
                           f"the {cfg.profile} profile's variants are {variants}, "
                           f"got {cfg.variant!r}")
     channels = _validated_channels(path, cfg, prefix)
-    for field in ("bitrate", "heartbeat_period_s", "command_timeout_periods",
-                  "feedback_timeout_periods", "max_consecutive_frame_errors",
+    watchdogs = {kind: _watchdog(path, cfg, prefix, legacy, *fields)
+                 for kind, fields in WATCHDOG_FIELDS.items()}
+    for field in ("bitrate", "heartbeat_period_s", "max_consecutive_frame_errors",
                   "lockstep_timeout_s", "lockstep_command_timeout_s", "max_bus_load"):
         require_positive(path, prefix + field, getattr(cfg, field))
     if cfg.max_bus_load > 1.0:
@@ -231,12 +294,39 @@ def _validated(path, cfg, prefix, legacy, sha256):
                variant=cfg.variant, channels=channels, bitrate=int(cfg.bitrate),
                data_bitrate=int(cfg.data_bitrate), max_bus_load=float(cfg.max_bus_load),
                heartbeat_period_s=float(cfg.heartbeat_period_s),
-               command_timeout_periods=int(cfg.command_timeout_periods),
-               feedback_timeout_periods=int(cfg.feedback_timeout_periods),
+               command_timeout=watchdogs["command"], feedback_timeout=watchdogs["feedback"],
                max_consecutive_frame_errors=int(cfg.max_consecutive_frame_errors),
                lockstep_timeout_s=float(cfg.lockstep_timeout_s),
                lockstep_command_timeout_s=float(cfg.lockstep_command_timeout_s),
                dbc_path=dbc_path, eds_path=eds_path)
+
+
+def _watchdog(path, cfg, prefix, legacy, seconds_field, periods_field):
+    """The :class:`Watchdog` of a :class:`BusConfig` given in seconds or in periods (a rig
+    file's legacy ``can:`` section: in periods only).
+
+    Raises
+    ------
+    ConfigError
+        Both fields given, neither, or the one given not > 0 (naming the file and field).
+    """
+    seconds, periods = getattr(cfg, seconds_field), getattr(cfg, periods_field)
+    if seconds and periods:
+        raise ConfigError(path, f"{prefix}{seconds_field}",
+                          f"and {prefix}{periods_field} both given: give the watchdog once, "
+                          f"in seconds ({seconds_field}) or, as older files do, in control "
+                          f"periods ({periods_field})")
+    if seconds:
+        require_positive(path, prefix + seconds_field, seconds)
+        return Watchdog(field=prefix + seconds_field, seconds=float(seconds), periods=None)
+    if periods:
+        require_positive(path, prefix + periods_field, periods)
+        return Watchdog(field=prefix + periods_field, seconds=None, periods=int(periods))
+    if legacy:
+        raise ConfigError(path, prefix + periods_field, f"must be > 0, got {periods}")
+    raise ConfigError(path, prefix + seconds_field,
+                      f"missing or 0: give the watchdog in seconds (or {prefix}{periods_field} "
+                      "in control periods), > 0")
 
 
 def _validated_channels(path, cfg, prefix):

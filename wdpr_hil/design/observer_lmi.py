@@ -101,15 +101,14 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from ruamel.yaml import YAML
 from ruamel.yaml.comments import CommentedSeq
-from ruamel.yaml.util import load_yaml_guess_indent
 
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.model.nominal_model import model_matrices
 from wdpr_hil.config.rig import load_rig
 from wdpr_hil.config.desired_motion import load_desired_motion
 from wdpr_hil.files import atomic_writer
+from wdpr_hil.yaml_round_trip import round_trip_yaml
 
 SAMPLING_CONSTRAINTS = ("auto", "inertia", "norm")
 # Relative loss of lambda_min(P) the second design stage may trade for its objective.
@@ -517,21 +516,6 @@ def check_Y(rig, gains, trajectory, duration_s=None, dt=0.01) -> dict:
 # writing the gain file
 # --------------------------------------------------------------------------
 
-def _round_trip_yaml(text):
-    """A ruamel.yaml round-trip loader/dumper set up to reproduce ``text``'s layout:
-    its block-sequence indentation (guessed by ruamel), its quotes, and no line
-    wrapping (a row of P stays on one line).  Booleans come out as ``true``/``false``
-    whatever their case was (ruamel does not keep it; the bundled files are lower
-    case)."""
-    _, indent, block_seq_indent = load_yaml_guess_indent(text)
-    yaml = YAML()  # round trip: comments, key order and number formats are kept
-    yaml.preserve_quotes = True
-    yaml.width = 1 << 16
-    if indent is not None:
-        yaml.indent(mapping=indent, sequence=indent, offset=block_seq_indent or 0)
-    return yaml
-
-
 def _put_rows(node, rows):
     """Put the rows (lists of float) into the YAML sequence ``node`` in place.
 
@@ -595,7 +579,7 @@ def write_P_into_gains(gains_path, P, eta, out_path):
         raise ValueError(f"P must be a finite 6x6 matrix, got shape {P.shape}")
     eta = float(eta)
     text = Path(gains_path).read_text()
-    yaml = _round_trip_yaml(text)
+    yaml = round_trip_yaml(text)
     data = yaml.load(text)
     missing = [k for k in ("P", "eta") if not isinstance(data, dict) or k not in data]
     if missing:

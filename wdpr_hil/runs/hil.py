@@ -203,8 +203,9 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
 
     Returns (RunResult, bus statistics dict).  Raises
     :class:`wdpr_hil.can.bus_load.BusOverloadError` before anything is sent when
-    the configuration would overload the bus, and RigLinkError when the rig
-    cannot be enabled.  After the drives were enabled, every way the run can
+    the configuration would overload the bus, ConfigError before the link opens when a
+    paced run's watchdog of the bus file is not longer than the control period, and
+    RigLinkError when the rig cannot be enabled.  After the drives were enabled, every way the run can
     end (completed, diverged, link lost, rig fault, an error) returns normally
     with the reason in ``stop_reason`` and the drives disabled.
     ``bus`` (optional) is an already open bus (it is not closed here).
@@ -216,6 +217,8 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
     """
     load_reports = bus_load_for_bus(rig.bus, rig.period_s)
     require_channels_capacity(load_reports)
+    if settings.mode != LOCKSTEP:  # a lock-step link counts periods, not wall time
+        rig.bus.check_watchdogs(rig.period_s)
     with hil_link.open_link(rig, settings, fault_plan, bus) as link:
         return _run_on_link(link, rig, gains, trajectory, duration_s, acceptance, settings,
                             jacobian_table, progress, on_check, on_block, block_s,

@@ -7,7 +7,7 @@ velocities, applied torques and drive status every period, and keeps its own
 safety: it turns torque off (drives disabled, brakes on: the mechanism is
 held where it is) when
 
-- no valid command arrives within ``can.command_timeout_periods`` periods
+- no valid command arrives within the bus file's command watchdog (paced: wall time)
   (lock-step: within ``can.lockstep_command_timeout_s`` of wall time, since
   the mechanism waits for the commands there),
 - ``can.max_consecutive_frame_errors`` checksum, counter or length errors
@@ -297,8 +297,8 @@ class RigEmulator:
         s = self.safety
         cfg = self.rig.can
         if self.mode == PACED:
-            limit = cfg.command_timeout_periods * self.rig.period_s
-            why = f"no valid command for {cfg.command_timeout_periods} periods"
+            limit = cfg.command_timeout.seconds_at(self.rig.period_s)
+            why = f"no valid command for {cfg.command_timeout.describe(self.rig.period_s)}"
         else:
             limit = cfg.lockstep_command_timeout_s
             why = f"no valid command for {limit:g} s (lock-step)"

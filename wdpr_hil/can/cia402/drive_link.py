@@ -643,8 +643,8 @@ class CanopenDriveLink:
         Returns the fresh RigFeedback, or None when a drive's TPDO of this period is
         missing (the caller predicts the period).  Raises RigLinkError, after disabling
         every drive, on an EMCY, a node leaving NMT Operational, a heartbeat timeout, or
-        TPDOs missing for ``feedback_timeout_periods`` periods (paced: that many periods
-        of wall time).
+        TPDOs missing for the bus file's feedback watchdog (lock-step: that many periods,
+        rounded up; paced: that long in wall time).
         """
         if self._offline:
             return self.last_feedback
@@ -669,15 +669,16 @@ class CanopenDriveLink:
         self._missing_streak += 1
         self.stats.periods_without_feedback += 1
         self.stats.feedback_lost += 1
-        limit = self.bus_config.feedback_timeout_periods
+        watchdog = self.bus_config.feedback_timeout
         silent_s = time.perf_counter() - self._last_fresh_wall
-        if (self._missing_streak >= limit if self.mode == LOCKSTEP
-                else silent_s > limit * self.period_s):
+        if (self._missing_streak >= watchdog.periods_at(self.period_s)
+                if self.mode == LOCKSTEP else silent_s > watchdog.seconds_at(self.period_s)):
             missing = self._missing_text()
             self.disable()
             raise RigLinkError(
                 f"no TPDO from {missing} for {self._missing_streak} control periods "
-                f"({silent_s * 1e3:.1f} ms) at t = {t:.3f} s (limit {limit} periods): link or "
+                f"({silent_s * 1e3:.1f} ms) at t = {t:.3f} s (limit "
+                f"{watchdog.describe(self.period_s)}): link or "
                 f"drive lost; drives disabled ({self.disabled_text()})")
         return None
 

@@ -36,8 +36,8 @@ emulator holds it.  Modes:
     round (one when the host keeps time; none when it is early), the missed ones with
     the targets held, the last with the targets just latched, and the TPDOs carry the
     state at that period's end (the IMAC emulator's paced convention: the state at a
-    period's end is published as the period starts).  SYNC lost means none for
-    ``bus.command_timeout_periods`` periods.
+    period's end is published as the period starts).  SYNC lost means none for the bus
+    file's command watchdog (wall time).
 
 Every channel's frames are read by python-can's ``Notifier`` into canopen's listeners.
 Where the buses have file descriptors (SocketCAN) all channels are read by one thread,
@@ -461,7 +461,7 @@ class EmulatedDrives:
         self._loop = None    # the event loop reading every channel (SocketCAN), or None
         self._reader = None  # its thread
         if mode == PACED:
-            self.sync_limit_s = bus_config.command_timeout_periods * rig.period_s
+            self.sync_limit_s = bus_config.command_timeout.seconds_at(rig.period_s)
         else:
             self.sync_limit_s = bus_config.lockstep_command_timeout_s
 
@@ -631,7 +631,7 @@ class EmulatedDrives:
         drive can have applied torque through it: a new session, or drives that timed
         out) the mechanism's clock restarts at this round instead."""
         missed = self._periods_due(now) - 1 - self.period_index
-        if missed > self.bus_config.command_timeout_periods:
+        if missed > self.bus_config.command_timeout.periods_at(self.rig.period_s):
             self._paced_origin = now - (self.period_index + 1) * self.rig.period_s
             return
         for _ in range(missed):
