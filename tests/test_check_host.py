@@ -94,7 +94,7 @@ def test_hour_counts_scale_the_measured_rate_and_follow_an_exponential_tail():
     # inside the measurement: the measured rate, scaled to the hour
     x = 600.0
     estimate, measured, model = expected_per_hour(h, fit, 1e-3, x)
-    assert measured == count_above(h, x) / n * per_hour
+    assert measured == count_above(h, x) / (n * 1e-3) * 3600
     assert estimate == max(measured, model)
     # past the maximum: nothing measured, the model's exp(-(x - u) / beta)
     x = 20000.0
@@ -219,3 +219,13 @@ def test_live_check_host_measures_writes_and_recommends(tmp_path, capsys):
         assert "CAP_SYS_NICE" in captured.err and "ulimit -r" in captured.err
     else:
         assert figures["scheduling"] == f"SCHED_FIFO {defaults.PACED_REALTIME_PRIORITY}"
+
+
+def test_a_stall_that_made_cyclictest_skip_wake_ups_counts_per_wall_second():
+    """cyclictest skips the wake-ups a stall made it miss: 1,000 wake-ups over 30 s of
+    wall time (one 29-s stall) give the measured rate per 30 s, not per 1 s."""
+    h = _histogram([10] * 999 + [29_000_000], range_us=10000)
+    per_wakeups = expected_per_hour(h, None, 1e-3, 5000.0)[1]
+    per_wall = expected_per_hour(h, None, 1e-3, 5000.0, measured_s=30.0)[1]
+    assert per_wakeups == pytest.approx(3600.0 / 1.0)
+    assert per_wall == pytest.approx(3600.0 / 30.0)

@@ -78,7 +78,8 @@ def check_host_main(args):
         print(f"wdpr-hil check-host: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     period_s = plan.interval_us * 1e-6   # what was measured (whole us)
-    check = check_host(histogram, period_s, bus_watchdogs(rig.bus, period_s), rules)
+    check = check_host(histogram, period_s, bus_watchdogs(rig.bus, period_s), rules,
+                       measured_s=max(plan.duration_s, histogram.total * period_s))
     figures = {"command": command, "cpu": plan.cpu,
                "scheduling": (f"SCHED_FIFO {plan.priority}" if plan.priority
                               else "SCHED_OTHER"),
@@ -124,8 +125,8 @@ def _text(figures, check, bus, rules, plan):
              f"CPU {'not pinned' if plan.cpu is None else plan.cpu}, {figures['scheduling']}"
              f"{', mlockall' if plan.mlockall else ''}",
              f"  {figures['command']}",
-             f"  {check.wakeups:,} wake-ups; latency p50 {_us(q['p50'])}, p99 {_us(q['p99'])}, "
-             f"p99.9 {_us(q['p99.9'])}, p99.99 {_us(q['p99.99'])}, max {_us(check.max_us)}"]
+             f"  {check.wakeups:,} wake-ups in {check.measured_s:g} s; latency p50 "
+             f"{_us(q['p50'])}, p99 {_us(q['p99'])}, p99.9 {_us(q['p99.9'])}, p99.99 {_us(q['p99.99'])}, max {_us(check.max_us)}"]
     for note in figures["notes"]:
         lines.append(f"  note: {note}")
     tail = check.tail
@@ -159,6 +160,6 @@ def _text(figures, check, bus, rules, plan):
                      f"{check.recommended_s * 1e3:g} ms)")
     lines.append(f"The hour figures are an estimate, extrapolated from the measured tail "
                  f"(wdpr_hil/runs/host_check.py): an hour holds "
-                 f"{3600.0 / check.period_s / max(1, check.wakeups):,.0f} times the wake-ups "
-                 "measured, and a busier hour of this host gives more.")
+                 f"{3600.0 / check.measured_s:,.0f} times the time measured, and a busier "
+                 "hour of this host gives more.")
     return "\n".join(lines)

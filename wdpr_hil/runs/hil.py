@@ -205,8 +205,8 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
     :class:`wdpr_hil.can.bus_load.BusOverloadError` before anything is sent when
     the configuration would overload the bus, ConfigError before the link opens when a
     paced run's watchdog of the bus file is not longer than the control period, and
-    RigLinkError when the rig cannot be enabled.  After the drives were enabled, every way the run can
-    end (completed, diverged, link lost, rig fault, an error) returns normally
+    RigLinkError when the rig cannot be enabled.  After the drives were enabled, every
+    way the run can end (completed, diverged, link lost, rig fault, an error) returns normally
     with the reason in ``stop_reason`` and the drives disabled.
     ``bus`` (optional) is an already open bus (it is not closed here).
     ``on_check(t)`` (optional) is called every check interval with the run time.

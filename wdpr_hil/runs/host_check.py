@@ -16,8 +16,8 @@ A 30-s measurement at 1 ms holds 30,000 wake-ups, an hour 3.6 million: the rare 
 that stop a run are past what was measured.  Two rates are computed for each
 threshold ``x`` and the larger is taken:
 
-- the measured one: the wake-ups later than ``x``, scaled from the measurement's
-  duration to an hour;
+- the measured one: the wake-ups later than ``x`` per second of the measurement,
+  scaled to an hour;
 - an exponential tail (a peaks-over-threshold fit, the generalized Pareto law with
   shape 0): above the latency ``u`` of the rules' ``tail_quantile`` (lowered so that
   at least ``min_tail_samples`` wake-ups exceed it), the fraction of wake-ups later
@@ -26,10 +26,10 @@ threshold ``x`` and the larger is taken:
   beyond the histogram count at the measured maximum).
 
 A heavier (Pareto-like) tail than the exponential would make more of the rare stalls;
-the recommendation's margin (``recommendation_margin``) is there for that.  The
-counts are of wake-ups: cyclictest's timer is absolute, so after a stall of ``L`` the
-following wake-ups are due already and come ``L - P``, ``L - 2P``, ... late; a run
-stops once per stall, so a count of wake-ups over-counts the stops of long stalls.
+the recommendation's margin (``recommendation_margin``) is there for that.  cyclictest
+skips the wake-ups a stall made it miss (its next one is the first due after it
+woke), so one stall is one late wake-up, as it is one stop of a paced run; the tail
+model's fraction is of the wake-ups measured, its rate the period's wake-ups an hour.
 """
 
 import dataclasses
@@ -125,9 +125,11 @@ def wakeups_per_hour(period_s):
     return SECONDS_PER_HOUR / period_s
 
 
-def expected_per_hour(histogram, tail, period_s, x_us):
+def expected_per_hour(histogram, tail, period_s, x_us, measured_s=None):
     """Estimated wake-ups an hour later than ``x_us`` (us) at ``period_s`` (s): the larger
-    of the measured rate and the tail model's (module docstring).
+    of the measured rate and the tail model's (module docstring).  ``measured_s``: the
+    measurement's wall time, s (default: its wake-ups times the period; longer when
+    stalls made cyclictest skip wake-ups).
 
     Returns
     -------
@@ -136,7 +138,8 @@ def expected_per_hour(histogram, tail, period_s, x_us):
         without a fit), per hour.
     """
     per_hour = wakeups_per_hour(period_s)
-    measured = count_above(histogram, x_us) / histogram.total * per_hour
+    measured_s = histogram.total * period_s if measured_s is None else measured_s
+    measured = count_above(histogram, x_us) / measured_s * SECONDS_PER_HOUR
     model = (tail.fraction_above(x_us) * per_hour
              if tail is not None and x_us >= tail.threshold_us else float("nan"))
     return max(measured, 0.0 if math.isnan(model) else model), measured, model
@@ -160,25 +163,28 @@ class WatchdogCheck:
                 for k, v in dataclasses.asdict(self).items()}
 
 
-def check_watchdog(histogram, tail, period_s, name, field, seconds, limit_per_hour):
-    """A :class:`WatchdogCheck` of a watchdog of ``seconds`` (s) at ``period_s`` (s)."""
+def check_watchdog(histogram, tail, period_s, name, field, seconds, limit_per_hour,
+                   measured_s=None):
+    """A :class:`WatchdogCheck` of a watchdog of ``seconds`` (s) at ``period_s`` (s)
+    (``measured_s``: as :func:`expected_per_hour`)."""
     # (rounded: 0.003 - 0.001 s is 1999.9999999999998 us in floating point)
     threshold_us = round((seconds - period_s) * 1e6, 6)
-    per_hour, measured, model = expected_per_hour(histogram, tail, period_s, threshold_us)
+    per_hour, measured, model = expected_per_hour(histogram, tail, period_s, threshold_us,
+                                                  measured_s)
     return WatchdogCheck(name=name, field=field, seconds=float(seconds),
                          threshold_us=threshold_us, per_hour=per_hour,
                          measured_per_hour=measured, model_per_hour=model,
                          held=per_hour < limit_per_hour)
 
 
-def recommended_watchdog_s(histogram, tail, period_s, target_per_hour):
+def recommended_watchdog_s(histogram, tail, period_s, target_per_hour, measured_s=None):
     """The smallest watchdog, a whole number of periods (at least
     :data:`MIN_WATCHDOG_PERIODS`), that the estimate says fewer than ``target_per_hour``
     wake-ups an hour outlast, s.
 
     Above the measured maximum the measured rate is 0, and the tail model falls with
     the latency, so the smallest latency that holds is the larger of the maximum and the
-    model's latency at that rate.
+    model's latency at that rate (``measured_s``: as :func:`expected_per_hour`).
     """
     per_hour = wakeups_per_hour(period_s)
     x_us = float(histogram.max_us)
@@ -186,7 +192,8 @@ def recommended_watchdog_s(histogram, tail, period_s, target_per_hour):
         x_us = max(x_us, tail.latency_at_fraction(target_per_hour / per_hour))
     def held(periods):  # a watchdog of `periods` periods outlasted less than the target
         threshold_us = round((periods - 1) * period_s * 1e6, 6)
-        return expected_per_hour(histogram, tail, period_s, threshold_us)[0] < target_per_hour
+        return expected_per_hour(histogram, tail, period_s, threshold_us,
+                                 measured_s)[0] < target_per_hour
 
     # the first multiple of the period above x, then down while a shorter one holds too
     # (and up, where x fell on a bin's edge)
@@ -227,6 +234,7 @@ class HostCheck:
 
     period_s: float
     wakeups: int
+    measured_s: float           # the measurement's wall time, s
     quantiles_us: dict          # "p50".. "p99.99" -> us
     max_us: float
     tail: object                # ExponentialTail or None
@@ -237,6 +245,7 @@ class HostCheck:
 
     def as_dict(self):
         return {"period_s": self.period_s, "wakeups": self.wakeups,
+                "measured_s": self.measured_s,
                 "latency_us": {**self.quantiles_us, "max": self.max_us},
                 "tail": None if self.tail is None else dataclasses.asdict(self.tail),
                 "watchdogs": [w.as_dict() for w in self.watchdogs],
@@ -244,7 +253,7 @@ class HostCheck:
                 "recommended_watchdog_periods": self.recommended_periods}
 
 
-def check_host(histogram, period_s, watchdogs, rules):
+def check_host(histogram, period_s, watchdogs, rules, measured_s=None):
     """The verdict on a host from its cyclictest histogram.
 
     Parameters
@@ -255,6 +264,8 @@ def check_host(histogram, period_s, watchdogs, rules):
     watchdogs : iterable of (str, str, float)
         (what it watches, its bus-file field, its length in s) of each watchdog.
     rules : wdpr_hil.config.host_check.HostCheckConfig
+    measured_s : float, optional
+        The measurement's wall time, s (default: its wake-ups times the period).
 
     Returns
     -------
@@ -262,11 +273,14 @@ def check_host(histogram, period_s, watchdogs, rules):
     """
     tail = fit_tail(histogram, rules.tail_quantile, rules.min_tail_samples)
     checks = tuple(check_watchdog(histogram, tail, period_s, name, field, seconds,
-                                  rules.fires_per_hour_limit)
+                                  rules.fires_per_hour_limit, measured_s)
                    for name, field, seconds in watchdogs)
     recommended = recommended_watchdog_s(
-        histogram, tail, period_s, rules.fires_per_hour_limit / rules.recommendation_margin)
+        histogram, tail, period_s, rules.fires_per_hour_limit / rules.recommendation_margin,
+        measured_s)
     return HostCheck(period_s=float(period_s), wakeups=histogram.total,
+                     measured_s=float(histogram.total * period_s if measured_s is None
+                                      else measured_s),
                      quantiles_us={k: quantile_us(histogram, q) for k, q in QUANTILES.items()},
                      max_us=float(histogram.max_us), tail=tail, watchdogs=checks,
                      holds=all(c.held for c in checks), recommended_s=recommended,
