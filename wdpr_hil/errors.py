@@ -3,7 +3,8 @@
 The command line maps them to its exit codes (:mod:`wdpr_hil.cli.app`): 2 for a bad
 file or argument (:class:`ConfigError`, :class:`JacobianTableError`,
 :class:`RunRecordError`, :class:`CampaignError`), 3 for :class:`BusOverloadError`,
-4 for :class:`RigLinkError`, 6 for :class:`PreflightRefused`.
+4 for :class:`RigLinkError`, 6 for :class:`PreflightRefused`, 7 for
+:class:`HostResourceError`.
 """
 
 
@@ -40,6 +41,12 @@ class RigLinkError(RunStopped):
 
 class PreflightRefused(RuntimeError):
     """A HIL run refused because its trajectory failed the pre-flight check."""
+
+
+class HostResourceError(RuntimeError):
+    """The host lacks what a run needs (e.g. room in /dev/shm or the temp folder for a
+    log's shared ring); raised before the run starts, the message names what is missing,
+    how much there is and what to do."""
 
 
 class BusOverloadError(Exception):

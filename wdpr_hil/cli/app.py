@@ -4,7 +4,7 @@ Each command lives in its own module of this package; this one builds the parser
 maps the harness's exceptions (:mod:`wdpr_hil.errors`) to exit codes: 2 a bad file or
 argument (argparse's own code; the message names the file and field), 3 a bus
 configuration above its load limit, 4 the rig link, 5 a report that failed, 6 a run
-refused by the pre-flight check.
+refused by the pre-flight check, 7 a host that lacks what the run needs.
 """
 
 import argparse
@@ -16,9 +16,10 @@ from wdpr_hil import defaults
 from wdpr_hil.cli import (bus_load, campaign, check_trajectory, design_gains, design_observer,
                           emulate_rig, paper_simulation, report, run, tables, wind_envelope)
 from wdpr_hil.cli.exit_codes import (EXIT_BAD_INPUT, EXIT_BUS_OVERLOADED, EXIT_CHECK_FAILED,
-                                     EXIT_RIG_LINK)
-from wdpr_hil.errors import (BusOverloadError, ConfigError, JacobianTableError,
-                             PreflightRefused, RigLinkError, RunRecordError)
+                                     EXIT_HOST_UNFIT, EXIT_RIG_LINK)
+from wdpr_hil.errors import (BusOverloadError, ConfigError, HostResourceError,
+                             JacobianTableError, PreflightRefused, RigLinkError,
+                             RunRecordError)
 
 
 def build_parser():
@@ -84,6 +85,9 @@ def main(argv=None):
     except PreflightRefused as err:
         print(f"wdpr-hil: refused: {err}", file=sys.stderr)
         return EXIT_CHECK_FAILED
+    except HostResourceError as err:
+        print(f"wdpr-hil: refused: {err}", file=sys.stderr)
+        return EXIT_HOST_UNFIT
     except BusOverloadError as err:
         print(f"wdpr-hil: refused: {err}", file=sys.stderr)
         return EXIT_BUS_OVERLOADED

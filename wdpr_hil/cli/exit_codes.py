@@ -5,4 +5,5 @@ EXIT_BUS_OVERLOADED = 3    # a bus configuration above its load limit
 EXIT_RIG_LINK = 4          # the rig link (CAN, or the rig itself) ended the run
 EXIT_REPORT_FAILED = 5     # the report failed; summary.json and run.mcap are complete
 EXIT_CHECK_FAILED = 6      # the pre-flight check failed (a HIL run refused)
+EXIT_HOST_UNFIT = 7        # the host lacks what the run needs (room for a log's ring)
 EXIT_INTERRUPTED = 130     # the shell's code for a process ended by SIGINT (campaigns)

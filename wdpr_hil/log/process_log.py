@@ -4,15 +4,15 @@
 :class:`wdpr_hil.log.mcap_log.IncrementalRunLog` and writes the same file, but the
 calling process only appends each row to a per-topic numpy buffer.  Every
 ``batch_interval_s`` of wall time (or when a topic's buffer holds ``batch_rows`` rows)
-the buffers are handed, whole, to a writer process through a ``multiprocessing`` queue
-(spawn context); the writer encodes the rows with ``IncrementalRunLog``, one by one, off
+the buffers are handed, whole, to a writer process through a shared ring
+(:class:`wdpr_hil.log.shared_ring.RingChannel`; spawn context); the writer encodes the rows with ``IncrementalRunLog``, one by one, off
 the caller's interpreter (no JSON encoding, MCAP chunking or compression under the
 caller's GIL: a real-time loop in the caller never waits behind them).
 
 The writer process
 
-- drains the queue from a thread of its own, so that what the caller handed over is out
-  of the pipe (and of the caller's queue feeder) at once and survives the caller's death;
+- drains the ring from a thread of its own, so that what the caller handed over is in
+  the writer at once (what the ring holds survives the caller's death in any case);
 - runs at ``os.nice(10)`` and, on Linux, under the SCHED_IDLE policy: it only uses
   CPU time the caller (and everything else) leaves, and gives the CPU back at once
   when the caller wakes;
@@ -21,9 +21,14 @@ The writer process
 - reports a failure (an exception while writing, or its own death) to :meth:`close`,
   which raises it.
 
+The writer's answers come back on a pipe, not a ``multiprocessing.Queue``: a queue
+needs a SemLock, a POSIX semaphore that lives in /dev/shm, and on a host without
+/dev/shm (a minimal container, a guest that mounts none) creating one fails with a bare
+"[Errno 2] No such file or directory".  The ring itself goes where the host has room
+(:mod:`wdpr_hil.log.ring_space`).
+
 A hard kill of the caller therefore loses only the rows not yet handed over: at most
-``batch_interval_s`` (0.05 s by default) plus what the queue's feeder thread had not
-written to the pipe.
+``batch_interval_s`` (0.05 s by default).
 
 Examples
 --------
@@ -62,6 +67,9 @@ _ERROR = "error"
 
 _PARENT_POLL_S = 0.1       # how often the writer looks whether its caller still lives
 _RING_BYTES = 16 << 20     # the ring of requests: some 30 s of the emulator's rows
+# The smallest ring a host short of room gets (it holds a few batches, each at most
+# batch_rows rows of every topic: some 0.2 MiB for the emulator), bytes.
+_RING_MIN_BYTES = 2 << 20
 _START_TIMEOUT_S = 120.0   # the writer's start (spawn: a fresh interpreter and imports)
 _CLOSE_TIMEOUT_S = 120.0   # the writer's last rows and the file's summary
 _ORPHAN_GRACE_S = 2.0      # after the caller's death, the longest wait for its last rows
@@ -143,15 +151,17 @@ class ProcessRunLog:
         ctx = multiprocessing.get_context("spawn")
         # requests go through a shared ring (what was handed over survives our death;
         # a queue's feeder thread would lose what it had not yet pushed into its pipe)
-        self._channel = RingChannel(ctx, _RING_BYTES)
-        self._results = ctx.Queue()
+        self._channel = RingChannel(ctx, _RING_BYTES, _RING_MIN_BYTES,
+                                    f"the ring of the log writer of {self._path}")
+        self._results, results_writer = ctx.Pipe(duplex=False)
         self._process = ctx.Process(
             target=_writer_main, name="run-log-writer", daemon=False,
-            args=(self._channel.ring_path, self._channel.doorbell_reader, self._results,
+            args=(self._channel.ring_path, self._channel.doorbell_reader, results_writer,
                   self._path, dict(metadata), log_options, os.getpid()))
         with spawn_without_main():
             self._process.start()
         self._channel.started()
+        results_writer.close()   # the writer's end: its death is our end of file
         try:
             self._expect(_READY, _START_TIMEOUT_S)
         except BaseException:
@@ -165,18 +175,24 @@ class ProcessRunLog:
         deadline = time.monotonic() + timeout_s
         while True:
             try:
-                kind, payload = self._results.get(timeout=0.1)
-            except queue.Empty:
-                if not self._process.is_alive():
-                    self._failed = True
-                    raise RuntimeError(f"{self._path}: the log writer process ended "
-                                       f"(exit code {self._process.exitcode}) before it "
-                                       f"answered {what!r}") from None
+                message = self._results.recv() if self._results.poll(0.1) else None
+            except EOFError:     # every answer read and the writer's end closed: it ended
+                self._process.join(timeout=5)
+                message, ended = None, True
+            else:
+                ended = message is None and not self._process.is_alive()
+            if ended:
+                self._failed = True
+                raise RuntimeError(f"{self._path}: the log writer process ended "
+                                   f"(exit code {self._process.exitcode}) before it "
+                                   f"answered {what!r}")
+            if message is None:
                 if time.monotonic() > deadline:
                     self._failed = True
                     raise RuntimeError(f"{self._path}: no answer {what!r} from the log "
-                                       f"writer within {timeout_s:g} s") from None
+                                       f"writer within {timeout_s:g} s")
                 continue
+            kind, payload = message
             if kind == _ERROR:
                 self._failed = True
                 exc, text = payload
@@ -345,9 +361,15 @@ def _picklable(exc):
     return exc, text
 
 
+def _answer(results, message):
+    """Send ``message`` to the caller, if it is still there to read it."""
+    with contextlib.suppress(BrokenPipeError, OSError):
+        results.send(message)
+
+
 def _report_error(results, exc):
     """Send ``exc`` (the exception if it pickles, its traceback always) to the caller."""
-    results.put((_ERROR, _picklable(exc)))
+    _answer(results, (_ERROR, _picklable(exc)))
 
 
 def lower_priority(idle=True):
@@ -420,7 +442,7 @@ def _writer_main(ring_path, doorbell, results, path, metadata, log_options, pare
         receive(ring_path, doorbell, take, _PARENT_POLL_S)
 
     threading.Thread(target=drain, name="run-log-drain", daemon=True).start()
-    results.put((_READY, None))
+    _answer(results, (_READY, None))
     error = None
     orphaned_since = None
     normal = False
@@ -448,9 +470,9 @@ def _writer_main(ring_path, doorbell, results, path, metadata, log_options, pare
             try:
                 log.add_group(*payload)
             except Exception as exc:   # the caller's mistake: raised there, not fatal
-                results.put((_GROUP, _picklable(exc)))
+                _answer(results, (_GROUP, _picklable(exc)))
             else:
-                results.put((_GROUP, None))
+                _answer(results, (_GROUP, None))
         elif kind == _ROWS and error is None:
             try:
                 for topic, times, values in payload:
@@ -464,4 +486,4 @@ def _writer_main(ring_path, doorbell, results, path, metadata, log_options, pare
     if error is not None:
         _report_error(results, error)
         raise SystemExit(1)
-    results.put((_OK, None))
+    _answer(results, (_OK, None))

@@ -25,14 +25,14 @@ import os
 import pickle
 import select
 import struct
-import tempfile
+import sys
 import time
+
+from wdpr_hil.log.ring_space import reserve_ring_file
 
 _COUNTER = struct.Struct("<Q")
 _HEADER_BYTES = 64          # the two counters, padded to a cache line
 _WRITE_AT, _READ_AT = 0, 8
-# Where the mapping's file lives: a memory file system where there is one.
-_SHM_FOLDER = "/dev/shm"
 
 
 class RingFull(Exception):
@@ -51,18 +51,29 @@ class SharedRing:
         self.path = path
         self._map = mapping
         self.capacity = capacity
+        self.note = None
 
     @classmethod
-    def create(cls, capacity):
-        """A new ring of ``capacity`` bytes (a file in /dev/shm, else the temp folder)."""
-        folder = _SHM_FOLDER if os.path.isdir(_SHM_FOLDER) else None
-        fd, path = tempfile.mkstemp(prefix="wdpr-hil-ring-", dir=folder)
+    def create(cls, capacity, min_capacity=None, what="a shared ring"):
+        """A new ring of ``capacity`` bytes, its pages reserved now: in /dev/shm, else
+        in the temp folder, else smaller, down to ``min_capacity`` (default
+        ``capacity``): :func:`wdpr_hil.log.ring_space.reserve_ring_file`.
+
+        The ring's :attr:`note` says where it went when that is not /dev/shm or it is
+        smaller than asked (None otherwise).  Raises
+        :class:`wdpr_hil.errors.HostResourceError` when no folder has room (``what``
+        names the ring in its message).
+        """
+        reserved = reserve_ring_file(capacity, capacity if min_capacity is None
+                                     else min_capacity, _HEADER_BYTES, what)
+        fd = os.open(reserved.path, os.O_RDWR)
         try:
-            os.ftruncate(fd, _HEADER_BYTES + capacity)
-            mapping = mmap.mmap(fd, _HEADER_BYTES + capacity)
+            mapping = mmap.mmap(fd, _HEADER_BYTES + reserved.capacity)
         finally:
             os.close(fd)
-        return cls(path, mapping, capacity)
+        ring = cls(reserved.path, mapping, reserved.capacity)
+        ring.note = reserved.note
+        return ring
 
     @classmethod
     def open(cls, path):
@@ -152,12 +163,21 @@ class RingChannel:
     and reads with :func:`receive`.  The parent holds the pipe's only sending end, so
     when the parent dies the child reads end-of-file; what the ring holds then is still
     there for it.  Call :meth:`started` once the child runs, :meth:`close` at the end.
+
+    The ring is reserved at once (``SharedRing.create`` with ``capacity``,
+    ``min_capacity`` and ``what``); where it is not in /dev/shm or is smaller than asked,
+    one line saying so goes to ``stream`` (default: stderr; ``wdpr-hil: <the ring's
+    note>``).
     """
 
-    def __init__(self, context, capacity):
+    def __init__(self, context, capacity, min_capacity=None, what="a shared ring",
+                 stream=None):
+        self._ring = SharedRing.create(capacity, min_capacity, what)
+        if self._ring.note is not None:
+            print(f"wdpr-hil: {self._ring.note}", file=stream or sys.stderr, flush=True)
         self.doorbell_reader, self._doorbell = context.Pipe(duplex=False)
-        self._ring = SharedRing.create(capacity)
         self.ring_path = self._ring.path
+        self.capacity = self._ring.capacity
 
     def started(self):
         """The child has its ends: drop ours of the pipe's reading side."""

@@ -54,6 +54,10 @@ DRAIN_SWITCH_INTERVAL_S = 0.0001
 # Size of the shared ring that carries the blocks, bytes: some 60 s of a 1-kHz run, so a
 # fast simulation waits for its writer only past that.
 RING_BYTES = 64 << 20
+# The smallest ring a host short of room gets, bytes: some 8 s of a 1-kHz run, many
+# blocks (a block of 0.1 s is about 0.1 MiB at 1 kHz); the run then waits for its
+# writer whenever the ring is full (wdpr_hil.log.ring_space).
+RING_MIN_BYTES = 8 << 20
 # Longest wait of the writer for the ring between two wake-ups, s.
 _RING_POLL_S = 0.05
 # Rows of context kept for the central differences (two written, one held back).
@@ -117,7 +121,9 @@ class LiveRunLog:
 
     Blocks go to the writer through a ring in shared memory
     (:class:`wdpr_hil.log.shared_ring.SharedRing`, :data:`RING_BYTES`: about a minute of
-    a 1-kHz run), each followed by a byte on a one-way pipe that wakes the writer.  The
+    a 1-kHz run; on a host short of room in /dev/shm a file in the temp folder, or a
+    smaller ring, down to :data:`RING_MIN_BYTES`, with a line on stderr saying so), each
+    followed by a byte on a one-way pipe that wakes the writer.  The
     parent holds only the pipe's sending end, so when it dies the writer reads
     end-of-file, takes what the ring holds and finishes the log.  A block is in the
     ring when :meth:`add_block` returns (a memory copy, about 0.1 ms for 0.1 s of a
@@ -146,7 +152,9 @@ class LiveRunLog:
     def __init__(self, path, metadata, attachments, rig, gains, trajectory, acceptance,
                  duration_s, wire_model, target, ready_timeout_s=600.0):
         context = multiprocessing.get_context("spawn")
-        self._channel = RingChannel(context, RING_BYTES)
+        # reserved now, where the host has room (HostResourceError before the run if
+        # nowhere): never a SIGBUS when the ring first fills a page in mid-run
+        self._channel = RingChannel(context, RING_BYTES, RING_MIN_BYTES, "the run log's ring")
         self._replies, outbox_writer = context.Pipe(duplex=False)
         self._path = os.fspath(path)
         # the pipes go as arguments (multiprocessing passes their descriptors), the rest
