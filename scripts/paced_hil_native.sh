@@ -4,7 +4,9 @@
 #   bash scripts/paced_hil_native.sh DURATION_S OUT_DIR [--period S] [--rig R] [--gains G]
 #                                    [--realtime-priority N]
 #
-# Starts `wdpr-hil emulate-rig --mode paced` on a python-can `virtual` channel with a
+# Builds the run's Jacobian table first when it is missing (`wdpr-hil tables build
+# --if-missing`: a first run for a rig and trajectory), then starts
+# `wdpr-hil emulate-rig --mode paced` on a python-can `virtual` channel with a
 # python-can-remote server in the same process (bound to 127.0.0.1, on a free port), waits
 # for the server to listen, then runs `wdpr-hil pitch-test --target hil --mode paced` as a
 # second process over `--can-interface remote --can-channel ws://127.0.0.1:PORT/`, at the
@@ -29,12 +31,14 @@ DURATION_S=$1
 OUT_DIR=$2
 shift 2
 SHARED=()
+TABLE=()
 RT_PRIORITY=10
 while [ $# -gt 0 ]; do
     case "$1" in
         --period|--rig|--gains)
             [ $# -ge 2 ] || usage
             SHARED+=("$1" "$2")
+            if [ "$1" = --rig ]; then TABLE+=("$1" "$2"); fi
             shift 2 ;;
         --realtime-priority)
             [ $# -ge 2 ] && [[ "$2" =~ ^[0-9]+$ ]] || usage
@@ -105,9 +109,16 @@ if [ "$RT_PRIORITY" -gt 0 ]; then
 fi
 
 cd "$ROOT"
+# the harness's Jacobian table before the emulator starts: built here on the first run
+# for this rig and trajectory (the harness then loads it); nothing waits meanwhile
+"${WDPR[@]}" tables build --if-missing "${TABLE[@]}"
+
+# the emulator waits for the harness, however long the harness's first run on a fresh
+# machine prepares before it connects (its numba kernels compile for about a minute,
+# before it opens the bus); this script ends the emulator when the harness ends
 "${RT[@]}" "${EMULATOR_PIN[@]}" "${WDPR[@]}" emulate-rig --mode paced --can-interface virtual \
     --can-channel "$CHANNEL" --serve-remote "127.0.0.1:$PORT" \
-    --log "$OUT_DIR/rig_emulator.mcap" --once --idle-exit 30 "${SHARED[@]}" \
+    --log "$OUT_DIR/rig_emulator.mcap" --once --idle-exit 600 "${SHARED[@]}" \
     >"$OUT_DIR/emulator.log" 2>&1 &
 EMULATOR_PID=$!
 PIDS+=("$EMULATOR_PID")

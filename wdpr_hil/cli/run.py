@@ -14,7 +14,6 @@ from wdpr_hil.cli.arguments import (add_input_arguments, existing_path, input_fi
 from wdpr_hil.cli.bus_options import add_bus_argument, can_channels, rig_with_bus_option
 from wdpr_hil.cli.check_trajectory import check_before_run
 from wdpr_hil.cli.exit_codes import EXIT_REPORT_FAILED
-from wdpr_hil.errors import JacobianTableError
 
 
 def add_run_arguments(parser, trajectory_default=None):
@@ -129,21 +128,16 @@ def reproducing_command(args, duration, target):
 
 def jacobian_table_of_run(args, rig, trajectory, target):
     """(table, path) the run uses: --jacobian-table, or for HIL the default one (built
-    when missing or made for another rig); (None, None) for a simulation without."""
-    from wdpr_hil.cli.tables import default_table_path
-    from wdpr_hil.model.jacobian_tables import build_jacobian_table, load_jacobian_table
+    when missing or made for another rig, before anything is opened or sent on the bus);
+    (None, None) for a simulation without."""
+    from wdpr_hil.cli.tables import load_or_build_table
+    from wdpr_hil.model.jacobian_tables import load_jacobian_table
     if args.jacobian_table is not None:
         return load_jacobian_table(args.jacobian_table, rig), str(args.jacobian_table)
     if target != "hil":
         return None, None
-    path = default_table_path(rig, trajectory)
-    try:
-        return load_jacobian_table(path, rig), str(path)
-    except (FileNotFoundError, JacobianTableError) as why:
-        print(f"wdpr-hil: building the Jacobian table {path} ({why})", file=sys.stderr)
-        table = build_jacobian_table(rig, trajectory)
-        table.save(path)
-        return table, str(path)
+    table, path = load_or_build_table(rig, trajectory)
+    return table, str(path)
 
 
 def plant_of_run(args, rig, target):

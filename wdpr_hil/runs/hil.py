@@ -5,9 +5,11 @@ is wired to a :class:`drake_systems.can_bridge.CanBridge` instead of the
 drives and the plant.  The bridge talks to the link of the bus file's profile
 (:mod:`wdpr_hil.runs.hil_link`: the IMAC-style controller's DBC, or CiA 402
 drives over CANopen), the same ports either way.  The run refuses to start when
-a channel of the bus would be overloaded, enables the drives through the link,
-runs paced to the wall clock (``paced``) or as fast as the rig answers
-(``lockstep``), and always ends with the drives disabled, whatever stopped it.
+a channel of the bus would be overloaded, builds and warms up its Diagram before it
+opens the bus (a minute on a fresh machine, while the numba kernels compile: nothing on
+the bus may wait for that), enables the drives through the link, runs paced to the wall
+clock (``paced``) or as fast as the rig answers (``lockstep``), and always ends with the
+drives disabled, whatever stopped it.
 """
 
 import contextlib
@@ -17,16 +19,17 @@ import os
 import sys
 import time
 
+import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_systems.can_bridge import CanBridge
-from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
+from wdpr_hil.can.host_link import LINK_STATUS_FIELDS, LOCKSTEP, LinkStatistics, RigLinkError
+from wdpr_hil.can.protocol import NUM_AXES, FaultReason, RigFeedback, RigState
 from drake_systems.signal_logger import add_signal_logger
 from drake_systems.simulation_diagram import (add_trajectory_and_controller,
                                               controller_log_ports, home_tensions)
 from wdpr_hil.can.bus_load import bus_load_for_bus, require_channels_capacity
-from wdpr_hil.can.host_link import LOCKSTEP, RigLinkError
 from wdpr_hil.runs import hil_link
 from wdpr_hil.model.pose_estimation import EncoderPoseEstimator
 from wdpr_hil.log.block_layout import BlockLayout
@@ -96,12 +99,61 @@ def warm_up(diagram, link, period_s, periods=WARM_UP_PERIODS):
 
     Every first call of the run (numba kernels loaded or compiled for exactly
     the run's argument types, Drake's and Python's first-time paths) happens
-    here, before the drives are enabled: a minute on a machine with an empty
-    numba cache, and up to a second in a slow guest such as user-mode-linux,
-    where otherwise the first control periods would miss the rig's watchdog.
+    here, before the drives are enabled, where otherwise the first control periods
+    would miss the rig's watchdog: up to a second in a slow guest such as
+    user-mode-linux.  The compiling itself (a minute with an empty numba cache) is
+    done before the bus is opened, by :func:`warm_up_before_the_bus`.
     """
     with link.offline():
         warm_up_diagram(diagram, period_s, periods)
+
+
+class RestingLink:
+    """A stand-in for the link while the harness warms up before it opens the bus: the
+    rig at rest at home (encoder counts zero, the holding torques applied), nothing sent.
+
+    It has what :class:`drake_systems.can_bridge.CanBridge` calls (``step``, ``stats``,
+    ``disable``) and ``offline`` for :func:`warm_up`.
+    """
+
+    def __init__(self, holding_torque):
+        self.stats = LinkStatistics()
+        zeros = np.zeros(NUM_AXES, dtype=np.int64)
+        self.feedback = RigFeedback(
+            counter=0, position_counts=zeros.copy(), velocity_rad_s=np.zeros(NUM_AXES),
+            applied_torque_N_m=np.asarray(holding_torque, float), drive_status=zeros.copy(),
+            state=RigState.DISABLED, fault=FaultReason.NONE, fault_axis=0, commands_lost=0,
+            checksum_errors=0, counter_errors=0, bad_frames=0)
+
+    def step(self, _t, _torque):
+        return self.feedback
+
+    def disable(self):
+        pass
+
+    @contextlib.contextmanager
+    def offline(self):
+        yield self
+
+
+def warm_up_before_the_bus(rig, gains, trajectory, jacobian_table=None,
+                           compensate_stretch=True):
+    """Build the run's Diagram on a :class:`RestingLink` and warm it up, before the bus
+    is opened.
+
+    The first calls of a run (numba kernels compiled for the run's argument types: a
+    minute on a fresh machine; Drake's first-time paths) happen here, where nothing
+    waits: once the harness has connected, the rig watches it (an emulator that idles
+    out, a python-can-remote server that queues every frame the harness does not read,
+    a command watchdog as soon as the drives are enabled).  What follows the connect
+    then costs well under a second natively (measured: the run's own Diagram 7 ms, its
+    warm-up 7 ms, freezing the heap 0.2-0.5 s).  Measured with an empty numba cache
+    here: this warm-up 35 s.
+    """
+    link = RestingLink(rig.mu * home_tensions(rig, gains))
+    diagram, _, _ = build_hil_diagram(rig, gains, trajectory, link, link.feedback,
+                                      jacobian_table, compensate_stretch)
+    warm_up(diagram, link, rig.period_s)
 
 
 class GcPauses:
@@ -216,6 +268,7 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
     """
     load_reports = bus_load_for_bus(rig.bus, rig.period_s)
     require_channels_capacity(load_reports)
+    warm_up_before_the_bus(rig, gains, trajectory, jacobian_table, settings.compensate_stretch)
     with hil_link.open_link(rig, settings, fault_plan, bus) as link:
         return _run_on_link(link, rig, gains, trajectory, duration_s, acceptance, settings,
                             jacobian_table, progress, on_check, on_block, block_s,
