@@ -20,6 +20,7 @@ from drake_systems.controller_model import (FEASIBLE as _FEASIBLE, INFEASIBLE as
                                             model_args as _model_args,
                                             raise_out_of_table as _raise_out_of_table,
                                             tabulated_model_args as _tabulated_model_args)
+from wdpr_hil.model import breakaway
 from wdpr_hil.model import control_law as law
 
 
@@ -148,6 +149,13 @@ class BacksteppingSmcController(LeafSystem):
 
     ``jacobian_table`` (optional): take J, J_dot and (J^T)^+ from this table
     of ``rig``.
+
+    With ``breakaway_offset_time_constant_s`` > 0 the command also carries each drive's
+    breakaway offset at a start from rest (:mod:`wdpr_hil.model.breakaway`: the edge of
+    its friction band that the hold left it at, from its creep), clipped, as the
+    joint-speed feedback is, so that it never moves a wire's tension out of
+    [T_min, T_max]; its state is one more discrete state group of the Context.  Like the
+    compensation it is not model torque: the observer is not told it.
     """
 
     def __init__(self, rig, gains, initial_tensions, jacobian_table=None):
@@ -167,6 +175,13 @@ class BacksteppingSmcController(LeafSystem):
         self._law = law.controller_step if jacobian_table is None else \
             law.controller_step_tabulated
         declare_controller_ports(self, rig, initial_tensions, g.friction_compensation_N_m)
+        self._breakaway_args = None
+        if g.breakaway_offset_time_constant_s > 0:
+            h = rig.period_s
+            self._breakaway_args = (min(1.0, h / g.breakaway_creep_time_constant_s),
+                                    g.breakaway_creep_speed_rad_s,
+                                    float(np.exp(-h / g.breakaway_offset_time_constant_s)))
+            self._breakaway_index = self.DeclareDiscreteState(np.zeros(breakaway.STATE_SIZE))
         self.DeclarePeriodicDiscreteUpdateEvent(rig.period_s, 0.0, self._compute_torques)
 
     @property
@@ -212,6 +227,9 @@ class BacksteppingSmcController(LeafSystem):
             if not in_range:
                 _raise_out_of_table(self.get_name(), self._table, y[:6], context.get_time())
         tau, tau_model, s1, T, feasible, regressor = results
+        if self._breakaway_args is not None:
+            tau = tau + self._breakaway_offset(context, discrete_state, regressor, theta_dot,
+                                               friction, T)
         discrete_state.set_value(self._friction_index, np.full(law.NUM_DRIVES, friction[0]))
         discrete_state.set_value(self._regressor_index, regressor)
         discrete_state.set_value(self._torque_index, tau)
@@ -219,6 +237,20 @@ class BacksteppingSmcController(LeafSystem):
         discrete_state.set_value(self._s1_index, s1)
         discrete_state.set_value(self._tension_index, T)
         discrete_state.set_value(self._feasible_index, _FEASIBLE if feasible else _INFEASIBLE)
+
+
+    def _breakaway_offset(self, context, discrete_state, regressor, theta_dot, friction, T):
+        """The breakaway offset of this period (N m, clipped to the wires' tension bounds
+        beyond T), with its state advanced in ``discrete_state``."""
+        n = law.NUM_DRIVES
+        compensation = friction[0] * regressor[:n] + friction[1] * regressor[n:2 * n]
+        offset, state = breakaway.breakaway_offset_update(
+            context.get_discrete_state(self._breakaway_index).value(), regressor[2 * n:],
+            theta_dot, compensation, friction[0], *self._breakaway_args)
+        discrete_state.set_value(self._breakaway_index, state)
+        rig = self._rig
+        return np.minimum(rig.mu * (rig.tension_max_N - T),
+                          np.maximum(rig.mu * (rig.tension_min_N - T), offset))
 
 
 def build_controller_subsystem(rig, gains, initial_tensions, jacobian_table=None):

@@ -53,3 +53,15 @@ friction_identification_speed_over_slip: 5.0
 # alpha_sweep_pitch_pause at q = 5 kPa, the estimate ran from 0.01 to 0.025 N m (motor #1
 # 0.95 rad/s); with the identification off, 0.38 rad/s (at 150 Pa: 0.20 and 0.18 rad/s).
 friction_identification_with_wind: false
+# Decay time of the breakaway offset at each start from rest, s (wdpr_hil/model/breakaway.py: a
+# drive that crept against the coming move gets the 2 f_c it lacks at once, one that crept with
+# it loses the compensation's surplus). Measured on alpha_sweep_pitch_pause (q = 150 Pa,
+# designed_sampled): 0.2 s gives motor #1 0.064 rad/s, 0.35 s 0.060 (without the offset 0.197);
+# on a shorter sweep 0.05 s left 0.114 (the correction gone before the observer took it over).
+breakaway_offset_time_constant_s: 0.35
+# Low-pass time of a drive's measured speed at rest that tells a creep, s (a hold's creep is a
+# few counts every few periods: 1-4 mrad/s measured at the holds of that sweep).
+breakaway_creep_time_constant_s: 0.05
+# A creep is more than this many encoder counts per low-pass time, 1 (4 counts of the shipped
+# rig's 2^20 per revolution in 0.05 s: 0.48 mrad/s, below the measured creeps, above one count).
+breakaway_creep_counts: 4.0

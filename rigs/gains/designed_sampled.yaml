@@ -54,6 +54,12 @@ friction_identification_speed_rad_s: 0.08988168679017429
 drive_damping_N_m_s_per_rad: 0.0
 # Joint-speed gain, N m s/rad: M0 (pi/2 - 70 deg) / (2 h + tau_i).
 joint_speed_gain_N_m_s_per_rad: 0.011312319225889175
+# Decay of the breakaway offset at a start from rest, s (targets).
+breakaway_offset_time_constant_s: 0.35
+# Low-pass of the speed at rest that tells a creep, s (targets).
+breakaway_creep_time_constant_s: 0.05
+# A creep is faster than, rad/s: 4 encoder counts per low-pass time.
+breakaway_creep_speed_rad_s: 0.00047936899621426287
 # Observer on.
 observer_enabled: true
 # Unconditionally stable discretisation.

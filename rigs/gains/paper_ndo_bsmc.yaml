@@ -63,6 +63,12 @@ friction_identification_speed_rad_s: 0.08988168679017429
 drive_damping_N_m_s_per_rad: 0.0
 # No joint-speed feedback, N m s/rad (a drive-side addition).
 joint_speed_gain_N_m_s_per_rad: 0.0
+# No breakaway offset, s (a drive-side addition).
+breakaway_offset_time_constant_s: 0.0
+# Low-pass of the speed at rest that tells a creep, s (targets). Unused here (no compensation).
+breakaway_creep_time_constant_s: 0.05
+# A creep is faster than, rad/s: 4 encoder counts per low-pass time. Unused here (no compensation).
+breakaway_creep_speed_rad_s: 0.00047936899621426287
 # Observer on: D_hat enters eq. (48).
 observer_enabled: true
 # Unconditionally stable discretisation.

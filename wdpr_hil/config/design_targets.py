@@ -46,6 +46,12 @@ class DesignTargetsConfig:
     friction_identification_speed_over_slip: float = 0.0
     # Identify friction in a program that runs the wind too (false: the identification is off there).
     friction_identification_with_wind: bool = False
+    # Decay time of the breakaway offset at each start from rest, s (wdpr_hil/model/breakaway.py).
+    breakaway_offset_time_constant_s: float = 0.0
+    # Low-pass time of a drive's speed at rest that tells a creep, s.
+    breakaway_creep_time_constant_s: float = 0.0
+    # A creep is more than this many encoder counts per low-pass time, 1.
+    breakaway_creep_counts: float = 0.0
 
 
 def _positive(path, field, value):
@@ -67,7 +73,8 @@ def load_design_targets(path) -> DesignTargetsConfig:
                   "friction_highpass_over_observer_bandwidth",
                   "friction_window_observer_time_constants",
                   "viscous_correction_max_over_rig", "slip_speed_counts_per_period",
-                  "friction_identification_speed_over_slip"):
+                  "friction_identification_speed_over_slip", "breakaway_offset_time_constant_s",
+                  "breakaway_creep_time_constant_s", "breakaway_creep_counts"):
         _positive(path, field, getattr(c, field))
     if not 0 < c.joint_speed_phase_margin_deg < 90:
         raise ConfigError(path, "joint_speed_phase_margin_deg",

@@ -16,7 +16,8 @@ CONTROLLERS = ("backstepping_smc", "computed_torque")
 # does not have (it is the textbook law): a computed_torque gain set must leave them 0.
 DRIVE_SIDE_ADDITIONS = ("friction_compensation_N_m", "friction_adaptation_rate_per_s",
                         "identify_viscous_friction", "drive_damping_N_m_s_per_rad",
-                        "joint_speed_gain_N_m_s_per_rad")
+                        "joint_speed_gain_N_m_s_per_rad",
+                        "breakaway_offset_time_constant_s")
 
 
 @dataclasses.dataclass
@@ -77,6 +78,13 @@ class GainsConfig:
     drive_damping_N_m_s_per_rad: float = 0.0
     # Joint-speed feedback: torque per (reference motor speed - measured speed), N m s/rad.
     joint_speed_gain_N_m_s_per_rad: float = 0.0
+    # Decay time of the breakaway offset at each start from rest, s (0: no offset;
+    # wdpr_hil/model/breakaway.py).
+    breakaway_offset_time_constant_s: float = 0.0
+    # Low-pass time of a drive's measured speed at rest that tells a creep, s.
+    breakaway_creep_time_constant_s: float = 0.0
+    # A low-passed speed at rest beyond this is a creep (its sign: the friction's edge), rad/s.
+    breakaway_creep_speed_rad_s: float = 0.0
     # Use the disturbance observer's estimate in the law.
     observer_enabled: bool = True
     # Discretisation of the observer: "forward_euler" or "backward_euler".
@@ -90,6 +98,9 @@ class GainsConfig:
                                         "friction_identification_window_s",
                                         "friction_identification_speed_rad_s",
                                         "joint_speed_gain_N_m_s_per_rad",
+                                        "breakaway_offset_time_constant_s",
+                                        "breakaway_creep_time_constant_s",
+                                        "breakaway_creep_speed_rad_s",
                                         "controller", "ctc_K_p", "ctc_K_d")
 
 
@@ -126,6 +137,9 @@ class Gains:
     friction_identification_speed_rad_s: float
     drive_damping_N_m_s_per_rad: float
     joint_speed_gain_N_m_s_per_rad: float
+    breakaway_offset_time_constant_s: float
+    breakaway_creep_time_constant_s: float
+    breakaway_creep_speed_rad_s: float
     observer_enabled: bool
     observer_discretisation: str
     config: GainsConfig
@@ -194,12 +208,21 @@ def load_gains(path) -> Gains:
                           c.friction_identification_window_s),
                          ("friction_identification_speed_rad_s",
                           c.friction_identification_speed_rad_s),
+                         ("breakaway_offset_time_constant_s",
+                          c.breakaway_offset_time_constant_s),
+                         ("breakaway_creep_time_constant_s", c.breakaway_creep_time_constant_s),
+                         ("breakaway_creep_speed_rad_s", c.breakaway_creep_speed_rad_s),
                          ("eta", c.eta)]:
         if not np.isfinite(value) or value < 0:
             raise ConfigError(path, field, f"must be finite and >= 0, got {value}")
     if c.friction_compensation_max_N_m < c.friction_compensation_N_m:
         raise ConfigError(path, "friction_compensation_max_N_m",
                           "must be >= friction_compensation_N_m")
+    if c.breakaway_offset_time_constant_s > 0:
+        for field in ("breakaway_creep_time_constant_s", "breakaway_creep_speed_rad_s"):
+            if not getattr(c, field) > 0:
+                raise ConfigError(path, field, "must be > 0 with a breakaway offset "
+                                  "(breakaway_offset_time_constant_s > 0)")
     if not c.friction_slip_speed_rad_s > 0:
         raise ConfigError(path, "friction_slip_speed_rad_s", "must be > 0")
     controller = _choice(path, "controller", c.controller, CONTROLLERS)
@@ -230,6 +253,9 @@ def load_gains(path) -> Gains:
                                                   or c.friction_slip_speed_rad_s),
         drive_damping_N_m_s_per_rad=float(c.drive_damping_N_m_s_per_rad),
         joint_speed_gain_N_m_s_per_rad=float(c.joint_speed_gain_N_m_s_per_rad),
+        breakaway_offset_time_constant_s=float(c.breakaway_offset_time_constant_s),
+        breakaway_creep_time_constant_s=float(c.breakaway_creep_time_constant_s),
+        breakaway_creep_speed_rad_s=float(c.breakaway_creep_speed_rad_s),
         observer_enabled=bool(c.observer_enabled),
         observer_discretisation=_choice(path, "observer_discretisation",
                                         c.observer_discretisation, DISCRETISATIONS),

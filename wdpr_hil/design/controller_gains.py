@@ -153,6 +153,8 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
     window = t.friction_window_observer_time_constants / w_obs
     count_speed = 2.0 * np.pi / (rig.encoder_counts_per_rev * h)
     slip = t.slip_speed_counts_per_period * count_speed
+    creep_speed = (t.breakaway_creep_counts * 2.0 * np.pi
+                   / (rig.encoder_counts_per_rev * t.breakaway_creep_time_constant_s))
     T_ref = t.tension_reference_over_minimum * rig.tension_min_N
     fields = [
         ("name", name or f"designed_{rig.name}_{trajectory.name}",
@@ -210,6 +212,12 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
          "Drive-mode damping, N m s/rad: none (the joint-speed loop damps the mode)"),
         ("joint_speed_gain_N_m_s_per_rad", float(K_v), f"Joint-speed gain, N m s/rad: "
          f"M0 (pi/2 - {t.joint_speed_phase_margin_deg:g} deg) / (2 h + tau_i)"),
+        ("breakaway_offset_time_constant_s", float(t.breakaway_offset_time_constant_s),
+         "Decay of the breakaway offset at a start from rest, s (targets)"),
+        ("breakaway_creep_time_constant_s", float(t.breakaway_creep_time_constant_s),
+         "Low-pass of the speed at rest that tells a creep, s (targets)"),
+        ("breakaway_creep_speed_rad_s", float(creep_speed), f"A creep is faster than, "
+         f"rad/s: {t.breakaway_creep_counts:g} encoder counts per low-pass time"),
         ("observer_enabled", True, "Observer on"),
         ("observer_discretisation", "backward_euler", "Unconditionally stable discretisation"),
     ]
