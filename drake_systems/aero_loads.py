@@ -129,6 +129,9 @@ class AeroLoads(LeafSystem):
         self.q_pose_twist_input = self.DeclareVectorInputPort("q_pose_twist",
                                                               kernel.INPUT_SIZE)
         self._state_index = self.DeclareDiscreteState(kernel.SYSTEM_STATE_SIZE)
+        # the same index as a plain int, for the updates: pybind converts an int faster
+        # than a DiscreteStateIndex (about 0.35 us a call)
+        self._state_group = int(self._state_index)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(float(period_s), 0.0, self._advance)
         self.aero_state_output = self.DeclareStateOutputPort("aero_state", self._state_index)
@@ -166,17 +169,21 @@ class AeroLoads(LeafSystem):
     # system's only Python a period (its output is a state port, read by C++ only), and
     # in the closed loop every pydrake accessor in it costs 1-2 us; the in-place update
     # took the load's cost from about 21 to 17 us a period (benchmarks/sim_speed.py
-    # --sections aero), with every logged signal bit-identical.
+    # --sections aero), with every logged signal bit-identical.  The cache entry is read
+    # with EvalAbstract().get_value(): pydrake's CacheEntry.Eval does the same through a
+    # Python-level lookup, about 0.5 us slower.
 
     def _initialize(self, context, discrete_state):
-        state = discrete_state.get_mutable_value(self._state_index)
+        state = discrete_state.get_mutable_value(self._state_group)
         kernel.aero_period_into(self.q_pose_twist_input.Eval(context), context.get_time(),
-                                state, *self._args_cache.Eval(context), True, state)
+                                state, *self._args_cache.EvalAbstract(context).get_value(),
+                                True, state)
 
     def _advance(self, context, discrete_state):
-        state = discrete_state.get_mutable_value(self._state_index)
+        state = discrete_state.get_mutable_value(self._state_group)
         kernel.aero_period_into(self.q_pose_twist_input.Eval(context), context.get_time(),
-                                state, *self._args_cache.Eval(context), False, state)
+                                state, *self._args_cache.EvalAbstract(context).get_value(),
+                                False, state)
 
     def turbulence(self, context):
         """n_k, the unit turbulence sample of the current period in ``context`` (this
