@@ -6,7 +6,7 @@ sine trajectory), joined with the plant's pose and twist by a C++ ``Multiplexer`
 the one input of :class:`AeroLoads`.  That system keeps the tunnel's turbulence (a seeded
 first-order Gauss-Markov sequence, :mod:`wdpr_hil.model.turbulence`) and the load itself
 as discrete state in the Context, both advanced by ONE Python update a period that calls
-ONE numba kernel (:func:`wdpr_hil.model.aero_loads.aero_period_into`; the frames, the
+ONE numba kernel (:func:`wdpr_hil.model.aero_loads.aero_period_packed`; the frames, the
 angles and the wrench are documented in :mod:`wdpr_hil.model.aero_loads`).  Its output is
 that state (a state output port: no Python calc): the aero state and the turbulence
 sample, what a run logs as ``/aero/applied``; the plant's 6-vector is picked out of it by
@@ -118,11 +118,12 @@ class AeroLoads(LeafSystem):
         default = aero_parameters(model, tunnel, period_s, turbulence_seed,
                                   dynamic_pressure_scale, coefficient_scale)
         self._parameter_index = self.DeclareNumericParameter(BasicVector(default))
-        # the kernel's arguments after the state (the parameter, copied once per Context
-        # into an array of its own, then the tables)
+        # the kernel's arguments after the state: the parameter and the tables, packed
+        # once per Context (and per change of the parameter) into one array
         self._args_cache = self.DeclareCacheEntry(
             "aero kernel arguments", ValueProducer(
-                allocate=lambda: AbstractValue.Make((default.copy(), *self._tables)),
+                allocate=lambda: AbstractValue.Make(
+                    kernel.pack_period_arguments(default, *self._tables)),
                 calc=self._calc_args),
             prerequisites_of_calc={self.numeric_parameter_ticket(
                 NumericParameterIndex(self._parameter_index))})
@@ -158,8 +159,8 @@ class AeroLoads(LeafSystem):
             np.zeros(kernel.SYSTEM_STATE_SIZE))
 
     def _calc_args(self, context, value):
-        value.set_value((np.array(context.get_numeric_parameter(self._parameter_index).value()),
-                         *self._tables))
+        value.set_value(kernel.pack_period_arguments(
+            context.get_numeric_parameter(self._parameter_index).value(), *self._tables))
 
     # Both updates run the kernel in place on the DiscreteValues Drake hands them, which
     # it fills with a copy of the Context's discrete state before calling (so n_k is
@@ -175,15 +176,15 @@ class AeroLoads(LeafSystem):
 
     def _initialize(self, context, discrete_state):
         state = discrete_state.get_mutable_value(self._state_group)
-        kernel.aero_period_into(self.q_pose_twist_input.Eval(context), context.get_time(),
-                                state, *self._args_cache.EvalAbstract(context).get_value(),
-                                True, state)
+        kernel.aero_period_packed(self.q_pose_twist_input.Eval(context), context.get_time(),
+                                  state, self._args_cache.EvalAbstract(context).get_value(),
+                                  True)
 
     def _advance(self, context, discrete_state):
         state = discrete_state.get_mutable_value(self._state_group)
-        kernel.aero_period_into(self.q_pose_twist_input.Eval(context), context.get_time(),
-                                state, *self._args_cache.EvalAbstract(context).get_value(),
-                                False, state)
+        kernel.aero_period_packed(self.q_pose_twist_input.Eval(context), context.get_time(),
+                                  state, self._args_cache.EvalAbstract(context).get_value(),
+                                  False)
 
     def turbulence(self, context):
         """n_k, the unit turbulence sample of the current period in ``context`` (this

@@ -257,6 +257,34 @@ def test_the_system_gives_the_kernels_load(rig, tunnel):
     assert not np.any(st[:, 15])    # no turbulence sample
 
 
+def test_the_packed_kernel_is_the_kernel(rig, tunnel):
+    """aero_period_packed (the system's call: one packed array) gives what
+    aero_period_into gives with the arguments apart, at a pitched, yawed, moving pose
+    with turbulence and a coefficient scale (the same compiled code on the same CPU:
+    equal to the bit)."""
+    from drake_systems.aero_loads import aero_parameters
+    from wdpr_hil.model.aero_loads import (aero_period_into, aero_period_packed,
+                                           pack_period_arguments)
+    model = tunnel.aero_model
+    assert tunnel.turbulence_intensity > 0
+    params = aero_parameters(model, tunnel, rig.period_s, 5, coefficient_scale=1.1)
+    tables = (model.alpha_rad, model.beta_rad, model.coefficients)
+    packed = pack_period_arguments(params, *tables)
+    u = np.concatenate([[Q_PA], _home_with(rig, pitch=7.0, yaw=-3.0),
+                        [0.01, -0.02, 0.03, 0.1, -0.2, 0.05]])
+    for first, t in ((True, 0.0), (False, 0.25)):
+        state = np.zeros(TURBULENCE + 1)
+        state[TURBULENCE] = 0.3
+        expected = np.empty_like(state)
+        aero_period_into(u, t, state, params, *tables, first, expected)
+        aero_period_packed(u, t, state, packed, first)
+        assert np.any(expected[WRENCH])
+        np.testing.assert_array_equal(state, expected)
+    with pytest.raises(ValueError, match="shape"):
+        pack_period_arguments(params, model.alpha_rad[:-1], model.beta_rad,
+                              model.coefficients)
+
+
 def test_a_campaigns_drawn_scales_and_seed_reach_the_system(rig):
     """A drawn plant's coefficient scale multiplies the wrench and the coefficients, its
     q scale the dynamic pressure, its turbulence seed replaces the rig file's."""

@@ -313,3 +313,44 @@ def aero_period_into(u, t, state, params, alpha_grid, beta_grid, tables, first, 
             out[i] *= scale
             out[COEFFICIENTS.start + i] *= scale
     out[TURBULENCE] = n
+
+
+# Layout of the packed arguments of aero_period_packed: the parameter vector, the sizes
+# na, nb of the grids, the alpha grid, the beta grid, the tables (6, na, nb) in C order.
+PACKED_NA, PACKED_NB = PARAMETER_SIZE, PARAMETER_SIZE + 1
+PACKED_GRIDS = PARAMETER_SIZE + 2
+
+
+def pack_period_arguments(params, alpha_grid, beta_grid, tables):
+    """The arguments of :func:`aero_period_into` after the state, in one contiguous
+    float64 array (the ``PACKED_*`` layout) for :func:`aero_period_packed`.
+
+    Why: numba types and unboxes every array argument at every call (a MemInfo each);
+    one array instead of four makes the Drake system's call about 0.25 us cheaper.
+
+    Parameters
+    ----------
+    params : (20,) the parameter vector (``P_*``).
+    alpha_grid, beta_grid, tables : as :func:`aero_state_into`.
+    """
+    tables = np.asarray(tables, float)
+    na, nb = np.shape(alpha_grid)[0], np.shape(beta_grid)[0]
+    if tables.shape != (6, na, nb):
+        raise ValueError(f"coefficient tables of shape {tables.shape}, the grids give "
+                         f"(6, {na}, {nb})")
+    return np.concatenate([np.asarray(params, float), [na, nb],
+                           np.asarray(alpha_grid, float), np.asarray(beta_grid, float),
+                           tables.ravel()])
+
+
+@njit(cache=CACHE)
+def aero_period_packed(u, t, state, packed, first):
+    """:func:`aero_period_into` in place on ``state`` (16,), its parameter vector, grids
+    and tables taken from ``packed`` (:func:`pack_period_arguments`)."""
+    na = np.int64(packed[PACKED_NA])
+    nb = np.int64(packed[PACKED_NB])
+    beta_start = PACKED_GRIDS + na
+    tables_start = beta_start + nb
+    tables = packed[tables_start:tables_start + 6 * na * nb].reshape((6, na, nb))
+    aero_period_into(u, t, state, packed[:PARAMETER_SIZE], packed[PACKED_GRIDS:beta_start],
+                     packed[beta_start:tables_start], tables, first, state)
