@@ -272,8 +272,10 @@ def aero_cost(rig, gains, program, stretches=100, stretch_s=0.05):
     advanced in ``stretches`` rounds of one stretch of ``stretch_s`` simulated s each (the
     order rotated every round, the loggers emptied as runs empty them), so that all see
     the same load of the machine; CPU time of this thread.  The difference also holds
-    what the load's motion changes in the other systems' work (the controller's, about
-    2 us a period on the shipped rig).
+    what the load's motion changes in the other systems' work (the controller's): not
+    measurable on the shipped rig (the same Diagram with the plant's wrench a constant
+    zero beside the running load costs as much, within 1.5 us).  Both variants take the
+    same steps (2 a period, no continuous state: no integrator stage reads the wrench).
 
     Returns
     -------

@@ -170,9 +170,17 @@ class AeroLoads(LeafSystem):
     # system's only Python a period (its output is a state port, read by C++ only), and
     # in the closed loop every pydrake accessor in it costs 1-2 us; the in-place update
     # took the load's cost from about 21 to 17 us a period (benchmarks/sim_speed.py
-    # --sections aero), with every logged signal bit-identical.  The cache entry is read
-    # with EvalAbstract().get_value(): pydrake's CacheEntry.Eval does the same through a
-    # Python-level lookup, about 0.5 us slower.
+    # --sections aero), with every logged signal bit-identical.  The state is indexed by
+    # a plain int and the cache entry read with EvalAbstract().get_value() (pydrake's
+    # CacheEntry.Eval does the same through a Python-level lookup), each about 0.4 us
+    # cheaper; the kernel takes one packed array instead of four (0.25 us).
+    # Where the load's ~20 us a period go in the closed loop (ablations of the running
+    # Diagram on a loaded 2-core host, +-1.5 us): ~9 us Drake's framework for the four
+    # systems (the q source, the Multiplexer, this system's event, the Demultiplexer:
+    # a C++ ZeroOrderHold in this system's place costs as much), and this callback,
+    # ~11-12 us timed in place: the input's Eval ~4.5 (the Multiplexer's and the q
+    # source's calcs included), the cache entry ~2.5, the state's view ~1.8, the time
+    # ~0.7, the kernel call ~2.5.
 
     def _initialize(self, context, discrete_state):
         state = discrete_state.get_mutable_value(self._state_group)
