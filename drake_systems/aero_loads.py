@@ -6,7 +6,7 @@ sine trajectory), joined with the plant's pose and twist by a C++ ``Multiplexer`
 the one input of :class:`AeroLoads`.  That system keeps the tunnel's turbulence (a seeded
 first-order Gauss-Markov sequence, :mod:`wdpr_hil.model.turbulence`) and the load itself
 as discrete state in the Context, both advanced by ONE Python update a period that calls
-ONE numba kernel (:func:`wdpr_hil.model.aero_loads.aero_period_into`; the frames, the
+ONE numba kernel (:func:`wdpr_hil.model.aero_loads.aero_period_packed`; the frames, the
 angles and the wrench are documented in :mod:`wdpr_hil.model.aero_loads`).  Its output is
 that state (a state output port: no Python calc): the aero state and the turbulence
 sample, what a run logs as ``/aero/applied``; the plant's 6-vector is picked out of it by
@@ -118,17 +118,21 @@ class AeroLoads(LeafSystem):
         default = aero_parameters(model, tunnel, period_s, turbulence_seed,
                                   dynamic_pressure_scale, coefficient_scale)
         self._parameter_index = self.DeclareNumericParameter(BasicVector(default))
-        # the kernel's arguments after the state (the parameter, copied once per Context
-        # into an array of its own, then the tables)
+        # the kernel's arguments after the state: the parameter and the tables, packed
+        # once per Context (and per change of the parameter) into one array
         self._args_cache = self.DeclareCacheEntry(
             "aero kernel arguments", ValueProducer(
-                allocate=lambda: AbstractValue.Make((default.copy(), *self._tables)),
+                allocate=lambda: AbstractValue.Make(
+                    kernel.pack_period_arguments(default, *self._tables)),
                 calc=self._calc_args),
             prerequisites_of_calc={self.numeric_parameter_ticket(
                 NumericParameterIndex(self._parameter_index))})
         self.q_pose_twist_input = self.DeclareVectorInputPort("q_pose_twist",
                                                               kernel.INPUT_SIZE)
         self._state_index = self.DeclareDiscreteState(kernel.SYSTEM_STATE_SIZE)
+        # the same index as a plain int, for the updates: pybind converts an int faster
+        # than a DiscreteStateIndex (about 0.35 us a call)
+        self._state_group = int(self._state_index)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(float(period_s), 0.0, self._advance)
         self.aero_state_output = self.DeclareStateOutputPort("aero_state", self._state_index)
@@ -155,8 +159,8 @@ class AeroLoads(LeafSystem):
             np.zeros(kernel.SYSTEM_STATE_SIZE))
 
     def _calc_args(self, context, value):
-        value.set_value((np.array(context.get_numeric_parameter(self._parameter_index).value()),
-                         *self._tables))
+        value.set_value(kernel.pack_period_arguments(
+            context.get_numeric_parameter(self._parameter_index).value(), *self._tables))
 
     # Both updates run the kernel in place on the DiscreteValues Drake hands them, which
     # it fills with a copy of the Context's discrete state before calling (so n_k is
@@ -166,17 +170,29 @@ class AeroLoads(LeafSystem):
     # system's only Python a period (its output is a state port, read by C++ only), and
     # in the closed loop every pydrake accessor in it costs 1-2 us; the in-place update
     # took the load's cost from about 21 to 17 us a period (benchmarks/sim_speed.py
-    # --sections aero), with every logged signal bit-identical.
+    # --sections aero), with every logged signal bit-identical.  The state is indexed by
+    # a plain int and the cache entry read with EvalAbstract().get_value() (pydrake's
+    # CacheEntry.Eval does the same through a Python-level lookup), each about 0.4 us
+    # cheaper; the kernel takes one packed array instead of four (0.25 us).
+    # Where the load's ~20 us a period go in the closed loop (ablations of the running
+    # Diagram on a loaded 2-core host, +-1.5 us): ~9 us Drake's framework for the four
+    # systems (the q source, the Multiplexer, this system's event, the Demultiplexer:
+    # a C++ ZeroOrderHold in this system's place costs as much), and this callback,
+    # ~11-12 us timed in place: the input's Eval ~4.5 (the Multiplexer's and the q
+    # source's calcs included), the cache entry ~2.5, the state's view ~1.8, the time
+    # ~0.7, the kernel call ~2.5.
 
     def _initialize(self, context, discrete_state):
-        state = discrete_state.get_mutable_value(self._state_index)
-        kernel.aero_period_into(self.q_pose_twist_input.Eval(context), context.get_time(),
-                                state, *self._args_cache.Eval(context), True, state)
+        state = discrete_state.get_mutable_value(self._state_group)
+        kernel.aero_period_packed(self.q_pose_twist_input.Eval(context), context.get_time(),
+                                  state, self._args_cache.EvalAbstract(context).get_value(),
+                                  True)
 
     def _advance(self, context, discrete_state):
-        state = discrete_state.get_mutable_value(self._state_index)
-        kernel.aero_period_into(self.q_pose_twist_input.Eval(context), context.get_time(),
-                                state, *self._args_cache.Eval(context), False, state)
+        state = discrete_state.get_mutable_value(self._state_group)
+        kernel.aero_period_packed(self.q_pose_twist_input.Eval(context), context.get_time(),
+                                  state, self._args_cache.EvalAbstract(context).get_value(),
+                                  False)
 
     def turbulence(self, context):
         """n_k, the unit turbulence sample of the current period in ``context`` (this
