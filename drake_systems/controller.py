@@ -181,7 +181,7 @@ class BacksteppingSmcController(LeafSystem):
             self._breakaway_args = (min(1.0, h / g.breakaway_creep_time_constant_s),
                                     g.breakaway_creep_speed_rad_s,
                                     float(np.exp(-h / g.breakaway_offset_time_constant_s)))
-            self._breakaway_index = self.DeclareDiscreteState(np.zeros(breakaway.STATE_SIZE))
+            self._breakaway_index = self.DeclareDiscreteState(breakaway.initial_state())
         self.DeclarePeriodicDiscreteUpdateEvent(rig.period_s, 0.0, self._compute_torques)
 
     @property
@@ -228,8 +228,8 @@ class BacksteppingSmcController(LeafSystem):
                 _raise_out_of_table(self.get_name(), self._table, y[:6], context.get_time())
         tau, tau_model, s1, T, feasible, regressor = results
         if self._breakaway_args is not None:
-            tau = tau + self._breakaway_offset(context, discrete_state, regressor, theta_dot,
-                                               friction, T)
+            tau = tau + self._breakaway_offset(context, discrete_state, tau, regressor,
+                                               theta_dot, friction, T)
         discrete_state.set_value(self._friction_index, np.full(law.NUM_DRIVES, friction[0]))
         discrete_state.set_value(self._regressor_index, regressor)
         discrete_state.set_value(self._torque_index, tau)
@@ -239,14 +239,15 @@ class BacksteppingSmcController(LeafSystem):
         discrete_state.set_value(self._feasible_index, _FEASIBLE if feasible else _INFEASIBLE)
 
 
-    def _breakaway_offset(self, context, discrete_state, regressor, theta_dot, friction, T):
+    def _breakaway_offset(self, context, discrete_state, tau, regressor, theta_dot, friction,
+                          T):
         """The breakaway offset of this period (N m, clipped to the wires' tension bounds
         beyond T), with its state advanced in ``discrete_state``."""
         n = law.NUM_DRIVES
         compensation = friction[0] * regressor[:n] + friction[1] * regressor[n:2 * n]
         offset, state = breakaway.breakaway_offset_update(
             context.get_discrete_state(self._breakaway_index).value(), regressor[2 * n:],
-            theta_dot, compensation, friction[0], *self._breakaway_args)
+            theta_dot, tau, compensation, friction[0], *self._breakaway_args)
         discrete_state.set_value(self._breakaway_index, state)
         rig = self._rig
         return np.minimum(rig.mu * (rig.tension_max_N - T),

@@ -123,12 +123,12 @@ motion_limits:
   # within these limits, and a program that needs more is refused. The drives are not what
   # limits: a wire reaches the drives' 314 rad/s x mu = 2.47 m/s only at 2.9 m/s of heave or
   # 14.8 rad/s of pitch (J at home). The limits are estimates of what the controller
-  # tracks, not yet met at the start of a move: measured with designed_sampled on
-  # alpha_sweep_pitch_pause (simulate, q = 150 Pa), pitch error 0.027 deg but 0.20 rad/s of
-  # motor #1 velocity error (bound 0.1), at the start of the 2-deg moves: a drive that
-  # sticks through a hold breaks away 20-50 ms late, while the jerk-limited plan is already
-  # past 0.1 rad/s. With jerk_max 5 rad/s^3 on the attitude axes: 0.031 deg and 0.16 rad/s
-  # (the forced oscillation's 13 rad/s^3 would then have to come down).
+  # tracks: measured with designed_sampled on alpha_sweep_pitch_pause (simulate, q = 150 Pa),
+  # pitch error 0.021 deg and 0.060 rad/s of motor #1 velocity error (bound 0.1). The start
+  # of each 2-deg move from a hold is the hard part: without the gain set's breakaway offset
+  # a drive that crept through the hold broke away 20-50 ms late while the jerk-limited plan
+  # was already past 0.1 rad/s (0.20 rad/s; jerk_max 5 rad/s^3 on the attitude axes only
+  # brought that to 0.16).
   # Largest rate per axis, m/s x 3 and rad/s x 3 (estimate: the pitch test's own peak
   # pi/6 rad/s = 0.52 rad/s with a margin of about 2 on the angles, 7 % of the drives' pitch
   # limit; translations twice yaw_heave's heave peak, 0.052 m/s).

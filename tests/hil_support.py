@@ -323,6 +323,8 @@ def rig_file_variant(tmp_path, bus_name=None, **sections):
 # 10 s of both profiles took 400 of the guest's 870 s.
 SHARED_PITCH_RUN_S = {"virtual": 10.0, "socketcan": 5.0}
 PITCH = ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"
+# The wind-on test program of the HIL runs: short enough for the user-mode-linux guest.
+HIL_PROGRAM = ROOT / "tests" / "programs" / "hil_wind_steps.yaml"
 ACCEPTANCE = ROOT / "rigs" / "acceptance" / "paper_section6.yaml"
 # The buses the shared HIL body runs the pitch test over: both profiles.
 PITCH_BUSES = ("imac_fd", "cia402_4x2")
@@ -377,6 +379,54 @@ def candump_any(path, channels):
         out.close()
 
 
+def _pitch_table(rig_path, out):
+    """The pitch test's Jacobian table of ``rig_path``, built into ``out`` once a session.
+
+    The rig files of both buses are the same text (bus: bus_variant.yaml, the bus file
+    beside it), so one table serves both (a table names its rig file's hash); it grids the
+    pitch test's range, which holds the HIL program's pitch steps
+    (HIL_PROGRAM) at the same held coordinates."""
+    from wdpr_hil.cli import app as cli
+    from wdpr_hil.config.rig import file_sha256
+    table = _JACOBIAN_TABLES.get(file_sha256(rig_path))
+    if table is None:
+        table = out / "jacobian_table.npz"
+        assert cli.main(["tables", "build", "--rig", str(rig_path), "--trajectory",
+                         str(PITCH), "--out", str(table)]) == 0
+        _JACOBIAN_TABLES[file_sha256(rig_path)] = table
+    return table
+
+
+def hil_program_run(transport, tmp_path_factory):
+    """The wind-on program HIL_PROGRAM, lock-step over the IMAC-style bus (imac_fd, its
+    lock-step wait LOCKSTEP_WAIT_S), through the CLI as a lab engineer runs it.  The
+    emulated rig is given the program (``emulate-rig --trajectory``) and applies its
+    aerodynamic load to its mechanism; the harness is not told the load.
+
+    Returns
+    -------
+    (out, rig_log_path, emulator_output)
+    """
+    from wdpr_hil.cli import app as cli
+    out = tmp_path_factory.mktemp(f"hil_program_{transport}")
+    rig_path = rig_file_variant(out, bus_name="imac_fd",
+                                bus={"lockstep_timeout_s": LOCKSTEP_WAIT_S})
+    table = _pitch_table(rig_path, out)
+    with RIG_FACTORIES[transport](rig_path, out, "lockstep",
+                                  trajectory=HIL_PROGRAM) as rig_handle:
+        code = cli.main(["pitch-test", "--target", "hil", "--mode", "lockstep", "--rig",
+                         str(rig_path), "--trajectory", str(HIL_PROGRAM), "--jacobian-table",
+                         str(table), "--can-interface", rig_handle.interface,
+                         "--can-channel", rig_handle.channel,
+                         "--connect-timeout", str(HIL_CONNECT_TIMEOUT_S), "--out", str(out),
+                         "--no-report", "--quiet"])
+        # (the emulator ends by itself once the harness has closed its link)
+        rig_handle.wait(30.0)
+    emulator_output = rig_handle.output()
+    assert code == 0, emulator_output
+    return out, rig_handle.log_path, emulator_output
+
+
 def shared_pitch_run(transport, bus_name, tmp_path_factory):
     """The pitch test (SHARED_PITCH_RUN_S of it), lock-step, through the CLI as a lab
     engineer runs it, over ``transport`` and the bundled bus ``bus_name`` (its lock-step wait LOCKSTEP_WAIT_S);
@@ -396,15 +446,7 @@ def shared_pitch_run(transport, bus_name, tmp_path_factory):
     out = tmp_path_factory.mktemp(f"hil_pitch_{transport}_{bus_name}")
     rig_path = rig_file_variant(out, bus_name=bus_name,
                                 bus={"lockstep_timeout_s": LOCKSTEP_WAIT_S})
-    # the rig files of both buses are the same text (bus: bus_variant.yaml, the bus file
-    # beside it), so one Jacobian table serves both (a table names its rig file's hash)
-    from wdpr_hil.config.rig import file_sha256
-    table = _JACOBIAN_TABLES.get(file_sha256(rig_path))
-    if table is None:
-        table = out / "jacobian_table.npz"
-        assert cli.main(["tables", "build", "--rig", str(rig_path), "--trajectory",
-                         str(PITCH), "--out", str(table)]) == 0
-        _JACOBIAN_TABLES[file_sha256(rig_path)] = table
+    table = _pitch_table(rig_path, out)
     capture = None
     with contextlib.ExitStack() as stack:
         if candump_captures_cia402(transport, bus_name):

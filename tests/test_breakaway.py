@@ -25,16 +25,19 @@ CREEP_SPEED = 5e-4   # rad/s
 DECAY = float(np.exp(-0.001 / 0.35))
 
 
-def _step(state, planned, measured, compensation):
+def _step(state, planned, measured, compensation, torque=None):
+    torque = np.zeros(8) if torque is None else np.asarray(torque, float)
     return ba.breakaway_offset_update(state, np.asarray(planned, float),
-                                      np.asarray(measured, float),
+                                      np.asarray(measured, float), torque,
                                       np.asarray(compensation, float), F_C, CREEP_FACTOR,
                                       CREEP_SPEED, DECAY)
 
 
-def _hold(state, measured, compensation, periods=300):
-    for _ in range(periods):
-        offset, state = _step(state, np.zeros(8), measured, compensation)
+def _hold(state, measured, compensation, periods=300, torques=None):
+    """``periods`` periods at rest; ``torques(k)``: the command of period k (0: none)."""
+    for k in range(periods):
+        offset, state = _step(state, np.zeros(8), measured, compensation,
+                              None if torques is None else torques(k))
         assert not offset.any(), "no offset while the plan holds the drives"
     return state
 
@@ -42,7 +45,7 @@ def _hold(state, measured, compensation, periods=300):
 def test_a_start_gets_the_edge_the_holds_creep_left_each_drive_at():
     creeps = np.array([2e-3, -2e-3, 1e-4, 0.0, 3e-3, -3e-3, 0.0, 0.0])
     c_hold = np.array([3e-3, -1e-3, 2e-3, 0.0, -4e-3, 5e-3, 1e-3, 0.0])
-    state = _hold(np.zeros(ba.STATE_SIZE), creeps, c_hold)
+    state = _hold(ba.initial_state(), creeps, c_hold)
     # the low-pass has settled on each creep: beyond the creep speed on drives 0, 1, 4, 5
     direction = np.array([1.0, -1.0, 0.0, 0.0, 1.0, -1.0, 0.0, 0.0])
     assert_allclose(state[ba.BREAKAWAY_DIRECTION:ba.BREAKAWAY_DIRECTION + 8], direction)
@@ -60,18 +63,34 @@ def test_a_start_gets_the_edge_the_holds_creep_left_each_drive_at():
 
 
 def test_the_offset_ends_at_rest_and_each_hold_reads_its_own_creep():
-    state = _hold(np.zeros(ba.STATE_SIZE), np.full(8, 2e-3), np.zeros(8))
+    state = _hold(ba.initial_state(), np.full(8, 2e-3), np.zeros(8))
     offset, state = _step(state, np.full(8, -0.01), np.zeros(8), np.zeros(8))
     assert_allclose(offset, np.full(8, -F_C * DECAY), rtol=EXACT)
-    # the next hold: no creep at all, so the next start keeps what the feedback gave
+    # the next hold: no creep at all and a steady command, so the next start keeps what
+    # the feedback gave
     c_hold = np.linspace(-2e-3, 2e-3, 8)
     state = _hold(state, np.zeros(8), c_hold)
     offset, state = _step(state, np.full(8, 0.01), np.zeros(8), np.zeros(8))
     assert_allclose(offset, c_hold * DECAY, rtol=EXACT, atol=0)
 
 
+def test_a_stuck_drive_that_did_not_creep_takes_the_commands_drift_since_the_stop():
+    """Without a creep the drive is stuck and its friction took every change of the
+    command since the first period at rest (clipped to the band)."""
+    stop = np.linspace(0.05, 0.09, 8)                      # N m, the command at the stop
+    drift = np.array([5e-3, -5e-3, 2e-3, 0.0, 3e-2, -3e-2, 1e-3, -1e-3])
+    periods = 500
+    # the moving run before the hold, then the hold with the command drifting linearly
+    state = ba.initial_state()
+    _, state = _step(state, np.full(8, -0.01), np.full(8, -0.01), np.full(8, -F_C))
+    state = _hold(state, np.zeros(8), np.zeros(8), periods,
+                  lambda k: stop + drift * k / (periods - 1))
+    offset, state = _step(state, np.full(8, -0.01), np.zeros(8), np.full(8, -F_C))
+    held = np.clip(drift, -F_C, F_C)
+    assert_allclose(offset, -held * DECAY, rtol=1e-9, atol=1e-15)
+
 def test_a_motion_that_never_rests_gets_no_offset():
-    state = np.zeros(ba.STATE_SIZE)
+    state = ba.initial_state()
     t = np.arange(2000) * 1e-3
     for tk in t:
         planned = np.full(8, 0.5 * np.cos(2 * np.pi * 0.5 * tk) + 0.6)

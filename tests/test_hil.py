@@ -24,9 +24,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from hil_support import (HIL_CONNECT_TIMEOUT_S, RIG_FACTORIES, ROOT,
-                         assert_log_complete_until, log_groups, run_pitch_against_emulator,
-                         shared_pitch_run)
+from hil_support import (HIL_CONNECT_TIMEOUT_S, HIL_PROGRAM, RIG_FACTORIES, ROOT,
+                         assert_log_complete_until, hil_program_run, log_groups,
+                         run_pitch_against_emulator, shared_pitch_run)
 from wdpr_hil.cli import app as cli
 from wdpr_hil.can.host_link import LINK_STATUS_FIELDS
 from drake_systems.simulation_diagram import home_tensions
@@ -123,6 +123,34 @@ def test_hil_pitch_test_meets_the_simulation_criteria(hil_pitch_run, sim_pitch_r
         hil_name = hil_names.get(name, name)
         assert c["pass"], f"simulation itself fails {name}"
         assert hil[hil_name]["pass"], f"HIL fails {hil_name}: {hil[hil_name]['value']}"
+
+
+# ---------------------------------------------------------------------------------
+# A wind-on test program over the bus, the load on the emulated rig alone
+# ---------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def hil_program(hil_transport, tmp_path_factory):
+    """HIL_PROGRAM lock-step over this transport (hil_support.hil_program_run), read back:
+    (summary, the harness's log groups, the emulator log's groups, the emulator's output)."""
+    return _read_pitch_run(hil_program_run(hil_transport, tmp_path_factory))
+
+
+def test_a_wind_on_program_passes_every_criterion_with_the_load_on_the_rig_alone(hil_program):
+    """The program's holds and the paper's bounds over the whole run, with the air's load
+    applied by the emulated rig's mechanism only: the harness's controller and observer
+    see it through the bus's encoders, as on the rig."""
+    from wdpr_hil.log.channels import AERO_FIELDS, AERO_TOPIC
+    summary, log, rig_log, output = hil_program
+    assert summary["target"] == "hil" and summary["stop_reason"] == "completed", output
+    assert summary["trajectory"].endswith(HIL_PROGRAM.name)
+    failed = {c["name"]: c["value"] for c in summary["criteria"] if not c["pass"]}
+    assert not failed, failed
+    assert summary["holds"] and all(h["reached"] for h in summary["holds"])
+    # the load: the emulator's mechanism applied and logged it (q ramps to the program's
+    # 150 Pa: turbulence is +-a few %), and the harness never had it
+    q = rig_log[AERO_TOPIC].values[:, AERO_FIELDS.index("q_Pa")]
+    assert q.max() > 0.9 * 150.0 and q[0] == 0.0
+    assert AERO_TOPIC not in log
 
 
 # Motor #1's speed error, HIL against simulation (see the test below).

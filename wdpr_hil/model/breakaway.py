@@ -22,26 +22,39 @@ edge:
 
 What
 ----
-The drive's encoder says which edge it is at: its speed at rest, low-passed, beyond a
-few counts per filter time is a creep, and the last creep of the hold gives d.  When the
-plan starts a drive from rest, the offset
+The torque the drive holds beyond the load at the hold's end, p, is estimated from what
+the encoder and the command say, and at the start from rest the offset
 
-    o = c_hold - f_c d,          c_hold: the compensation applied at the hold's end
+    o = c_hold - p_hat,          c_hold: the compensation applied at the hold's end
 
-is added to its torque and decays with ``decay`` per period: with the compensation's
-own switch to f_c sign, the drive's torque beyond the load becomes f_c sign at once, as
-a sliding drive needs, whichever edge it was at (o = c_hold: a drive that did not creep
-keeps what the feedback gave it).  The decay hands the correction over to the
-observer, which meanwhile re-estimates the disturbance that the stuck drives held.  At
-rest the offset is zero, so the holds and the balance read there are untouched; a sine
-trajectory never rests, so the offset is zero all along.
+is added to the drive's torque, decaying with ``decay`` per period: with the
+compensation's own switch to f_c sign(theta_d_dot), the drive's torque beyond the load
+becomes f_c sign at once, as a sliding drive needs, wherever in its band it was.  The
+estimate p_hat:
+
+* a drive that crept during the hold (its speed at rest, low-passed, beyond a few counts
+  per filter time) is at the edge the creep pressed it to: p_hat = f_c d, d the last
+  creep's direction;
+* one that did not is stuck, and a stuck drive's friction takes every change of the
+  command since it stopped (its wire's length, and so its tension, does not change while
+  the platform is held): p_hat = clip(tau - tau_stop, -f_c, f_c), the command's drift since
+  the first period at rest (the torque at the stop itself taken as the band's middle).
+  A short hold ends before the drift reaches the edge: measured on a 1-s hold of
+  ``tests/programs/hil_wind_steps.yaml``, 0.005 N m of drift and no creep.
+
+The decay hands the correction over to the observer, which meanwhile re-estimates the
+disturbance that the stuck drives held.  At rest the offset is zero, so the holds and
+the balance read there are untouched; a sine trajectory never rests, so the offset is
+zero all along.
 
 State
 -----
 ``STATE_SIZE`` values, in ``BREAKAWAY_*`` blocks of ``NUM_DRIVES``: the low-passed speed
 at rest (rad/s), the last creep direction of the hold (-1, 0, 1), the compensation at the
-last period at rest (N m), the offset (N m), and whether the plan moved the drive in the
-last period (0, 1).
+last period at rest (N m), the offset (N m), whether the plan moved the drive in the last
+period (0, 1; :func:`initial_state` starts it at 1, so that a run that starts at rest
+takes its first period as the stop), the command at the first period at rest (N m) and
+its drift since then at the last period at rest (N m).
 """
 
 import numpy as np
@@ -52,7 +65,8 @@ from wdpr_hil.model.kinematics import CACHE
 NUM_DRIVES = 8
 BREAKAWAY_CREEP, BREAKAWAY_DIRECTION, BREAKAWAY_HOLD_COMPENSATION = 0, 8, 16
 BREAKAWAY_OFFSET, BREAKAWAY_MOVING = 24, 32
-STATE_SIZE = 40
+BREAKAWAY_STOP_TORQUE, BREAKAWAY_DRIFT = 40, 48
+STATE_SIZE = 56
 # A drive is at rest while the plan's speed for it is below this, rad/s.  The program's
 # holds are constant polynomial pieces, whose derivative is exactly 0; the threshold is a
 # floating-point guard, not a rig parameter (a sine's zero crossings pass it in one period
@@ -60,9 +74,16 @@ STATE_SIZE = 40
 AT_REST_RAD_S = 1e-9
 
 
+def initial_state():
+    """The state at a run's start, (STATE_SIZE,): the drives as if they had just moved."""
+    state = np.zeros(STATE_SIZE)
+    state[BREAKAWAY_MOVING:BREAKAWAY_MOVING + NUM_DRIVES] = 1.0
+    return state
+
+
 @njit(cache=CACHE)
-def breakaway_offset_update(state, planned, measured, compensation, coulomb, creep_factor,
-                            creep_speed, decay):
+def breakaway_offset_update(state, planned, measured, torque, compensation, coulomb,
+                            creep_factor, creep_speed, decay):
     """One period of the breakaway offset (module docstring).
 
     Parameters
@@ -74,6 +95,8 @@ def breakaway_offset_update(state, planned, measured, compensation, coulomb, cre
         controller's regressor's third block: the program's motion, no feedback).
     measured : (8,)
         The drives' measured speeds, rad/s.
+    torque : (8,)
+        The law's torque command of this period (the offset not included), N m.
     compensation : (8,)
         The friction compensation the law applied this period, N m.
     coulomb : float
@@ -94,6 +117,10 @@ def breakaway_offset_update(state, planned, measured, compensation, coulomb, cre
     for i in range(NUM_DRIVES):
         moving = abs(planned[i]) > AT_REST_RAD_S
         if not moving:
+            if state[BREAKAWAY_MOVING + i] != 0.0:
+                # the first period at rest: the stop
+                nxt[BREAKAWAY_STOP_TORQUE + i] = torque[i]
+            nxt[BREAKAWAY_DRIFT + i] = torque[i] - nxt[BREAKAWAY_STOP_TORQUE + i]
             creep = state[BREAKAWAY_CREEP + i] + creep_factor * (
                 measured[i] - state[BREAKAWAY_CREEP + i])
             nxt[BREAKAWAY_CREEP + i] = creep
@@ -105,9 +132,11 @@ def breakaway_offset_update(state, planned, measured, compensation, coulomb, cre
             continue
         o = state[BREAKAWAY_OFFSET + i]
         if state[BREAKAWAY_MOVING + i] == 0.0:
-            # a start from rest: the edge the hold left the drive at
-            o = (state[BREAKAWAY_HOLD_COMPENSATION + i]
-                 - coulomb * state[BREAKAWAY_DIRECTION + i])
+            # a start from rest: where in its band the hold left the drive
+            d = state[BREAKAWAY_DIRECTION + i]
+            held = (coulomb * d if d != 0.0 else
+                    min(coulomb, max(-coulomb, state[BREAKAWAY_DRIFT + i])))
+            o = state[BREAKAWAY_HOLD_COMPENSATION + i] - held
             nxt[BREAKAWAY_DIRECTION + i] = 0.0
             nxt[BREAKAWAY_CREEP + i] = 0.0
         o *= decay
