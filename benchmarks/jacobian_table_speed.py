@@ -80,14 +80,9 @@ def loop_lookup(n, X, Xd, axes, grid_min, grid_step, n_points, interpolation, lo
 
 
 def law_args(rig, gains, torque_map):
-    """The gain arguments of controller_step after the model."""
-    g = gains
-    return (g.vartheta, g.chi, g.K_P, g.sliding_feedback_in_law,
-            law.SWITCH_SGN if g.switching == "sgn" else law.SWITCH_BOUNDARY,
-            g.boundary_layer_width, torque_map, g.tension_reference_N,
-            rig.tension_min_N, rig.tension_max_N, g.friction_slip_speed_rad_s,
-            g.drive_damping_N_m_s_per_rad, g.friction_adaptation_rate_per_s,
-            g.friction_compensation_max_N_m, g.friction_adaptation_hold_s, rig.period_s)
+    """The gain arguments of controller_step after the model (the controller system's)."""
+    from drake_systems.controller import law_gain_arguments
+    return law_gain_arguments(rig, gains, torque_map)
 
 
 def cases(rig, gains, trajectory, table):

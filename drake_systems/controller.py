@@ -118,6 +118,23 @@ class NonlinearDisturbanceObserver(LeafSystem):
                                  identification[law.ID_PARAMS:law.ID_PARAMS + 2])
 
 
+def law_gain_arguments(rig, gains, torque_map=None):
+    """The gain-set arguments of :func:`wdpr_hil.model.control_law.controller_step` (and
+    of its tabulated twin), after the model's, in their order: the one place they are
+    listed (the system, the tests and the benchmarks call the kernel with them).
+
+    ``torque_map``: law.MAP_PINV or law.MAP_TENSION instead of the gain set's.
+    """
+    g = gains
+    if torque_map is None:
+        torque_map = law.MAP_PINV if g.torque_map == "pseudo_inverse" else law.MAP_TENSION
+    return (g.vartheta, g.chi, g.K_P, g.sliding_feedback_in_law,
+            law.SWITCH_SGN if g.switching == "sgn" else law.SWITCH_BOUNDARY,
+            g.boundary_layer_width, torque_map, g.tension_reference_N, rig.tension_min_N,
+            rig.tension_max_N, g.friction_slip_speed_rad_s, g.drive_damping_N_m_s_per_rad,
+            g.joint_speed_gain_N_m_s_per_rad, g.friction_lead_s)
+
+
 class BacksteppingSmcController(LeafSystem):
     """Backstepping sliding-mode law of eq. (40)-(48), sampled at the rig period.
 
@@ -165,13 +182,7 @@ class BacksteppingSmcController(LeafSystem):
         self._model = (_model_args(rig) if jacobian_table is None
                        else _tabulated_model_args(rig, jacobian_table))
         g = gains
-        self._args = (g.vartheta, g.chi, g.K_P, g.sliding_feedback_in_law,
-                      law.SWITCH_SGN if g.switching == "sgn" else law.SWITCH_BOUNDARY,
-                      g.boundary_layer_width,
-                      law.MAP_PINV if g.torque_map == "pseudo_inverse" else law.MAP_TENSION,
-                      g.tension_reference_N, rig.tension_min_N, rig.tension_max_N,
-                      g.friction_slip_speed_rad_s, g.drive_damping_N_m_s_per_rad,
-                      g.joint_speed_gain_N_m_s_per_rad)
+        self._args = law_gain_arguments(rig, gains)
         self._law = law.controller_step if jacobian_table is None else \
             law.controller_step_tabulated
         declare_controller_ports(self, rig, initial_tensions, g.friction_compensation_N_m)

@@ -47,7 +47,8 @@ DRIVE_SIDE_OFF = {
 # Fields an ablation set keeps but does not use (designed_sampled's value, comment says so).
 UNUSED_WITHOUT_COMPENSATION = ("friction_adaptation_hold_s", "friction_slip_speed_rad_s",
                                "friction_identification_speed_rad_s",
-                               "breakaway_creep_time_constant_s", "breakaway_creep_speed_rad_s")
+                               "friction_lead_s", "breakaway_creep_time_constant_s",
+                               "breakaway_creep_speed_rad_s")
 # Fields the computed-torque law does not read.
 BACKSTEPPING_ONLY = ("Gamma", "kappa", "chi", "K_P", "sliding_feedback_in_law", "switching",
                      "boundary_layer_width")

@@ -21,7 +21,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, LogVectorOutput
 
 from drake_systems.cable_plant import CablePlant
-from drake_systems.controller import (BacksteppingSmcController,
+from drake_systems.controller import (BacksteppingSmcController, law_gain_arguments,
                                       NonlinearDisturbanceObserver,
                                       build_controller_subsystem)
 from drake_systems.motor_drives import MotorDrives
@@ -556,11 +556,7 @@ def _controller_step_at_home_at_rest(rig, gains, torque_map):
         np.array([g.friction_compensation_N_m, 0.0]),
         rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2, rig.weight_wrench,
         rig.M0, rig.C0, rig.mu,
-        g.vartheta, g.chi, g.K_P, g.sliding_feedback_in_law,
-        law.SWITCH_SGN if g.switching == "sgn" else law.SWITCH_BOUNDARY,
-        g.boundary_layer_width, torque_map, g.tension_reference_N,
-        rig.tension_min_N, rig.tension_max_N, g.friction_slip_speed_rad_s,
-        g.drive_damping_N_m_s_per_rad, g.joint_speed_gain_N_m_s_per_rad)
+        *law_gain_arguments(rig, gains, torque_map))
 
 
 def _commanded_tension_of_system(rig, gains):

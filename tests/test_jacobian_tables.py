@@ -415,12 +415,8 @@ def test_default_table_path_is_in_the_user_cache(rig, pitch, tmp_path, monkeypat
 # ------------------------------------------------------- use in the controller
 
 def _law_args(rig, gains, torque_map):
-    g = gains
-    return (g.vartheta, g.chi, g.K_P, g.sliding_feedback_in_law,
-            law.SWITCH_SGN if g.switching == "sgn" else law.SWITCH_BOUNDARY,
-            g.boundary_layer_width, torque_map, g.tension_reference_N,
-            rig.tension_min_N, rig.tension_max_N, g.friction_slip_speed_rad_s,
-            g.drive_damping_N_m_s_per_rad, g.joint_speed_gain_N_m_s_per_rad)
+    from drake_systems.controller import law_gain_arguments
+    return law_gain_arguments(rig, gains, torque_map)
 
 
 def _sampled_states(pitch, rng, n=120):

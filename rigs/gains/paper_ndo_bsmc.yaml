@@ -57,6 +57,8 @@ identify_viscous_friction: false
 viscous_correction_max_N_m_s_per_rad: 0.0
 # Compensation fades below, rad/s: 3 encoder counts per period. Unused here (no compensation).
 friction_slip_speed_rad_s: 0.017976337358034857
+# Lead of the compensation's direction, s: the delay from a command to its torque, 1.5 h + tau_i (it acts over the next period, through the torque loop). Unused here (no compensation).
+friction_lead_s: 0.00166
 # Identification runs while every drive's planned speed exceeds, rad/s: 5 slip speeds. Unused here (no compensation).
 friction_identification_speed_rad_s: 0.08988168679017429
 # No drive-mode damping, N m s/rad (a drive-side addition).

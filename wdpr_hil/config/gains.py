@@ -72,6 +72,8 @@ class GainsConfig:
     friction_compensation_max_N_m: float = 0.0
     # Speed below which the friction compensation fades out (tanh), rad/s.
     friction_slip_speed_rad_s: float = 1.0
+    # The compensation's direction is the reference speed's this long ahead, s (0: now).
+    friction_lead_s: float = 0.0
     # The identification runs while every drive's planned speed exceeds this, rad/s (0: the slip speed).
     friction_identification_speed_rad_s: float = 0.0
     # Drive-mode damping: torque per (rigid-model motor speed - measured speed), N m s/rad.
@@ -98,6 +100,7 @@ class GainsConfig:
                                         "friction_identification_window_s",
                                         "friction_identification_speed_rad_s",
                                         "joint_speed_gain_N_m_s_per_rad",
+                                        "friction_lead_s",
                                         "breakaway_offset_time_constant_s",
                                         "breakaway_creep_time_constant_s",
                                         "breakaway_creep_speed_rad_s",
@@ -134,6 +137,7 @@ class Gains:
     friction_highpass_rad_s: float
     friction_identification_window_s: float
     friction_slip_speed_rad_s: float
+    friction_lead_s: float
     friction_identification_speed_rad_s: float
     drive_damping_N_m_s_per_rad: float
     joint_speed_gain_N_m_s_per_rad: float
@@ -208,6 +212,7 @@ def load_gains(path) -> Gains:
                           c.friction_identification_window_s),
                          ("friction_identification_speed_rad_s",
                           c.friction_identification_speed_rad_s),
+                         ("friction_lead_s", c.friction_lead_s),
                          ("breakaway_offset_time_constant_s",
                           c.breakaway_offset_time_constant_s),
                          ("breakaway_creep_time_constant_s", c.breakaway_creep_time_constant_s),
@@ -249,6 +254,7 @@ def load_gains(path) -> Gains:
         friction_highpass_rad_s=float(c.friction_highpass_rad_s),
         friction_identification_window_s=float(c.friction_identification_window_s),
         friction_slip_speed_rad_s=float(c.friction_slip_speed_rad_s),
+        friction_lead_s=float(c.friction_lead_s),
         friction_identification_speed_rad_s=float(c.friction_identification_speed_rad_s
                                                   or c.friction_slip_speed_rad_s),
         drive_damping_N_m_s_per_rad=float(c.drive_damping_N_m_s_per_rad),

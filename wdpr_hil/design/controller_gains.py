@@ -71,6 +71,12 @@ def loop_delay_s(rig, period_s):
     return 2.0 * period_s + rig.torque_tau_s
 
 
+def torque_delay_s(rig, period_s):
+    """Mean delay from a torque command to the torque on the rotor, s: 1.5 h + tau_i (the
+    command computed at t_k acts over [t_k + h, t_k + 2h], through the torque loop)."""
+    return 1.5 * period_s + rig.torque_tau_s
+
+
 def lowest_drive_mode_rad_s(rig):
     """Lowest rotor-against-wire mode at home, rad/s: sqrt(k_min mu^2 / M0) with
     k_min = EA / (L_max + l_drum) N/m, the longest (softest) wire at the home pose."""
@@ -204,6 +210,9 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
          " x the rig's C0"),
         ("friction_slip_speed_rad_s", float(slip), f"Compensation fades below, rad/s: "
          f"{t.slip_speed_counts_per_period:g} encoder counts per period"),
+        ("friction_lead_s", float(torque_delay_s(rig, h)), "Lead of the compensation's "
+         "direction, s: the delay from a command to its torque, 1.5 h + tau_i (it acts over "
+         "the next period, through the torque loop)"),
         ("friction_identification_speed_rad_s",
          float(t.friction_identification_speed_over_slip * slip),
          f"Identification runs while every drive's planned speed exceeds, rad/s: "

@@ -25,8 +25,9 @@ need but the printed eq. (48) omits; it is on when
   + F_fb / mu = -J^T T, solved with T in [T_min, T_max] in the null space of
   J^T; then tau = mu T + M0 th_r_ddot + C0 th_r_dot.  In the range of J^T this
   is the paper's law; it only adds pretension.  Optional drive-side terms:
-  friction compensation theta_hat[0] tanh(th_r_dot_i / slip) +
-  theta_hat[1] th_r_dot_i (Coulomb level and viscous correction, identified
+  friction compensation theta_hat[0] tanh((th_r_dot_i + t_lead th_r_ddot_i) / slip)
+  + theta_hat[1] th_r_dot_i (its direction a lead t_lead ahead, the delay from a
+  command to its torque; Coulomb level and viscous correction, identified
   on line from the observer: :func:`friction_identification_update`);
   drive-mode damping K_d (th_rigid_dot - th_meas_dot), th_rigid_dot =
   -(1/mu) J G X_dot, which damps the rotor-against-wire oscillation the rigid
@@ -107,7 +108,7 @@ def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_ha
                               theta_dot_meas, friction_params, mass, I_P, weight_wrench, M0,
                               C0, mu, vartheta, chi, K_P, use_kp, switch_kind, width,
                               torque_map, T_ref, T_min, T_max, slip_speed, drive_damping,
-                              joint_speed_gain):
+                              joint_speed_gain, friction_lead):
     """The body of the control law, given J, J_dot and (J^T)^+ at pose X.
 
     ``J`` (8, 6) is the twist Jacobian, ``Jd`` (8, 6) its time derivative
@@ -138,7 +139,10 @@ def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_ha
     T, feasible = distribute_tensions(J, wrench, T_ref, T_min, T_max)
     tau_model = mu * T + M0 * th_r_dd + C0 * th_r_d
     planned = -(JG @ Xdes_d) / mu
-    direction = np.tanh(th_r_d / slip_speed)
+    # the compensation's direction a lead ahead (the delay from this command to its torque:
+    # it acts over the next period, through the torque loop), so that at a reversal it
+    # switches when the drive's speed does, not 1.5 periods later
+    direction = np.tanh((th_r_d + friction_lead * th_r_dd) / slip_speed)
     regressor[:NUM_DRIVES] = direction
     regressor[NUM_DRIVES:2 * NUM_DRIVES] = th_r_d
     # the planned motion alone (no feedback): whether the program makes each drive slide
@@ -160,14 +164,16 @@ def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_ha
 def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_params,
                     p_PA, p_WB, mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi, K_P,
                     use_kp, switch_kind, width, torque_map, T_ref, T_min, T_max, slip_speed,
-                    drive_damping, joint_speed_gain):
+                    drive_damping, joint_speed_gain, friction_lead):
     """One sample of the control law.
 
     Parameters are the measured pose X and pose rate Xd (m, rad, m/s, rad/s),
     the desired pose and its two derivatives, the observer estimate D_hat
     (N m), the drives' measured speeds (rad/s), the identified friction
     parameters (2,) [Coulomb level N m, viscous correction N m s/rad] (see
-    :func:`friction_identification_update`), the nominal model and the gains.
+    :func:`friction_identification_update`), the nominal model and the gains
+    (``friction_lead``, s: the compensation's direction is that of the reference
+    speed this long ahead, th_r_dot + friction_lead th_r_ddot).
 
     Returns
     -------
@@ -199,7 +205,8 @@ def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, frictio
     return control_law_from_jacobian(
         J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_params,
         mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi, K_P, use_kp, switch_kind, width,
-        torque_map, T_ref, T_min, T_max, slip_speed, drive_damping, joint_speed_gain)
+        torque_map, T_ref, T_min, T_max, slip_speed, drive_damping, joint_speed_gain,
+        friction_lead)
 
 
 @njit(cache=CACHE)
@@ -208,7 +215,7 @@ def controller_step_tabulated(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_mea
                               interpolation, lower, upper, J_tab, dJ_tab, JTpinv_tab,
                               dJTpinv_tab, mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi,
                               K_P, use_kp, switch_kind, width, torque_map, T_ref, T_min, T_max,
-                              slip_speed, drive_damping, joint_speed_gain):
+                              slip_speed, drive_damping, joint_speed_gain, friction_lead):
     """:func:`controller_step` with J, J_dot and (J^T)^+ from a Jacobian table.
 
     The table arguments (``axes`` ... ``dJTpinv_tab``) are those of
@@ -225,7 +232,8 @@ def controller_step_tabulated(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_mea
     tau, tau_model, s1, T, feasible, regressor = control_law_from_jacobian(
         J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, friction_params,
         mass, I_P, weight_wrench, M0, C0, mu, vartheta, chi, K_P, use_kp, switch_kind, width,
-        torque_map, T_ref, T_min, T_max, slip_speed, drive_damping, joint_speed_gain)
+        torque_map, T_ref, T_min, T_max, slip_speed, drive_damping, joint_speed_gain,
+        friction_lead)
     return tau, tau_model, s1, T, feasible, regressor, in_range
 
 
