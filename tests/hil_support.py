@@ -314,14 +314,14 @@ def rig_file_variant(tmp_path, bus_name=None, **sections):
 # ---------------------------------------------------------------------------------
 # The lock-step pitch test of each transport and profile, run once a session
 # ---------------------------------------------------------------------------------
-# Simulated seconds of the shared pitch run of each transport.  virtual: the whole
-# 10-s pitch test of Section 6.  socketcan: its first 5 s, which still hold the sine's
-# both extremes and two reversals of motor #1 (sin t: t = pi/2, 3 pi/2) after the
-# settling second, what the comparison with the simulation needs; the one-CPU
-# user-mode-linux guest makes every system call a ptrace round trip (about 27 us, a
-# lock-step period 12 ms over imac_fd and more over cia402_4x2, measured), so the full
-# 10 s of both profiles took 400 of the guest's 870 s.
-SHARED_PITCH_RUN_S = {"virtual": 10.0, "socketcan": 5.0}
+# Simulated seconds of the shared pitch run of each transport: the pitch test's first
+# 5 s, which still hold the sine's both extremes and two reversals of motor #1 (sin t:
+# t = pi/2, 3 pi/2) after the settling second, what the comparison with the simulation
+# needs.  The one-CPU user-mode-linux guest makes every system call a ptrace round trip
+# (about 27 us, a lock-step period 12 ms over imac_fd and more over cia402_4x2, measured),
+# so the full 10 s of both profiles took 400 of the guest's 870 s; on the virtual bus the
+# second 5 s added some 60 s of the suite's host side and nothing the tests read.
+SHARED_PITCH_RUN_S = {"virtual": 5.0, "socketcan": 5.0}
 PITCH = ROOT / "rigs" / "trajectories" / "pitch_sine.yaml"
 # The wind-on test program of the HIL runs: short enough for the user-mode-linux guest.
 HIL_PROGRAM = ROOT / "tests" / "programs" / "hil_wind_steps.yaml"
