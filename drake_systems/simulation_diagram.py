@@ -11,6 +11,7 @@ from drake_systems.aero_loads import add_aero_loads
 from drake_systems.cable_plant import CablePlant
 from drake_systems.controller import build_controller_subsystem
 from drake_systems.encoder_pose_sensor import EncoderPoseSensor
+from drake_systems.feedback_age import add_feedback_age
 from drake_systems.motor_drives import MotorDrives
 from drake_systems.pose_sensor import PoseSensor, add_pose_sensor, sensor_is_ideal
 from drake_systems.rig_structure import require_same_structure
@@ -219,10 +220,12 @@ def add_drives_and_plant(builder, rig, initial_tensions, wire_model="elastic",
 POSE_SENSOR_NAME = "pose_sensor"
 
 
-def add_measurement(builder, rig, gains, plant_rig, plant, drives, controller,
+def add_measurement(builder, rig, gains, plant_rig, plant, feedback, controller,
                     wire_model="elastic"):
     """Add the pose measurement of ``plant_rig.sensor`` (its ``mode``) and connect it
-    from the plant (``ideal``, ``vision``) or from the drives' encoders and the
+    from the plant (``ideal``, ``vision``) or from the drives' encoders (``feedback``, a
+    :class:`drake_systems.feedback_age.DriveFeedbackPorts`: the drives' ports, or those
+    ports aged by :func:`drake_systems.feedback_age.add_feedback_age`) and the
     controller's commanded tensions (``encoders``, with the estimator of the
     controller's ``rig``: the harness knows the nominal rig, not the drawn plant).
     Against the ``bilateral_rigid`` wire model the estimator's wires do not stretch
@@ -236,8 +239,8 @@ def add_measurement(builder, rig, gains, plant_rig, plant, drives, controller,
         estimator = EncoderPoseEstimator.for_rig(model_rig, home_tensions(rig, gains))
         sensor = builder.AddNamedSystem(POSE_SENSOR_NAME, EncoderPoseSensor(
             rig, estimator, rig.home_pose, sensor_config.latency_periods))
-        builder.Connect(drives.motor_angle_output, sensor.motor_angle_input)
-        builder.Connect(drives.motor_velocity_output, sensor.motor_velocity_input)
+        builder.Connect(feedback.motor_angle, sensor.motor_angle_input)
+        builder.Connect(feedback.motor_velocity, sensor.motor_velocity_input)
         builder.Connect(controller.GetOutputPort("commanded_tension"),
                         sensor.commanded_tension_input)
         return sensor.measured_state_output
@@ -292,12 +295,15 @@ def build_simulation_diagram(rig, gains, trajectory, wire_model="elastic",
     drives, plant, aero_loads = add_drives_and_plant(
         builder, plant_rig, home_tensions(plant_rig, gains), wire_model, external_wrench,
         period_jitter, aero)
-    measured_state = add_measurement(builder, rig, gains, plant_rig, plant, drives,
+    # the drives' feedback as the controller side reads it (sensor.feedback_age_periods late)
+    feedback = add_feedback_age(builder, drives, plant_rig.sensor.feedback_age_periods,
+                                rig.period_s)
+    measured_state = add_measurement(builder, rig, gains, plant_rig, plant, feedback,
                                      controller, wire_model)
 
     builder.Connect(controller.GetOutputPort("motor_torque_command"),
                     drives.torque_command_input)
-    builder.Connect(drives.motor_velocity_output, controller.GetInputPort("motor_velocity"))
+    builder.Connect(feedback.motor_velocity, controller.GetInputPort("motor_velocity"))
     builder.Connect(measured_state, controller.GetInputPort("measured_state"))
 
     ports = {

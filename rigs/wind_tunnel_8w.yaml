@@ -165,6 +165,10 @@ sensor:
   # Latency of the pose measurement, control periods (any mode; 0: the estimate of the counts
   # at the sample, as the HIL bridge gives it).
   latency_periods: 0
+  # Age of the drives' feedback (encoder counts and speeds) in a simulation, control periods
+  # (0: fresh, as lock-step gives it; 1: a paced HIL run whose feedback missed its period, the
+  # case design-gains designs for; `pitch-test --feedback-age N` overrides it).
+  feedback_age_periods: 0
   # Seed of the vision measurement noise.
   seed: 0
   # Bandwidth of the vision tracking filter, rad/s (vision mode; estimate: at 300 rad/s the

@@ -107,3 +107,56 @@ def test_designed_gains_pass_on_rigs_nobody_tuned_to(tmp_path, variant, trajecto
     summary = summarize(result, rig, gains, traj, acceptance, traj.duration_s, "elastic")
     failed = [c for c in summary["criteria"] if not c["pass"]]
     assert not failed, failed
+
+
+def _loop_damping(gains_path, period_s, age):
+    from wdpr_hil.design.sampled_loop import loop_modes
+    rig = load_rig(RIGS / "wind_tunnel_8w.yaml")
+    return loop_modes(rig, load_gains(gains_path), period_s, age)
+
+
+def test_the_sampled_loop_model_finds_what_rang_in_simulation():
+    """The linearised sampled loop (wdpr_hil/design/sampled_loop.py) against the runs of
+    docs/controller_design.md, "Slow and late feedback": the 1-ms set is damped with fresh
+    feedback and rings one period late (model 586 rad/s; simulated with two periods: 459); the
+    1-ms set run at 2 ms rings with fresh feedback (model 491 rad/s; the 1-ms rule at 2 ms
+    rang at 500 in simulation)."""
+    one = RIGS / "gains" / "designed_sampled.yaml"
+    assert _loop_damping(one, 1e-3, 0)["min_damping_ratio"] > 0.05
+    late = _loop_damping(one, 1e-3, 1)
+    assert late["min_damping_ratio"] < 0 and late["spectral_radius"] > 1
+    # the 1-ms set at 2 ms: a mode between the drive mode and the platform's
+    rule_at_2ms = _loop_damping(one, 2e-3, 0)
+    assert rule_at_2ms["spectral_radius"] > 1
+    assert 195 < rule_at_2ms["least_damped_rad_s"] < 750
+
+
+@pytest.mark.parametrize("period_ms", [2, 5])
+def test_the_paced_sets_are_what_design_gains_writes_and_their_loop_is_damped(tmp_path,
+                                                                              period_ms):
+    """designed_sampled_2ms / _5ms are design-gains' output with the sampled_loop_paced
+    targets, and their linearised sampled loop is stable with fresh feedback and with
+    feedback one period old (damping ratio above 0.02: the LMI's P at 5 ms, wider than the
+    bandwidth bound the search assumed, leaves 0.024 with fresh feedback)."""
+    shipped = RIGS / "gains" / f"designed_sampled_{period_ms}ms.yaml"
+    out = _design(tmp_path, RIGS / "wind_tunnel_8w.yaml", "pitch_sine", "--period",
+                  repr(period_ms * 1e-3), "--targets", "sampled_loop_paced",
+                  "--name", f"designed_sampled_{period_ms}ms")
+    written, expected = load_gains(out), load_gains(shipped)
+    assert_allclose(written.P, expected.P, rtol=P_RTOL, atol=P_RTOL * np.abs(expected.P).max())
+    for name in ("Gamma", "kappa", "K_P", "joint_speed_gain_N_m_s_per_rad"):
+        # vartheta and K_v come from a bisection on eigenvalues: 1e-9 covers BLAS paths
+        assert_allclose(getattr(written, name), getattr(expected, name), rtol=1e-9,
+                        atol=1e-12, err_msg=name)
+    for age in (0, 1):
+        modes = _loop_damping(shipped, period_ms * 1e-3, age)
+        assert modes["spectral_radius"] < 1
+        assert modes["min_damping_ratio"] > 0.02, (age, modes)
+
+
+def test_design_targets_refuse_a_fractional_feedback_age(tmp_path):
+    text = (RIGS / "design" / "sampled_loop_paced.yaml").read_text()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace("feedback_age_periods: 1", "feedback_age_periods: 1.5"))
+    with pytest.raises(ConfigError, match=r"bad\.yaml.*feedback_age_periods"):
+        load_design_targets(bad)

@@ -1,7 +1,8 @@
 """``rigs/gains/designed_sampled_2ms.yaml`` at its period, in simulation: it tracks within
-the acceptance file's pitch bound without sensor latency, and stays stable with three
-periods of it (the longest feedback age the paced loop's 3-period watchdog lets a run
-reach).
+the acceptance file's pitch bound with fresh feedback, and with the drives' feedback one
+period old and the campaign file's largest host jitter (20 us) it stays stable and keeps
+motor #1 within its bound (its pitch error then, 0.13 deg over 10 s, is above the bound:
+docs/controller_design.md, "Slow and late feedback").
 
 The period is the one the gain file is named for; it is read from the file's name, so
 this test and the file cannot drift apart."""
@@ -11,10 +12,9 @@ import re
 
 import pytest
 
-from hil_support import ROOT, rig_file_variant
+from hil_support import ROOT
 from wdpr_hil.cli import app as cli
 from wdpr_hil.config.gains import load_gains
-from wdpr_hil.config.rig import load_rig
 
 GAINS_2MS = ROOT / "rigs" / "gains" / "designed_sampled_2ms.yaml"
 GAINS_1MS = ROOT / "rigs" / "gains" / "designed_sampled.yaml"
@@ -27,23 +27,18 @@ def _period_of(gains_path):
     return int(re.search(r"_(\d+)ms\.yaml$", gains_path.name).group(1)) * 1e-3
 
 
-def _pitch_test(tmp_path, name, gains, periods_late):
+# The campaign file's largest host jitter, s (rigs/campaigns/wind_tunnel_8w_uncertainty.yaml).
+JITTER_S = 2.0e-5
+
+
+def _pitch_test(tmp_path, name, gains, feedback_age, *extra):
     out = tmp_path / name
     out.mkdir()
-    rig = rig_file_variant(out, sensor={"latency_periods": periods_late})
-    assert cli.main(["pitch-test", "--target", "sim", "--rig", str(rig), "--gains", str(gains),
+    assert cli.main(["pitch-test", "--target", "sim", "--gains", str(gains),
                      "--period", repr(_period_of(GAINS_2MS)), "--duration", repr(DURATION_S),
+                     "--feedback-age", str(feedback_age), *extra,
                      "--out", str(out / "run"), "--quiet", "--no-report"]) == 0
     return json.loads((out / "run" / "summary.json").read_text())
-
-
-@pytest.fixture(scope="module")
-def watchdog_periods():
-    """The sensor latency the paced loop's watchdog lets a completed run reach, periods:
-    the shipped bus's 3 periods at the rig's own period (its feedback watchdog in
-    seconds is 3 ms; a bus for a 2-ms run, `check-host --write-bus`, gives it in time)."""
-    rig = load_rig(ROOT / "rigs" / "wind_tunnel_8w.yaml")
-    return rig.can.feedback_timeout.periods_at(rig.period_s)
 
 
 def _drive_side_speed_gain(gains):
@@ -56,11 +51,13 @@ def test_the_2ms_set_has_less_drive_side_speed_gain_than_the_1ms_set():
     assert _drive_side_speed_gain(two) < _drive_side_speed_gain(one)
 
 
-def test_2ms_gains_track_at_2ms_and_hold_the_watchdogs_latency(tmp_path, watchdog_periods):
+def test_2ms_gains_track_at_2ms_and_stay_stable_with_feedback_a_period_old(tmp_path):
     ideal = _pitch_test(tmp_path, "ideal", GAINS_2MS, 0)
     assert ideal["stop_reason"] == "completed"
-    pitch = next(c for c in ideal["criteria"] if c["id"] == "pitch_error")
-    assert pitch["pass"], pitch
-    late = _pitch_test(tmp_path, "late", GAINS_2MS, watchdog_periods)
+    criteria = {c["id"]: c for c in ideal["criteria"]}
+    assert criteria["pitch_error"]["pass"], criteria["pitch_error"]
+    late = _pitch_test(tmp_path, "late", GAINS_2MS, 1, "--period-jitter", repr(JITTER_S))
     assert late["stop_reason"] == "completed", late["stop_reason"]
     assert not late["diverged"]
+    motor = next(c for c in late["criteria"] if c["id"].startswith("motor"))
+    assert motor["pass"], motor

@@ -1,66 +1,66 @@
-# Hand-set (not written by design-gains: at this period its joint-speed rule puts the
-# crossover onto the drive mode, see docs/controller_design.md); joint-speed feedback off.
-# The designed gain set for a control period of 2 ms (paced HIL on a slow host, e.g. inside
-# user-mode-linux): designed_sampled, its P designed again for 2 ms (`wdpr-hil design-observer
-# --rig <the rig at control.period_s 0.002> --bandwidth-max 30`: the same P and eta, the
-# bandwidth bound sets P, not the period), with the drive-mode damping lowered to
-# 0.01 N m s/rad.  At 2 ms the designed 0.025 tracks (pitch test in simulation, 4 s, max
-# pitch error after 1 s: 0.008 deg) but rings with one period of sensor latency (3.0 deg) and
-# diverges with three; 0.015 holds one and rings at three (5.8 deg); at 0.01 the simulation
-# gives 0.009 deg without latency, 0.061 / 0.121 / 0.181 deg one / two / three periods late,
-# which a paced run whose feedback now and then misses a period needs.  Rationale of the
-# other fields in docs/controller_design.md.
-name: designed_sampled_2ms
-# Gamma, 1/s.
-Gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
-# kappa, 1/s.
-kappa: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
-# chi, N m (boundary-layer switching).
+# Gain set written by wdpr-hil design-gains (targets 'sampled_loop_paced') for rig 'wind_tunnel_8w' and trajectory 'pitch_sine' at a 2 ms period; the rules: docs/controller_design.md.
+name: "designed_sampled_2ms"
+# Gamma, 1/s: (1 - kappa_share) vartheta, vartheta = 8.759 1/s, lowered from 19.52 (0.1 x the 195.2 rad/s drive mode) so that the sampled loop keeps a damping ratio of 0.03 with feedback up to 1 periods old.
+Gamma: [4.379519340861938, 4.379519340861938, 4.379519340861938, 4.379519340861938, 4.379519340861938, 4.379519340861938]
+# kappa, 1/s: kappa_share = 0.5 of vartheta.
+kappa: [4.379519340861938, 4.379519340861938, 4.379519340861938, 4.379519340861938, 4.379519340861938, 4.379519340861938]
+# chi, N m: no switching (it excites the drive mode).
 chi: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-# eta, bound on ||A_dot||, N m s (measured along the trajectory by design-observer).
+# eta, N m s: 1.1 x max ||sym(A_dot)|| = 0.001473 measured along the trajectory.
 eta: 0.0016199055745372234
-# P, observer matrix, written by design-observer.
+# P, observer matrix: LMI of eq. (38) with rho(P A^-1) <= 13.14 rad/s (1.5 x vartheta).
 P:
-  - [0.5474930311574147, 0.0, -0.008569575009658284, 0.0, 0.0011269658080005716, 0.0]
-  - [0.0, 0.5033162999568636, 0.0, -0.0009402853037281245, 0.0, -0.01329517568924743]
-  - [-0.008569575009658284, 0.0, 1.5245858603884774, 0.0, 0.109640897419545, 0.0]
-  - [0.0, -0.0009402853037281245, 0.0, 0.0027280899143537272, 0.0, 0.00048207405397331744]
-  - [0.0011269658080005716, 0.0, 0.109640897419545, 0.0, 0.021471163396881456, 0.0]
-  - [0.0, -0.01329517568924743, 0.0, 0.00048207405397331744, 0.0, 0.006965968385403471]
-# Pi, observer convergence matrix diagonal.
-Pi: [0.05, 0.07, 0.09, 0.08, 0.10, 0.15]
-# K_P, sliding feedback, N m s per pose unit (about 60 rad/s on A's diagonal at home).
-K_P: [1.4, 1.2, 3.1, 0.01, 0.06, 0.045]
-# Use -K_P s1 in the law.
+  - [0.23977563490485554, 0.0, -0.003753058280067402, 0.0, 0.0004935567316381237, 0.0]
+  - [0.0, 0.2204283554191115, 0.0, -0.0004117999562523924, 0.0, -0.00582264665398291]
+  - [-0.003753058280067402, 0.0, 0.6676953271744895, 0.0, 0.04801744363218323, 0.0]
+  - [0.0, -0.0004117999562523924, 0.0, 0.00119477226289212, 0.0, 0.00021112527731568934]
+  - [0.0004935567316381237, 0.0, 0.04801744363218323, 0.0, 0.009403337380295473, 0.0]
+  - [0.0, -0.00582264665398291, 0.0, 0.00021112527731568934, 0.0, 0.0030507591049953285]
+# Pi, observer convergence matrix diagonal (design targets).
+Pi: [0.05, 0.07, 0.09, 0.08, 0.1, 0.15]
+# K_P, N m s per pose unit: 26.28 rad/s (3 x vartheta) x diag A at home.
+K_P: [0.6155870381225094, 0.5362445113668205, 1.3582398729779226, 0.0041539519540448626, 0.027105543053861928, 0.019580046584605746]
+# Use -K_P s1 in the law (eq. 49-50 need it).
 sliding_feedback_in_law: true
-# Boundary-layer switching.
-switching: boundary_layer
-# Boundary-layer width, pose units/s.
-boundary_layer_width: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
+# Boundary-layer switching (unused: chi = 0).
+switching: "boundary_layer"
+# Boundary-layer width, pose units/s (unused).
+boundary_layer_width: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
 # Null-space tension distribution.
-torque_map: tension_distribution
-# Reference tension of the distribution, N.
+torque_map: "tension_distribution"
+# Reference tension, N: 2 x the rig's tension_min_N.
 tension_reference_N: 10.0
-# Controller's initial estimate of drive Coulomb friction, N m (80 % of the rig's 0.01: a deliberate model error
-# that the on-line identification below removes while the rig moves).
-friction_compensation_N_m: 0.008
-# Rate of the friction identification from the observer's estimate, 1/s (2.0 overshoots, see docs/controller_design.md).
-friction_adaptation_rate_per_s: 1.0
-# Identification pauses after a reversal while the observer's estimate still holds the old sign, s (~ its time constant).
-friction_adaptation_hold_s: 0.1
-# Upper bound of the adapted friction estimates, N m (twice the datasheet-based estimate).
-friction_compensation_max_N_m: 0.02
-# Identify a viscous-friction correction too (no: the Coulomb level alone).
-identify_viscous_friction: false
-# Bound of the viscous correction, N m s/rad (unused).
-viscous_correction_max_N_m_s_per_rad: 0.0
-# Friction compensation fades below this speed, rad/s.
-friction_slip_speed_rad_s: 0.02
-# Drive-mode damping, N m s/rad (lowered from 0.025 so that 2 ms holds up to three periods of feedback latency, see the top).
-drive_damping_N_m_s_per_rad: 0.01
+# Initial Coulomb level of the compensation, N m: the rig file's.
+friction_compensation_N_m: 0.01
+# Friction identification rate, 1/s: 0.1 x the observer bandwidth.
+friction_adaptation_rate_per_s: 1.3138558022585816
+# Pause after a reversal, s: 3 observer time constants.
+friction_adaptation_hold_s: 0.22833555971993696
+# Bound of the Coulomb level, N m: 2.5 x the rig file's.
+friction_compensation_max_N_m: 0.025
+# High-pass of the identification's regression, rad/s: 0.017 x the observer bandwidth.
+friction_highpass_rad_s: 0.22335548638395886
+# Identification window after each reversal's pause, s: 30 observer time constants.
+friction_identification_window_s: 2.2833555971993698
+# Identify a viscous correction too.
+identify_viscous_friction: true
+# Bound of the viscous correction, N m s/rad: 1 x the rig's C0.
+viscous_correction_max_N_m_s_per_rad: 0.005
+# Compensation fades below, rad/s: 3 encoder counts per period.
+friction_slip_speed_rad_s: 0.008988168679017429
+# Identification runs while every drive's planned speed exceeds, rad/s: 5 slip speeds.
+friction_identification_speed_rad_s: 0.044940843395087145
+# Drive-mode damping, N m s/rad: none (the joint-speed loop damps the mode).
+drive_damping_N_m_s_per_rad: 0.0
+# Joint-speed gain, N m s/rad: M0 (pi/2 - 70 deg) / ((2 + 1) h + tau_i) = 0.003967, lowered so that the sampled loop keeps a damping ratio of 0.03 with feedback up to 1 periods old.
+joint_speed_gain_N_m_s_per_rad: 2.9052666437228056e-06
+# Decay of the breakaway offset at a start from rest, s (targets).
+breakaway_offset_time_constant_s: 0.35
+# Low-pass of the speed at rest that tells a creep, s (targets).
+breakaway_creep_time_constant_s: 0.05
+# A creep is faster than, rad/s: 4 encoder counts per low-pass time.
+breakaway_creep_speed_rad_s: 0.00047936899621426287
 # Observer on.
 observer_enabled: true
 # Unconditionally stable discretisation.
-observer_discretisation: backward_euler
-# Joint-speed feedback, N m s/rad (none).
-joint_speed_gain_N_m_s_per_rad: 0.0
+observer_discretisation: "backward_euler"

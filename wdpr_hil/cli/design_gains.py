@@ -45,11 +45,19 @@ def _print_margins(m, out):
     p(f"joint-speed loop: crossover {s['crossover_rad_s']:.4g} rad/s, phase margin "
       f"{s['phase_margin_deg']:.3g} deg, gain margin {s['gain_margin']:.3g}, delay margin "
       f"{s['delay_margin_s'] * 1e3:.3g} ms (loop delay {s['loop_delay_s'] * 1e3:.3g} ms)")
-    if not m["joint_speed_crossover_above_drive_mode"]:
-        p(f"note: the joint-speed crossover {s['crossover_rad_s']:.4g} rad/s is not 2x above "
-          f"the drive mode {m['drive_mode_rad_s']:.4g} rad/s, where the rule's model (the "
-          "rotor alone) holds; simulate before trusting it (stable at 1 ms on the shipped "
-          "rig and its variants, unstable at 2 ms)")
+    if m["joint_speed_gain_N_m_s_per_rad"] < m["joint_speed_gain_rule_N_m_s_per_rad"]:
+        p(f"joint-speed gain lowered to {m['joint_speed_gain_N_m_s_per_rad']:.4g} N m s/rad "
+          f"(crossover {m['joint_speed_gain_N_m_s_per_rad'] / m['rotor_inertia_kg_m2']:.4g}"
+          " rad/s) by the sampled loop's damping")
+    if m["vartheta_per_s"] < m["vartheta_rule_per_s"]:
+        p(f"vartheta lowered from {m['vartheta_rule_per_s']:.4g} to "
+          f"{m['vartheta_per_s']:.4g} 1/s by the sampled loop's damping")
+    for mode in m["sampled_loop"]:
+        ok = mode["min_damping_ratio"] >= m["sampled_loop_damping_ratio_min"]
+        p(f"sampled loop at home, feedback {mode['feedback_age_periods']} period(s) old: "
+          f"least damped mode {mode['least_damped_rad_s']:.4g} rad/s, damping ratio "
+          f"{mode['min_damping_ratio']:.3g} (target {m['sampled_loop_damping_ratio_min']:g}"
+          f"{'' if ok else ', NOT MET'}), spectral radius {mode['spectral_radius']:.5g}")
     p(f"pose error dynamics vartheta {m['vartheta_per_s']:.4g} 1/s "
       f"({m['drive_mode_over_vartheta']:.3g} x below the drive mode); -K_P s1 at "
       f"{m['sliding_bandwidth_rad_s']:.4g} rad/s")

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from wdpr_hil.can.host_link import MODES, PACED
 from wdpr_hil.cli.arguments import (add_input_arguments, existing_path, input_file,
-                                    nonnegative_int, positive_float)
+                                    nonnegative_float, nonnegative_int, positive_float)
 from wdpr_hil.cli.bus_options import add_bus_argument, can_channels, rig_with_bus_option
 from wdpr_hil.cli.check_trajectory import check_before_run
 from wdpr_hil.cli.exit_codes import EXIT_REPORT_FAILED
@@ -38,6 +38,19 @@ def add_run_arguments(parser, trajectory_default=None):
                              "rig and trajectory")
     parser.add_argument("--period", type=positive_float, default=None,
                         help="control period override, s (default: the rig's)")
+    parser.add_argument("--feedback-age", type=nonnegative_int, default=None, metavar="N",
+                        help="simulation only: the drives' feedback (encoder counts and "
+                             "speeds, and the pose from them) N control periods late, as a "
+                             "paced HIL run whose feedback missed its period (default: the "
+                             "rig's sensor.feedback_age_periods, 0 in the shipped rig)")
+    parser.add_argument("--period-jitter", type=nonnegative_float, default=None,
+                        metavar="S",
+                        help="simulation only: each torque command arrives late at the "
+                             "drives by |S n| (n standard normal, clipped to half a period), "
+                             "s, as a host's period jitter (default: none, or the campaign "
+                             "run's)")
+    parser.add_argument("--jitter-seed", type=nonnegative_int, default=None,
+                        help="seed of --period-jitter's delays (default 0)")
     parser.add_argument("--campaign", type=input_file("campaign"), default=None,
                         help="simulation only: draw the plant's parameters as run "
                              "--campaign-run of this campaign file (`wdpr-hil campaign`)")
@@ -99,7 +112,8 @@ def software_versions():
 # The options of simulate / pitch-test that a reproducing command spells out (--out and
 # --quiet are left to the person running it again).
 RUN_OPTIONS = ["target", "rig", "gains", "trajectory", "acceptance", "duration", "wire_model",
-               "period", "jacobian_table", "campaign", "campaign_seed", "campaign_run",
+               "period", "feedback_age", "period_jitter", "jitter_seed", "jacobian_table",
+               "campaign", "campaign_seed", "campaign_run",
                "can_interface", "can_channel", "bus", "mode", "inject_fault", "fault_seed",
                "no_fault_reset", "connect_timeout", "realtime_priority", "force"]
 
@@ -146,13 +160,21 @@ def plant_of_run(args, rig, target):
     it, and the summary's ``campaign_run`` entry (None without --campaign)."""
     from wdpr_hil.config.campaign import PlantVariation
     from wdpr_hil.model.period_jitter import PeriodJitter
+    jitter = getattr(args, "period_jitter", None)
+    if jitter is not None and target != "sim":
+        raise ValueError("--period-jitter is the simulated host's: only with --target sim "
+                         "(a HIL run has its host's own)")
     if args.campaign is None:
         if args.campaign_seed is not None or args.campaign_run is not None:
             raise ValueError("--campaign-seed and --campaign-run need --campaign")
         return PlantVariation(plant_rig=rig, external_wrench=rig.aero_wrench_W,
-                              period_jitter=PeriodJitter()), None
+                              period_jitter=PeriodJitter(
+                                  std_s=jitter or 0.0, seed=args.jitter_seed or 0)), None
     if target != "sim":
         raise ValueError("--campaign draws a simulated plant: only with --target sim")
+    if jitter is not None:
+        raise ValueError("--period-jitter with --campaign: the campaign run draws its own "
+                         "jitter (give one or the other)")
     if args.campaign_run is None:
         raise ValueError("--campaign needs --campaign-run K (K >= 0)")
     from wdpr_hil.config.campaign import draw_parameters, load_campaign, plant_for
@@ -197,7 +219,7 @@ def run_simulation_command(args, target="sim"):
     """simulate / pitch-test: run (sim or HIL), summarise, write outputs."""
     from wdpr_hil.config.acceptance import load_acceptance
     from wdpr_hil.config.gains import load_gains
-    from wdpr_hil.config.rig import load_rig, with_period
+    from wdpr_hil.config.rig import load_rig, with_feedback_age, with_period
     from wdpr_hil.runs.live_log import LiveRunLog
     from wdpr_hil.runs.outputs import log_metadata, write_summary
     from wdpr_hil.runs.simulation import run_simulation
@@ -205,6 +227,11 @@ def run_simulation_command(args, target="sim"):
     from wdpr_hil.config.aero import aero_loading_for, aero_summary
 
     rig = rig_with_bus_option(with_period(load_rig(args.rig), args.period), args)
+    if getattr(args, "feedback_age", None) is not None:
+        if target != "sim":
+            raise ValueError("--feedback-age is the simulated feedback's: only with --target "
+                             "sim (a HIL run's feedback is as old as its bus makes it)")
+        rig = with_feedback_age(rig, args.feedback_age)
     if target == "hil":   # refused before anything is built or sent
         if not (args.can_interface and args.can_channel):
             raise ValueError("--target hil needs --can-interface and --can-channel")

@@ -1,6 +1,7 @@
 """Design targets of ``wdpr-hil design-gains``: schema of ``rigs/design/*.yaml``."""
 
 import dataclasses
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +53,20 @@ class DesignTargetsConfig:
     breakaway_creep_time_constant_s: float = 0.0
     # A creep is more than this many encoder counts per low-pass time, 1.
     breakaway_creep_counts: float = 0.0
+    # Age of the drives' feedback the set must be stable with, whole control periods (every
+    # age from 0 to this; 0: fresh feedback only, the rule before the sampled-loop check).
+    feedback_age_periods: int = 0
+    # Smallest damping ratio of the linearised sampled loop's least damped mode, at every
+    # feedback age up to feedback_age_periods, 1 (wdpr_hil/design/sampled_loop.py; 0: no check).
+    sampled_loop_damping_ratio_min: float = 0.0
+    # Observer bandwidth over the least one eq. (38) admits, where the sampled loop lowered
+    # vartheta below it, 1 (>= 1; unused otherwise).
+    observer_bandwidth_floor_margin: float = 1.0
+
+    # Targets files written before the sampled-loop check load without it.
+    OPTIONAL_FIELDS: typing.ClassVar = ("feedback_age_periods",
+                                        "sampled_loop_damping_ratio_min",
+                                        "observer_bandwidth_floor_margin")
 
 
 def _positive(path, field, value):
@@ -81,9 +96,16 @@ def load_design_targets(path) -> DesignTargetsConfig:
                           f"must be in (0, 90) deg, got {c.joint_speed_phase_margin_deg}")
     if not 0 < c.kappa_share < 1:
         raise ConfigError(path, "kappa_share", f"must be in (0, 1), got {c.kappa_share}")
-    for field in ("eta_factor", "friction_max_over_rig", "tension_reference_over_minimum"):
+    for field in ("eta_factor", "friction_max_over_rig", "tension_reference_over_minimum",
+                  "observer_bandwidth_floor_margin"):
         if getattr(c, field) < 1:
             raise ConfigError(path, field, f"must be >= 1, got {getattr(c, field)}")
+    if int(c.feedback_age_periods) != c.feedback_age_periods or c.feedback_age_periods < 0:
+        raise ConfigError(path, "feedback_age_periods",
+                          f"must be a whole number >= 0, got {c.feedback_age_periods}")
+    if not 0 <= c.sampled_loop_damping_ratio_min < 1:
+        raise ConfigError(path, "sampled_loop_damping_ratio_min",
+                          f"must be in [0, 1), got {c.sampled_loop_damping_ratio_min}")
     Pi = require_shape(path, "Pi", c.Pi, (6,))
     if np.any(Pi <= 0):
         raise ConfigError(path, "Pi", "every entry must be > 0")

@@ -142,6 +142,11 @@ class SensorConfig:
     attitude_noise_rad: float = 0.0
     # Latency of the pose measurement, whole control periods (every mode).
     latency_periods: int = 0
+    # Age of the drives' feedback in a simulation, whole control periods: the encoder counts
+    # and speeds reach the controller (its joint-speed feedback and, in encoders mode, the
+    # pose solved from them) this many periods late, as in a paced HIL run whose feedback
+    # missed its period (0: fresh, as lock-step gives it).
+    feedback_age_periods: int = 0
     # Seed of the noise generator (vision mode).
     seed: int = 0
     # Bandwidth of the vision tracking filter (both poles of each axis's alpha-beta filter
@@ -150,7 +155,8 @@ class SensorConfig:
 
     # Rig files written before these fields load with encoders (what the rig measures)
     # and no vision filter (it is only read, and required, in vision mode).
-    OPTIONAL_FIELDS: typing.ClassVar = ("mode", "vision_filter_bandwidth_rad_s")
+    OPTIONAL_FIELDS: typing.ClassVar = ("mode", "vision_filter_bandwidth_rad_s",
+                                        "feedback_age_periods")
 
 
 @dataclasses.dataclass
@@ -380,6 +386,17 @@ def with_period(rig, period_s):
     return dataclasses.replace(rig, period_s=float(period_s))
 
 
+def with_feedback_age(rig, periods):
+    """``rig`` with its simulated drive-feedback age ``sensor.feedback_age_periods``
+    replaced, whole control periods (None: unchanged)."""
+    if periods is None:
+        return rig
+    if int(periods) != periods or periods < 0:
+        raise ValueError(f"feedback age must be a whole number of periods >= 0, got {periods}")
+    return dataclasses.replace(rig, sensor=dataclasses.replace(
+        rig.sensor, feedback_age_periods=int(periods)))
+
+
 def with_bus(rig, bus):
     """``rig`` with its bus replaced (None: unchanged).
 
@@ -453,7 +470,8 @@ def load_rig(path) -> Rig:
             ("preflight.attachment_exclusion_m", cfg.preflight.attachment_exclusion_m),
             ("sensor.position_noise_m", cfg.sensor.position_noise_m),
             ("sensor.attitude_noise_rad", cfg.sensor.attitude_noise_rad),
-            ("sensor.latency_periods", cfg.sensor.latency_periods)]:
+            ("sensor.latency_periods", cfg.sensor.latency_periods),
+            ("sensor.feedback_age_periods", cfg.sensor.feedback_age_periods)]:
         pos[field] = require_positive(path, field, value, allow_zero=True)
     _validated_sensor(path, cfg.sensor, c.period_s)
     if w.model not in WIRE_MODELS:

@@ -15,9 +15,13 @@ to the gains, with the ratios and margins of a design-targets file
    reported): at 1 ms, 242 rad/s against the shipped rig's 195 rad/s is not 2x above
    it, which design-gains reports; the simulations of tests/test_design_gains.py show
    the loop stable there with the 70-deg margin of the targets (40 and 60 deg rang with the
-   encoder-measured pose, whose rate comes from the same drive speeds).  At 2 ms
-   (126 rad/s) the 1-ms rule was unstable in simulation, so the 2-ms and 5-ms sets
-   stay hand-set.
+   encoder-measured pose, whose rate comes from the same drive speeds).  At 2 ms the
+   1-ms rule rang in simulation at 500 rad/s, a mode of the rotors and the platform on
+   the wires; with targets that ask for it (``feedback_age_periods``,
+   ``sampled_loop_damping_ratio_min``: ``rigs/design/sampled_loop_paced.yaml``) the
+   linearised sampled loop (:mod:`wdpr_hil.design.sampled_loop`) then lowers vartheta and
+   K_v until its least damped mode keeps the damping ratio at every feedback age up to
+   the targets' (:func:`sampled_loop_limits`).
 3. Lowest rotor-against-wire mode, rad/s: w_d = sqrt(k_min mu^2 / M0), k_min the
    stiffest-free (smallest) wire stiffness EA / (L + l_drum) at home.  The pose error
    dynamics vartheta = kappa + Gamma are a fraction of it; -K_P s1 acts at a multiple
@@ -40,6 +44,7 @@ import math
 import numpy as np
 
 from wdpr_hil.config.aero import wind_on
+from wdpr_hil.design.sampled_loop import home_linearisation, loop_modes
 from wdpr_hil.config.gains import load_gains
 from wdpr_hil.design.observer_lmi import (check_lmi, check_Y, design_observer_P,
                                           measure_eta, sampled_observer_radii,
@@ -65,10 +70,11 @@ class DesignedGains:
         return next(v for n, v, _ in self.fields if n == name)
 
 
-def loop_delay_s(rig, period_s):
-    """Mean delay from the rotor's speed to the torque that answers it, s: 2 h + tau_i
-    (count-difference speed h / 2, computation and hold 1.5 h, torque loop tau_i)."""
-    return 2.0 * period_s + rig.torque_tau_s
+def loop_delay_s(rig, period_s, feedback_age_periods=0):
+    """Mean delay from the rotor's speed to the torque that answers it, s:
+    (2 + N) h + tau_i (count-difference speed h / 2, computation and hold 1.5 h, the
+    feedback's age N periods, torque loop tau_i)."""
+    return (2.0 + feedback_age_periods) * period_s + rig.torque_tau_s
 
 
 def lowest_drive_mode_rad_s(rig):
@@ -79,9 +85,9 @@ def lowest_drive_mode_rad_s(rig):
     return float(np.sqrt(k_min * rig.mu ** 2 / rig.M0))
 
 
-def joint_speed_loop(rig, period_s, phase_margin_deg):
+def joint_speed_loop(rig, period_s, phase_margin_deg, feedback_age_periods=0):
     """K_v (N m s/rad) of the phase margin and the loop's figures (rad/s, deg, 1, s)."""
-    tau_d = loop_delay_s(rig, period_s)
+    tau_d = loop_delay_s(rig, period_s, feedback_age_periods)
     pm = math.radians(phase_margin_deg)
     w_c = (0.5 * math.pi - pm) / tau_d
     w_180 = 0.5 * math.pi / tau_d
@@ -89,6 +95,92 @@ def joint_speed_loop(rig, period_s, phase_margin_deg):
         "loop_delay_s": tau_d, "crossover_rad_s": w_c, "phase_margin_deg": phase_margin_deg,
         "gain_margin": w_180 / w_c, "delay_margin_s": pm / w_c,
         "phase_crossover_rad_s": w_180}
+
+
+@dataclasses.dataclass
+class _LoopGains:
+    """The fields of a gain set that the linearised sampled loop reads
+    (:func:`wdpr_hil.design.sampled_loop.closed_loop_matrix`)."""
+
+    vartheta: np.ndarray
+    K_P: np.ndarray
+    P: np.ndarray
+    joint_speed_gain_N_m_s_per_rad: float
+    drive_damping_N_m_s_per_rad: float = 0.0
+    sliding_feedback_in_law: bool = True
+    observer_enabled: bool = True
+    observer_discretisation: str = "backward_euler"
+
+
+def _loop_gains(vartheta, t, A_home, K_v, P=None):
+    """The loop's gains at error bandwidth ``vartheta`` (1/s): K_P and the observer by the
+    targets' ratios; without the LMI's ``P``, the observer of that bandwidth on A at home,
+    P = w_obs A (K = P A^-1 = w_obs I: the bound the LMI's P meets)."""
+    w_obs = t.observer_bandwidth_over_error_bandwidth * vartheta
+    return _LoopGains(
+        vartheta=np.full(6, vartheta),
+        K_P=t.sliding_bandwidth_over_error_bandwidth * vartheta * np.diag(A_home),
+        P=w_obs * A_home if P is None else np.asarray(P, float),
+        joint_speed_gain_N_m_s_per_rad=K_v)
+
+
+def sampled_loop_damping(rig, gains, period_s, feedback_age_periods, lin):
+    """The least damped mode of the linearised sampled loop over feedback ages 0..N: the
+    :func:`wdpr_hil.design.sampled_loop.loop_modes` dict of the worst age."""
+    modes = [loop_modes(rig, gains, period_s, age, lin)
+             for age in range(int(feedback_age_periods) + 1)]
+    return min(modes, key=lambda m: m["min_damping_ratio"])
+
+
+def _largest_passing(passes, upper, steps):
+    """The largest x in [0, upper] with passes(x), by bisection over ``steps`` halvings
+    (passes is assumed monotone: True below some x*, False above); 0 when even 0 fails,
+    ``upper`` when it passes."""
+    if passes(upper):
+        return upper
+    low, high = 0.0, upper
+    for _ in range(steps):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if passes(mid) else (low, mid)
+    return low
+
+
+def sampled_loop_limits(rig, t, period_s, vartheta_max, K_v_max, A_home):
+    """The error bandwidth vartheta (1/s) and joint-speed gain K_v (N m s/rad) that keep
+    the linearised sampled loop's least damped mode at or above
+    ``t.sampled_loop_damping_ratio_min`` for every feedback age up to
+    ``t.feedback_age_periods``, and the loop's figures.
+
+    The velocity feedback of both loops reaches the drives' torque through the loop
+    delay (2 + N) h + tau_i: at the rotor-against-wire and platform-on-wire modes (about
+    200-750 rad/s on the shipped rig) that delay turns it from damping into excitation
+    once the mode times the delay passes pi / 2, and only the wires' and the rotors' own
+    damping is left to hold the mode.  So first vartheta (with K_P and the observer by
+    their ratios, and no joint-speed feedback) comes down from ``vartheta_max`` until
+    the loop keeps the damping, then K_v from ``K_v_max`` (the phase-margin rule) at
+    that vartheta.  With the target 0 nothing is lowered.
+    """
+    zeta_min = t.sampled_loop_damping_ratio_min
+    age = int(t.feedback_age_periods)
+    lin = home_linearisation(rig)
+
+    def damping(vt, K_v):
+        return sampled_loop_damping(rig, _loop_gains(vt, t, A_home, K_v), period_s, age,
+                                    lin)["min_damping_ratio"]
+
+    if zeta_min <= 0:
+        return vartheta_max, K_v_max
+    # halvings of the search: 2^-12 of the upper bound, far below what the runs resolve
+    steps = 12
+    vartheta = _largest_passing(lambda x: x > 0 and damping(x, 0.0) >= zeta_min,
+                                vartheta_max, steps)
+    if vartheta <= 0:
+        raise ValueError(
+            f"no error bandwidth keeps the sampled loop's damping ratio at "
+            f"{zeta_min:g} at a {period_s * 1e3:g} ms period with feedback up to {age} "
+            "periods old (targets: sampled_loop_damping_ratio_min, feedback_age_periods)")
+    K_v = _largest_passing(lambda x: damping(vartheta, x) >= zeta_min, K_v_max, steps)
+    return vartheta, K_v
 
 
 def home_inertia_diagonal(rig):
@@ -124,9 +216,14 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
     """
     t = targets
     h = float(rig.period_s if period_s is None else period_s)
-    K_v, speed_loop = joint_speed_loop(rig, h, t.joint_speed_phase_margin_deg)
+    age = int(t.feedback_age_periods)
+    K_v_rule, speed_loop = joint_speed_loop(rig, h, t.joint_speed_phase_margin_deg, age)
     w_d = lowest_drive_mode_rad_s(rig)
-    vartheta = t.error_bandwidth_fraction_of_drive_mode * w_d
+    vartheta_rule = t.error_bandwidth_fraction_of_drive_mode * w_d
+    A_home = model_matrices(rig.p_PA, rig.p_WB, rig.mass_kg, rig.inertia_P_kg_m2, rig.M0,
+                            rig.C0, rig.mu, np.ascontiguousarray(rig.home_pose),
+                            np.zeros(6))[0]
+    vartheta, K_v = sampled_loop_limits(rig, t, h, vartheta_rule, K_v_rule, A_home)
     kappa = t.kappa_share * vartheta
     Gamma = vartheta - kappa
     w_s = t.sliding_bandwidth_over_error_bandwidth * vartheta
@@ -136,6 +233,13 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
     eta_design = t.eta_factor * eta["eta"]
     Pi = np.asarray(t.Pi, float)
     obs = design_observer_P(rig, trajectory, Pi, eta_design, h, w_obs)
+    w_obs_ratio = w_obs
+    need = obs.get("bandwidth_needed_rad_s_at_least")
+    if obs["P"] is None and need and vartheta < vartheta_rule:
+        # the sampled loop lowered vartheta below what eq. (38) lets the observer follow: a
+        # lower crossover with more observer, at the LMI's least bandwidth and a margin
+        w_obs = t.observer_bandwidth_floor_margin * need
+        obs = design_observer_P(rig, trajectory, Pi, eta_design, h, w_obs)
     if obs["P"] is None:
         need = obs.get("bandwidth_needed_rad_s_at_least")
         raise ValueError(
@@ -162,13 +266,22 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
          f"'{rig.name}' and trajectory '{trajectory.name}' at a {h * 1e3:g} ms period; "
          "the rules: docs/controller_design.md"),
         ("Gamma", _six(Gamma), f"Gamma, 1/s: (1 - kappa_share) vartheta, vartheta = "
-         f"{t.error_bandwidth_fraction_of_drive_mode:g} x the {w_d:.4g} rad/s drive mode"),
+         + (f"{t.error_bandwidth_fraction_of_drive_mode:g} x the {w_d:.4g} rad/s drive mode"
+            if vartheta == vartheta_rule else
+            f"{vartheta:.4g} 1/s, lowered from {vartheta_rule:.4g} ("
+            f"{t.error_bandwidth_fraction_of_drive_mode:g} x the {w_d:.4g} rad/s drive mode) "
+            f"so that the sampled loop keeps a damping ratio of "
+            f"{t.sampled_loop_damping_ratio_min:g} with feedback up to {age} periods old")),
         ("kappa", _six(kappa), f"kappa, 1/s: kappa_share = {t.kappa_share:g} of vartheta"),
         ("chi", _six(0.0), "chi, N m: no switching (it excites the drive mode)"),
         ("eta", float(eta_design), f"eta, N m s: {t.eta_factor:g} x max ||sym(A_dot)|| "
          f"= {eta['eta']:.4g} measured along the trajectory"),
         ("P", P.tolist(), f"P, observer matrix: LMI of eq. (38) with rho(P A^-1) <= "
-         f"{w_obs:.4g} rad/s ({t.observer_bandwidth_over_error_bandwidth:g} x vartheta)"),
+         + (f"{w_obs:.4g} rad/s ({t.observer_bandwidth_over_error_bandwidth:g} x vartheta)"
+            if w_obs == w_obs_ratio else
+            f"{w_obs:.4g} rad/s ({t.observer_bandwidth_floor_margin:g} x the least bandwidth "
+            f"eq. (38) admits, above {t.observer_bandwidth_over_error_bandwidth:g} x vartheta "
+            f"= {w_obs_ratio:.4g})")),
         ("Pi", Pi.tolist(), "Pi, observer convergence matrix diagonal (design targets)"),
         ("K_P", K_P.tolist(), f"K_P, N m s per pose unit: {w_s:.4g} rad/s "
          f"({t.sliding_bandwidth_over_error_bandwidth:g} x vartheta) x diag A at home"),
@@ -211,7 +324,10 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
         ("drive_damping_N_m_s_per_rad", 0.0,
          "Drive-mode damping, N m s/rad: none (the joint-speed loop damps the mode)"),
         ("joint_speed_gain_N_m_s_per_rad", float(K_v), f"Joint-speed gain, N m s/rad: "
-         f"M0 (pi/2 - {t.joint_speed_phase_margin_deg:g} deg) / (2 h + tau_i)"),
+         f"M0 (pi/2 - {t.joint_speed_phase_margin_deg:g} deg) / ((2 + {age}) h + tau_i)"
+         + ("" if K_v == K_v_rule else
+            f" = {K_v_rule:.4g}, lowered so that the sampled loop keeps a damping ratio of "
+            f"{t.sampled_loop_damping_ratio_min:g} with feedback up to {age} periods old")),
         ("breakaway_offset_time_constant_s", float(t.breakaway_offset_time_constant_s),
          "Decay of the breakaway offset at a start from rest, s (targets)"),
         ("breakaway_creep_time_constant_s", float(t.breakaway_creep_time_constant_s),
@@ -222,7 +338,14 @@ def design_gains(rig, trajectory, targets, period_s=None, name=None):
         ("observer_discretisation", "backward_euler", "Unconditionally stable discretisation"),
     ]
     samples = trajectory_model_samples(rig, trajectory)
+    loop = dataclasses.replace(_loop_gains(vartheta, t, A_home, float(K_v)), P=P)
+    lin = home_linearisation(rig)
     margins = {
+        # the linearised sampled loop with the designed set, at each feedback age
+        "sampled_loop": [loop_modes(rig, loop, h, a, lin) for a in range(age + 1)],
+        "sampled_loop_damping_ratio_min": t.sampled_loop_damping_ratio_min,
+        "vartheta_rule_per_s": vartheta_rule, "joint_speed_gain_rule_N_m_s_per_rad": K_v_rule,
+        "joint_speed_gain_N_m_s_per_rad": float(K_v), "rotor_inertia_kg_m2": rig.M0,
         "period_s": h, "drive_mode_rad_s": w_d, "vartheta_per_s": vartheta,
         "sliding_bandwidth_rad_s": w_s, "observer_bandwidth_max_rad_s": w_obs,
         "joint_speed_loop": speed_loop,
