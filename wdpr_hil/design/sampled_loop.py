@@ -34,7 +34,6 @@ breakaway offset is zero in a motion that never rests).  Sample k (t_k = k h):
   sample k is read by the law at k + 1.
 """
 
-
 import numpy as np
 import scipy.linalg
 
