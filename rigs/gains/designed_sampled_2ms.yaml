@@ -48,6 +48,8 @@ identify_viscous_friction: true
 viscous_correction_max_N_m_s_per_rad: 0.005
 # Compensation fades below, rad/s: 3 encoder counts per period.
 friction_slip_speed_rad_s: 0.008988168679017429
+# Lead of the compensation's direction, s: the delay from a command to its torque, 1.5 h + tau_i (it acts over the next period, through the torque loop).
+friction_lead_s: 0.00316
 # Identification runs while every drive's planned speed exceeds, rad/s: 5 slip speeds.
 friction_identification_speed_rad_s: 0.044940843395087145
 # Drive-mode damping, N m s/rad: none (the joint-speed loop damps the mode).
