@@ -25,9 +25,9 @@ need but the printed eq. (48) omits; it is on when
   + F_fb / mu = -J^T T, solved with T in [T_min, T_max] in the null space of
   J^T; then tau = mu T + M0 th_r_ddot + C0 th_r_dot.  In the range of J^T this
   is the paper's law; it only adds pretension.  Optional drive-side terms:
-  friction compensation theta_hat[0] tanh((th_r_dot_i + t_lead th_r_ddot_i) / slip)
-  + theta_hat[1] th_r_dot_i (its direction a lead t_lead ahead, the delay from a
-  command to its torque; Coulomb level and viscous correction, identified
+  friction compensation theta_hat[0] tanh((th_r_dot_i + t_lead th_d_ddot_i) / slip)
+  + theta_hat[1] th_r_dot_i (its direction a lead t_lead ahead along the plan, the delay
+  from a command to its torque, th_d_ddot = -(1/mu) J G X_d_ddot; Coulomb level and viscous correction, identified
   on line from the observer: :func:`friction_identification_update`);
   drive-mode damping K_d (th_rigid_dot - th_meas_dot), th_rigid_dot =
   -(1/mu) J G X_dot, which damps the rotor-against-wire oscillation the rigid
@@ -141,8 +141,11 @@ def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_ha
     planned = -(JG @ Xdes_d) / mu
     # the compensation's direction a lead ahead (the delay from this command to its torque:
     # it acts over the next period, through the torque loop), so that at a reversal it
-    # switches when the drive's speed does, not 1.5 periods later
-    direction = np.tanh((th_r_d + friction_lead * th_r_dd) / slip_speed)
+    # switches when the drive's speed does, not 1.5 periods later; the lead is the planned
+    # acceleration's alone (-(1/mu) J G X_d_ddot): the feedback's own acceleration would
+    # make the compensation dither at a hold, where the plan's is zero
+    planned_accel = -(JG @ Xdes_dd) / mu
+    direction = np.tanh((th_r_d + friction_lead * planned_accel) / slip_speed)
     regressor[:NUM_DRIVES] = direction
     regressor[NUM_DRIVES:2 * NUM_DRIVES] = th_r_d
     # the planned motion alone (no feedback): whether the program makes each drive slide
@@ -173,7 +176,8 @@ def controller_step(X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat, theta_dot_meas, frictio
     parameters (2,) [Coulomb level N m, viscous correction N m s/rad] (see
     :func:`friction_identification_update`), the nominal model and the gains
     (``friction_lead``, s: the compensation's direction is that of the reference
-    speed this long ahead, th_r_dot + friction_lead th_r_ddot).
+    speed this long ahead along the plan, th_r_dot + friction_lead th_d_ddot with
+    th_d_ddot = -(1/mu) J G X_d_ddot).
 
     Returns
     -------
