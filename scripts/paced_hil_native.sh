@@ -2,7 +2,8 @@
 # Paced HIL pitch test natively, across two processes, without kernel CAN.
 #
 #   bash scripts/paced_hil_native.sh DURATION_S OUT_DIR [--period S] [--rig R] [--gains G]
-#                                    [--bus B] [--realtime-priority N]
+#                                    [--bus B] [--realtime-priority N] [--host-probe-before S]
+#                                    [--host-probe auto|around|off]
 #
 # Builds the run's Jacobian table first when it is missing (`wdpr-hil tables build
 # --if-missing`: a first run for a rig and trajectory), then starts
@@ -13,11 +14,20 @@
 # rig's period unless --period says otherwise (--period, --rig, --gains and --bus go to
 # both; --bus B is a bus file, a bundled name or a path, as the CLI's: for instance one
 # that `wdpr-hil check-host --write-bus imac_fd B` wrote with watchdogs this host holds).
-# With 2 or more CPUs (and taskset) the two processes run on CPUs of their own, and both
-# run under SCHED_FIFO at priority N (default 10; 0: normal scheduling) when `chrt -f`
-# is permitted: every thread of each process (the emulator's python-can-remote server
-# threads too), so that other jobs on those CPUs cannot delay a period; the emulator's
-# log writer process puts itself back to SCHED_IDLE.
+# With 2 or more CPUs the harness's loop runs on the first CPU (the one `wdpr-hil
+# check-host` measures; the harness pins its loop's thread itself, for the loop only) and
+# the emulator on the second (taskset). The harness's loop runs under SCHED_FIFO at
+# priority N (default 10; 0: normal scheduling), for the loop only (`pitch-test
+# --realtime-priority N`: its Diagram build and warm-up run under normal scheduling, so
+# nothing else on that CPU starves meanwhile). The emulator runs under SCHED_FIFO N as a
+# whole when `chrt -f` is permitted: every thread (its python-can-remote server threads,
+# started before its loop, too); its log writer process puts itself back to SCHED_IDLE.
+# The host is measured beside the loop (`pitch-test --host-probe`, cyclictest from
+# rt-tests) on a third CPU where there is one, else before and after the loop on the
+# loop's CPU; and before the loop on the loop's CPU either way, for the pre-flight of the
+# watchdogs (--host-probe-before S: its length, 0 for none; --host-probe
+# off: no probe).
+# summary.json's `timing` has the host and the harness side by side and the hygiene steps.
 # Writes OUT_DIR/summary.json (with its `bus` section), OUT_DIR/run.mcap,
 # OUT_DIR/rig_emulator.mcap, OUT_DIR/emulator.log and OUT_DIR/harness.log; prints the key
 # figures.  Ends every process it started, by PID.  Exit 0 only when the run completed.
@@ -25,7 +35,7 @@ set -euo pipefail
 
 usage() {
     echo "usage: $0 DURATION_S OUT_DIR [--period S] [--rig R] [--gains G] [--bus B]" \
-        "[--realtime-priority N]" >&2
+        "[--realtime-priority N] [--host-probe-before S] [--host-probe auto|around|off]" >&2
     exit 2
 }
 [ $# -ge 2 ] || usage
@@ -34,6 +44,7 @@ OUT_DIR=$2
 shift 2
 SHARED=()
 TABLE=()
+HARNESS_ONLY=()
 # (wdpr_hil/defaults.py PACED_REALTIME_PRIORITY: what `wdpr-hil check-host` measures with)
 RT_PRIORITY=10
 while [ $# -gt 0 ]; do
@@ -51,6 +62,10 @@ while [ $# -gt 0 ]; do
         --realtime-priority)
             [ $# -ge 2 ] && [[ "$2" =~ ^[0-9]+$ ]] || usage
             RT_PRIORITY=$2
+            shift 2 ;;
+        --host-probe-before|--host-probe)
+            [ $# -ge 2 ] || usage
+            HARNESS_ONLY+=("$1" "$2")
             shift 2 ;;
         *) usage ;;
     esac
@@ -91,28 +106,43 @@ PORT=$("$PY" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); p
 CHANNEL="wdpr-native-$$"
 URL="ws://127.0.0.1:$PORT/"
 
-# CPUs of their own: the harness on the first CPU this script may use, the emulator on the
-# second (only with 2 or more and taskset installed)
-HARNESS_PIN=()
+# CPUs of their own: the harness's loop on the first CPU this script may use (the harness
+# pins it), the emulator on the second, the host probe on a third (else around the loop)
+# (only with 2 or more and taskset installed)
 EMULATOR_PIN=()
+PROBE=()
 read -r -a CPUS <<<"$("$PY" -c 'import os; print(*sorted(os.sched_getaffinity(0)))')"
 if [ "${#CPUS[@]}" -ge 2 ] && command -v taskset >/dev/null 2>&1; then
-    HARNESS_PIN=(taskset -c "${CPUS[0]}")
     EMULATOR_PIN=(taskset -c "${CPUS[1]}")
-    echo "paced_hil_native: harness on CPU ${CPUS[0]}, emulator on CPU ${CPUS[1]}"
+    if [ "${#CPUS[@]}" -ge 3 ]; then
+        PROBE=(--host-probe-cpu "${CPUS[2]}")
+        WHERE="beside the loop on CPU ${CPUS[2]}"
+    else
+        # not beside the emulator: measured, a probe on its CPU stopped 3 runs of 3 at 1 ms
+        # (docs/hil.md)
+        PROBE=(--host-probe around)
+        WHERE="before and after the loop on CPU ${CPUS[0]} (no CPU of its own)"
+    fi
+    echo "paced_hil_native: harness's loop on CPU ${CPUS[0]}, emulator on CPU ${CPUS[1]}," \
+        "host probe $WHERE"
 else
-    echo "paced_hil_native: ${#CPUS[@]} CPU(s) or no taskset: processes not pinned"
+    echo "paced_hil_native: ${#CPUS[@]} CPU(s) or no taskset: emulator not pinned; host" \
+        "probe before and after the loop"
 fi
 
-# SCHED_FIFO for both processes, all their threads (chrt before exec), when permitted
+# SCHED_FIFO: the harness's loop (it asks for it itself, for the loop only), and the
+# whole emulator (chrt before exec: every thread), when permitted
 RT=()
+HARNESS_RT=(--realtime-priority 0)
 if [ "$RT_PRIORITY" -gt 0 ]; then
     if command -v chrt >/dev/null 2>&1 && chrt -f "$RT_PRIORITY" true 2>/dev/null; then
         RT=(chrt -f "$RT_PRIORITY")
-        echo "paced_hil_native: both processes under SCHED_FIFO priority $RT_PRIORITY"
+        HARNESS_RT=(--realtime-priority "$RT_PRIORITY")
+        echo "paced_hil_native: the harness's loop and the emulator under SCHED_FIFO" \
+            "priority $RT_PRIORITY"
     else
-        echo "paced_hil_native: SCHED_FIFO $RT_PRIORITY not permitted (no chrt, root or" \
-            "CAP_SYS_NICE): normal scheduling"
+        echo "paced_hil_native: SCHED_FIFO $RT_PRIORITY not permitted (no chrt, or not" \
+            "root, no CAP_SYS_NICE and \`ulimit -r\` below $RT_PRIORITY): normal scheduling"
     fi
 fi
 
@@ -149,10 +179,10 @@ if ! (exec 3<>"/dev/tcp/127.0.0.1/$PORT") 2>/dev/null; then
     exit 1
 fi
 
-"${RT[@]}" "${HARNESS_PIN[@]}" "${WDPR[@]}" pitch-test --target hil --mode paced \
+"${WDPR[@]}" pitch-test --target hil --mode paced \
     --can-interface remote --can-channel "$URL" --duration "$DURATION_S" \
-    --out "$OUT_DIR" --quiet --no-report "${SHARED[@]}" \
-    >"$OUT_DIR/harness.log" 2>&1 &
+    --out "$OUT_DIR" --quiet --no-report "${HARNESS_RT[@]}" "${PROBE[@]}" \
+    "${HARNESS_ONLY[@]}" "${SHARED[@]}" >"$OUT_DIR/harness.log" 2>&1 &
 HARNESS_PID=$!
 PIDS+=("$HARNESS_PID")
 echo "paced_hil_native: harness pid $HARNESS_PID"
@@ -180,6 +210,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wdpr_hil.cli.run import timing_text
 from wdpr_hil.log.mcap_log import read_run_log
 
 out = Path(sys.argv[1])
@@ -211,5 +242,9 @@ print(f"  watchdog stops: {0 if s['stop_reason'] == 'completed' else 1} (harness
       f"{emulator.count('FAULT COMMAND_TIMEOUT') + emulator.count('FAULT HOST_HEARTBEAT')}"
       f" (rig); rig: {bus.get('rig_commands_lost')} commands lost; realtime factor "
       f"{s['realtime_factor']:.3f}; pass {s['pass']}")
+if s.get("timing"):
+    print(timing_text(s["timing"]))
+    for warning in (s["timing"].get("preflight") or {}).get("warnings", []):
+        print(f"  pre-flight WARNING: {warning}")
 sys.exit(0 if s["stop_reason"] == "completed" else 1)
 EOF

@@ -77,7 +77,9 @@ def _run(tmp_path, target, extra, name=None):
     out = tmp_path / (name or target)
     args = ["pitch-test", "--target", target, "--gains", str(GAINS), "--period",
             repr(PACED_PERIOD_S), "--duration", repr(DURATION_S), "--out", str(out), "--quiet",
-            "--no-report"]  # the guest is slow; reports are tested natively
+            # the guest is slow: reports are tested natively; and with one CPU the host
+            # probe would run before and after the loop (docs/hil.md): off
+            "--no-report", "--host-probe", "off"]
     assert cli.main(args + extra) == 0
     return json.loads((out / "summary.json").read_text())
 

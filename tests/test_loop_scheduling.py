@@ -41,7 +41,8 @@ def test_fifo_inside_the_block_and_the_former_policy_after():
         assert stream.getvalue() == ""
     else:   # refused: said so, and the block ran with normal scheduling
         assert fifo is False and inside == former
-        assert "real-time priority 1 refused" in stream.getvalue()
+        assert "SCHED_FIFO priority 1 is not permitted" in stream.getvalue()
+        assert "CAP_SYS_NICE" in stream.getvalue() and "ulimit -r 1" in stream.getvalue()
 
 
 def test_fifo_is_given_back_when_the_block_raises():

@@ -25,6 +25,7 @@ import json
 import math
 import os
 import re
+import shutil
 import subprocess
 import sys
 
@@ -49,6 +50,9 @@ PERIOD_S = 0.005
 WATCHDOG_PERIODS = 3
 GAINS = ROOT / "rigs" / "gains" / "designed_sampled_5ms.yaml"
 DURATION_S = 3.0
+# The host probe before the loop (the pre-flight's), s: short, the test's run is.
+PROBE_BEFORE_S = 1.0
+HAS_CYCLICTEST = shutil.which("cyclictest") is not None
 
 
 def _pitch_error_median(out, settle_s):
@@ -86,7 +90,8 @@ def test_script_runs_paced_hil_over_python_can_remote(tmp_path):
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in
                                                       [os.environ.get("PYTHONPATH")] if p])
     proc = subprocess.run(["bash", str(SCRIPT), repr(DURATION_S), str(out), "--period",
-                           repr(PERIOD_S), "--gains", str(GAINS), "--bus", str(bus_file)],
+                           repr(PERIOD_S), "--gains", str(GAINS), "--bus", str(bus_file),
+                           "--host-probe-before", repr(PROBE_BEFORE_S)],
                           capture_output=True, text=True, timeout=300, env=env)
     print(proc.stdout, proc.stderr[-3000:])
     # every process the script started is gone once it returned
@@ -118,6 +123,7 @@ def test_script_runs_paced_hil_over_python_can_remote(tmp_path):
     assert rig_log["/rig/timing"].times_s.size >= enabled.size
     # the figures the script prints at the end
     assert "deadline misses" in proc.stdout and "period jitter" in proc.stdout
+    _check_timing(summary["timing"], bus)
     # tracking, against the simulations with the pose one and three periods late
     late1, late1_out = _simulate(tmp_path, 1)
     late3, _ = _simulate(tmp_path, 3)
@@ -129,6 +135,41 @@ def test_script_runs_paced_hil_over_python_can_remote(tmp_path):
           f"max {late3['pose_error_max']['pitch_deg']:.4f}")
     assert median < median_late1
     assert summary["pose_error_max"]["pitch_deg"] < late3["pose_error_max"]["pitch_deg"]
+
+
+def _check_timing(timing, bus):
+    """summary.json's timing: the host and the harness side by side, the hygiene steps."""
+    harness = timing["harness"]
+    assert harness["measured"] and harness["wakeups"] == bus["periods"]
+    assert harness["late_periods"] == bus["deadline_misses"]
+    assert sum(harness["histogram"]["count"]) == harness["wakeups"]
+    host = timing["host"]
+    if not HAS_CYCLICTEST:   # the run works and says why the host was not measured
+        assert not host["measured"] and "rt-tests" in host["reason"]
+        return
+    assert host["measured"], host
+    if len(os.sched_getaffinity(0)) >= 3:   # beside the loop, on a CPU of its own
+        assert host["placement"] == "beside the loop"
+        assert host["cpu"] != host["loop_cpu"]
+        # about as long as the loop ran (the start, and the stop after the disable)
+        assert DURATION_S - 1 <= host["measured_s"] <= DURATION_S + 5
+    else:   # 2 CPUs, the harness's and the emulator's: before and after, on the loop's
+        assert host["placement"] == "before and after the loop"
+        assert host["cpu"] == host["loop_cpu"]
+        assert host["wakeups"] == pytest.approx(2 * PROBE_BEFORE_S / PERIOD_S, abs=4)
+    for side in (host, harness):
+        q = side["wake_up_latency_us"]
+        assert 0 <= q["p50"] <= q["p99"] <= q["p99.9"] <= q["p99.99"] <= q["max"]
+        assert side["longest_gap_s"] >= PERIOD_S * 0.5
+    assert set(timing["harness_minus_host_us"]) == set(harness["wake_up_latency_us"])
+    assert timing["preflight"]["measured"]
+    assert timing["preflight"]["wakeups"] == pytest.approx(PROBE_BEFORE_S / PERIOD_S, abs=2)
+    steps = {s["step"]: s for s in timing["hygiene"]}
+    assert list(steps) == ["mlockall", "heap frozen", "CPU affinity", "SCHED_FIFO",
+                           "no allocation in the loop"]
+    for step in steps.values():
+        assert step["detail"] if step["took_effect"] else step["why_not"]
+    assert steps["heap frozen"]["took_effect"] and steps["CPU affinity"]["took_effect"]
 
 
 def test_remote_server_only_on_loopback():

@@ -22,3 +22,8 @@ fires_per_hour_limit: 1.0
 # Margin of a recommended watchdog: its expected firings an hour are at most
 # fires_per_hour_limit over this factor, 1 (10: the estimate may be 10 times low).
 recommendation_margin: 10.0
+# Length of the host probe of a paced HIL run before its loop (the pre-flight's p99.99,
+# on the loop's CPU at the loop's priority) and, where no CPU is left to probe on beside
+# the loop, again after it, s (10: 10,000 wake-ups at 1 ms, so its p99.99 is about the
+# largest of them; `pitch-test --host-probe-before S` sets another).
+run_probe_before_s: 10.0

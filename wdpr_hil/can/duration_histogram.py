@@ -65,3 +65,12 @@ class DurationHistogram:
         """``{name}_median_s``, ``{name}_p99_s``, ``{name}_max_s`` (None if empty)."""
         return {f"{name}_median_s": self.quantile(0.5), f"{name}_p99_s": self.quantile(0.99),
                 f"{name}_max_s": self.max_s if self.count else None}
+
+    def nonzero_bins(self):
+        """(lower edges, counts) of the bins that counted something, the overflow bin
+        at the maximum: (k,) s and (k,) int."""
+        index = np.flatnonzero(self._counts)
+        edges = index * self.resolution_s
+        if index.size and index[-1] == self._bins:
+            edges[-1] = self.max_s
+        return edges, self._counts[index].copy()

@@ -129,6 +129,11 @@ class LinkStatistics:
     period_jitter: DurationHistogram = dataclasses.field(default_factory=DurationHistogram)
     # command-to-feedback time (lock-step), counted
     round_trip: DurationHistogram = dataclasses.field(default_factory=DurationHistogram)
+    # paced: how late each period started against the wall clock's schedule (the time of
+    # its event since start_clock), counted: the harness's wake-up latency, as cyclictest
+    # measures the host's (timing.harness of summary.json)
+    wake_up_latency: DurationHistogram = dataclasses.field(default_factory=DurationHistogram)
+    longest_period_wall_s: float = float("nan")   # the longest wall time between two periods
 
     def add_period_wall(self, wall_s, period_s):
         """Count one period's wall time ``wall_s`` (s) against the period ``period_s``."""
@@ -143,11 +148,18 @@ class LinkStatistics:
         runs half a period after the sample t: late by more than a period after that)."""
         if last_period_wall is not None:
             self.add_period_wall(now - last_period_wall, period_s)
+            if not self.longest_period_wall_s >= now - last_period_wall:
+                self.longest_period_wall_s = now - last_period_wall
         else:
             self.enable_to_first_period_s = now - wall_start
         self.periods += 1
-        if paced and now - wall_start > t + 1.5 * period_s:
-            self.deadline_misses += 1
+        if paced:
+            # due at t + half a period (the bridge's event); a few us early at most, from
+            # the Simulator's own real-time origin set just before start_clock: 0 then
+            late = now - wall_start - (t + 0.5 * period_s)
+            self.wake_up_latency.add(max(0.0, late))
+            if late > period_s:
+                self.deadline_misses += 1
 
     def as_dict(self, period_s):
         """Counts plus median / p99 / max of the period jitter and round trip (s; to
@@ -155,6 +167,7 @@ class LinkStatistics:
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
                if not isinstance(getattr(self, f.name), DurationHistogram)}
         out.pop("last_period_wall_s")
+        out.pop("longest_period_wall_s")   # in summary.json's timing.harness
         out.update(self.period_jitter.figures("period_jitter"))
         out.update(self.round_trip.figures("round_trip"))
         return out

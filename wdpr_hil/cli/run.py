@@ -10,7 +10,7 @@ from pathlib import Path
 
 from wdpr_hil.can.host_link import MODES, PACED
 from wdpr_hil.cli.arguments import (add_input_arguments, existing_path, input_file,
-                                    nonnegative_int, positive_float)
+                                    nonnegative_float, nonnegative_int, positive_float)
 from wdpr_hil.cli.bus_options import add_bus_argument, can_channels, rig_with_bus_option
 from wdpr_hil.cli.check_trajectory import check_before_run
 from wdpr_hil.cli.exit_codes import EXIT_REPORT_FAILED
@@ -77,11 +77,47 @@ def add_hil_arguments(parser):
                         help="HIL: run the loop under SCHED_FIFO at priority N while the "
                              "drives are enabled (needs root or CAP_SYS_NICE; default 0: "
                              "normal scheduling)")
+    parser.add_argument("--host-probe", choices=["auto", "around", "off"], default="auto",
+                        help="HIL, paced: measure the host with cyclictest (rt-tests) beside "
+                             "the loop on a CPU of its own (or before and after it where the "
+                             "process may use one CPU), and before the loop for the "
+                             "pre-flight of the watchdogs; summary.json's timing.host beside "
+                             "timing.harness (default auto; around: before and after the "
+                             "loop only, where the other CPUs are an emulator's; off: not "
+                             "measured)")
+    parser.add_argument("--host-probe-cpu", type=nonnegative_int, default=None, metavar="N",
+                        help="HIL, paced: the CPU the probe measures on beside the loop "
+                             "(default: the last CPU this process may use other than the "
+                             "loop's, which is the first)")
+    parser.add_argument("--host-probe-before", type=nonnegative_float, default=None,
+                        metavar="S",
+                        help="HIL, paced: seconds of the probe before the loop (and after "
+                             "it, with no CPU beside it); default: run_probe_before_s of "
+                             "rigs/host/check_host.yaml; 0: none")
     parser.add_argument("--connect-timeout", type=positive_float, default=10.0,
                         help="HIL: seconds to wait for the rig to answer (default 10)")
     parser.add_argument("--force", action="store_true",
                         help="HIL: start even though the trajectory fails its pre-flight "
                              "check (`wdpr-hil check-trajectory`); recorded in the summary")
+
+
+def timing_text(timing):
+    """The lines of summary.json's ``timing``: host and harness wake-up latency, and each
+    hygiene step that did not take effect."""
+    def figures(side):
+        entry = timing.get(side) or {}
+        if not entry.get("measured"):
+            return f"{side}: not measured ({entry.get('reason', 'lock-step')})"
+        q = entry["wake_up_latency_us"]
+        return (f"{side}: wake-up latency p50 / p99 / p99.9 / max {q['p50']:.0f} / "
+                f"{q['p99']:.0f} / {q['p99.9']:.0f} / {q['max']:.0f} us, "
+                f"{entry['late_periods']} late periods"
+                + (f" ({entry['placement']}, CPU {entry['cpu']})" if side == "host" else ""))
+    lines = [f"  timing: {figures('host')}; {figures('harness')}"]
+    for step in timing.get("hygiene", []):
+        if not step["took_effect"]:
+            lines.append(f"  hygiene: {step['step']}: {step['why_not']}")
+    return "\n".join(lines)
 
 
 def software_versions():
@@ -101,11 +137,13 @@ def software_versions():
 RUN_OPTIONS = ["target", "rig", "gains", "trajectory", "acceptance", "duration", "wire_model",
                "period", "jacobian_table", "campaign", "campaign_seed", "campaign_run",
                "can_interface", "can_channel", "bus", "mode", "inject_fault", "fault_seed",
-               "no_fault_reset", "connect_timeout", "realtime_priority", "force"]
+               "no_fault_reset", "connect_timeout", "realtime_priority", "host_probe",
+               "host_probe_cpu", "host_probe_before", "force"]
 
 
 HIL_OPTIONS = {"can_interface", "can_channel", "bus", "mode", "inject_fault", "fault_seed",
-               "no_fault_reset", "connect_timeout", "realtime_priority", "force"}
+               "no_fault_reset", "connect_timeout", "realtime_priority", "host_probe",
+               "host_probe_cpu", "host_probe_before", "force"}
 
 
 def reproducing_command(args, duration, target):
@@ -182,6 +220,8 @@ def _run_hil(args, rig, gains, trajectory, duration, acceptance, table, progress
                            mode=args.mode,
                            connect_timeout_s=args.connect_timeout,
                            realtime_priority=args.realtime_priority,
+                           host_probe=args.host_probe, host_probe_cpu=args.host_probe_cpu,
+                           host_probe_before_s=args.host_probe_before,
                            reset_faults=not args.no_fault_reset)
     plan = hil_fault_plan(args, rig)
     print(f"wdpr-hil: {trajectory.name} for {duration:g} s, rig {rig.name}, gains "
@@ -285,6 +325,7 @@ def run_simulation_command(args, target="sim"):
     if campaign_run is not None:
         summary["campaign_run"] = campaign_run
     if bus is not None:
+        summary["timing"] = bus.pop("timing", None)
         summary["bus"] = bus
     summary_path = write_summary(out, summary)
     live.close(log_metadata(metadata, inputs, summary)[0])
@@ -300,6 +341,8 @@ def run_simulation_command(args, target="sim"):
                  f"rig: {bus.get('rig_commands_lost')} commands lost, "
                  f"{bus.get('rig_checksum_errors')} checksum errors, "
                  f"{bus.get('rig_bad_frames')} bad frames"))
+    if bus is not None and summary["timing"] is not None:
+        print(timing_text(summary["timing"]))
     print(f"  {summary['stop_reason']}; realtime factor {summary['realtime_factor']:.2f}; "
           f"{'PASS' if summary['pass'] else 'FAIL'}")
     if args.no_report:

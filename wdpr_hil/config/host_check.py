@@ -22,6 +22,8 @@ class HostCheckConfig:
     fires_per_hour_limit: float = 0.0
     # A recommended watchdog's expected firings an hour are at most the limit over this, 1.
     recommendation_margin: float = 0.0
+    # A paced HIL run's host probe before its loop (and after, with no CPU beside it), s.
+    run_probe_before_s: float = 0.0
 
 
 def load_host_check(path) -> HostCheckConfig:
@@ -35,7 +37,8 @@ def load_host_check(path) -> HostCheckConfig:
     """
     path = Path(path)
     c = load_typed(path, HostCheckConfig)
-    for field in ("duration_s", "histogram_range_us", "fires_per_hour_limit"):
+    for field in ("duration_s", "histogram_range_us", "fires_per_hour_limit",
+                  "run_probe_before_s"):
         require_positive(path, field, getattr(c, field))
     if not 0.0 < c.tail_quantile < 1.0:
         raise ConfigError(path, "tail_quantile", f"must be in (0, 1), got {c.tail_quantile}")

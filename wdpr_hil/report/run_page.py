@@ -15,6 +15,7 @@ from wdpr_hil.report import html as H
 from wdpr_hil.report.bus_figures import bus_figures
 from wdpr_hil.report.hold_points_section import hold_points_section
 from wdpr_hil.report.run_figures import pitch_test_figures, simulation_figures
+from wdpr_hil.report.timing_figure import timing_figure, timing_rows
 from wdpr_hil.runs.record import load_run_record
 
 # The bus statistics a HIL report lists: (key of summary["bus"], label, unit scale, unit).
@@ -179,6 +180,29 @@ def bus_section(record):
     return section, figs
 
 
+def timing_section(record):
+    """(HTML section, figures) of a paced run's ``timing``: host and harness side by side,
+    the pre-flight's warnings and the hygiene steps; (None, []) for a run without it."""
+    timing = record.summary.get("timing")
+    if not timing or "harness" not in timing:
+        return None, []
+    parts = [H.table(["", "host", "harness"], timing_rows(timing), table_id="timing",
+                     numeric_columns=(1, 2))]
+    for warning in (timing.get("preflight") or {}).get("warnings", []):
+        parts.append(f'<p class="warning">pre-flight: {H.escape(warning)}</p>')
+    hygiene = [(s["step"], "yes" if s["took_effect"] else "no",
+                s["detail"] if s["took_effect"] else s["why_not"])
+               for s in timing.get("hygiene", [])]
+    if hygiene:
+        parts.append(H.table(["hygiene step", "took effect", "detail"], hygiene,
+                             table_id="hygiene"))
+    fig = timing_figure(timing)
+    figs = [] if fig is None else [fig]
+    parts += [H.figure(f) for f in figs]
+    return H.section("Timing: the host and the harness", *parts,
+                     section_id="timing-section"), figs
+
+
 def inputs_section(record):
     """The run's input files, attached to the log, each in a collapsed block."""
     files = record.input_files()
@@ -229,6 +253,10 @@ def build_report(record):
         section, bus_figs = bus_section(record)
         parts.append(section)
         figures += bus_figs
+        section, timing_figs = timing_section(record)
+        if section is not None:
+            parts.append(section)
+            figures += timing_figs
     parts.append(inputs_section(record))
     return H.page(run_title(record), "\n".join(parts)), figures
 

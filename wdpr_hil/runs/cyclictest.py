@@ -15,8 +15,10 @@ import math
 import os
 import resource
 import shutil
+import signal
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -119,12 +121,18 @@ def fifo_refusal(priority):
         former = os.sched_getscheduler(0), os.sched_getparam(0)
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except (OSError, AttributeError) as err:
-        limit = resource.getrlimit(resource.RLIMIT_RTPRIO)[0]
-        return (f"SCHED_FIFO priority {priority} is not permitted ({err}; real-time priority "
-                f"limit {limit}): run as root, give the user CAP_SYS_NICE, or raise the limit "
-                f"(`ulimit -r {priority}`, RLIMIT_RTPRIO in /etc/security/limits.conf)")
+        return fifo_permission_hint(priority, err)
     os.sched_setscheduler(0, *former)
     return ""
+
+
+def fifo_permission_hint(priority, err):
+    """The line saying that SCHED_FIFO at ``priority`` was refused (``err``) and how to
+    permit it."""
+    limit = resource.getrlimit(resource.RLIMIT_RTPRIO)[0]
+    return (f"SCHED_FIFO priority {priority} is not permitted ({err}; real-time priority "
+            f"limit {limit}): run as root, give the user CAP_SYS_NICE, or raise the limit "
+            f"(`ulimit -r {priority}`, RLIMIT_RTPRIO in /etc/security/limits.conf)")
 
 
 def mlock_refusal():
@@ -199,18 +207,83 @@ def run_cyclictest(plan, histfile=None):
         It is not installed (naming rt-tests), exits with an error (its output), or
         writes no histogram.
     """
+    running = start_cyclictest(plan, histfile)
+    return running.wait(), running.command
+
+
+class RunningCyclictest:
+    """A cyclictest started by :func:`start_cyclictest`, measuring beside the caller.
+
+    :meth:`wait` lets it run its ``duration_s``; :meth:`stop` ends it early (SIGINT:
+    cyclictest then writes the histogram of what it measured, as at its end).  Either
+    returns the :class:`LatencyHistogram`.  ``started``/``ended``: wall times
+    (``time.monotonic``, s) for the measurement's length.
+    """
+
+    def __init__(self, plan, histfile):
+        self.plan = plan
+        self._tmp = None
+        if histfile is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="wdpr-cyclictest-")
+            histfile = Path(self._tmp.name) / "histogram.txt"
+        self.histfile = Path(histfile)
+        self.histfile.unlink(missing_ok=True)   # an earlier run's is not this one's
+        args = plan.arguments(self.histfile)
+        self.command = " ".join(map(str, args))
+        self.started = time.monotonic()
+        self.ended = None
+        self._proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                      text=True)
+
+    @property
+    def measured_s(self):
+        """Wall time it measured, s (so far, while it runs)."""
+        return (time.monotonic() if self.ended is None else self.ended) - self.started
+
+    def stop(self):
+        """End it now (SIGINT) and read what it measured."""
+        if self._proc.poll() is None:
+            self._proc.send_signal(signal.SIGINT)
+        return self.wait()
+
+    def wait(self):
+        """Wait for its end (its ``duration_s``) and read its histogram."""
+        try:
+            out, err = self._proc.communicate(
+                timeout=self.plan.duration_s + _STARTUP_ALLOWANCE_S)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.communicate()
+            self._cleanup()
+            raise CyclictestError(f"{self.command} did not end within "
+                                  f"{self.plan.duration_s + _STARTUP_ALLOWANCE_S:g} s")
+        self.ended = time.monotonic()
+        try:
+            if self._proc.returncode != 0:
+                raise CyclictestError(f"{self.command} failed (exit {self._proc.returncode}): "
+                                      f"{(err or out).strip()[-2000:]}")
+            if not self.histfile.is_file():
+                raise CyclictestError(f"{self.command} wrote no histogram to {self.histfile}")
+            return parse_histogram(self.histfile.read_text(), source=self.histfile)
+        finally:
+            self._cleanup()
+
+    def _cleanup(self):
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+
+def start_cyclictest(plan, histfile=None):
+    """Start cyclictest as ``plan`` says, in the background (:class:`RunningCyclictest`).
+
+    Raises
+    ------
+    CyclictestError
+        It is not installed (naming rt-tests).
+    """
     cyclictest_path()
-    with tempfile.TemporaryDirectory(prefix="wdpr-cyclictest-") as tmp:
-        path = Path(histfile) if histfile is not None else Path(tmp) / "histogram.txt"
-        args = plan.arguments(path)
-        proc = subprocess.run(args, capture_output=True, text=True,
-                              timeout=plan.duration_s + _STARTUP_ALLOWANCE_S)
-        if proc.returncode != 0:
-            raise CyclictestError(f"{' '.join(args)} failed (exit {proc.returncode}): "
-                                  f"{(proc.stderr or proc.stdout).strip()[-2000:]}")
-        if not path.is_file():
-            raise CyclictestError(f"{' '.join(args)} wrote no histogram to {path}")
-        return parse_histogram(path.read_text(), source=path), " ".join(map(str, args))
+    return RunningCyclictest(plan, histfile)
 
 
 def parse_histogram(text, source="cyclictest's histogram"):

@@ -36,6 +36,11 @@ from wdpr_hil.log.block_layout import BlockLayout
 from wdpr_hil.runs.simulation import (BlockCollector, RunResult, advance_with_checks,
                                       WARM_UP_PERIODS, divergence_reason, freeze_heap,
                                       warm_up_diagram)
+from wdpr_hil.runs.cyclictest import fifo_permission_hint, fifo_refusal
+from wdpr_hil.runs.host_probe import MODES as PROBE_MODES, OFF, AROUND_ONLY, HostProbe, loop_cpu
+from wdpr_hil.runs.loop_timing import harness_figures, harness_share_us, not_measured
+from wdpr_hil.runs.rt_hygiene import (AllocatedBlocks, heap_frozen, locked_memory, pinned_to,
+                                      scheduling_step)
 
 
 @dataclasses.dataclass
@@ -48,6 +53,11 @@ class HilSettings:
     connect_timeout_s: float = 10.0
     compensate_stretch: bool = True  # wire stretch from the commanded tensions (else home's)
     realtime_priority: int = 0    # SCHED_FIFO priority of the loop while the drives are on (0: none)
+    # paced: cyclictest beside the loop (or before and after it) and before it for the
+    # pre-flight (wdpr_hil.runs.host_probe): "auto", "around" (before and after only) or "off"
+    host_probe: str = "off"
+    host_probe_cpu: int | None = None       # the CPU it measures on beside the loop (None: its rule)
+    host_probe_before_s: float | None = None  # s before the loop (None: the rules file's)
     # CiA 402: a drive in Fault gets a fault reset before the enable (False: refused)
     reset_faults: bool = True
 
@@ -222,14 +232,27 @@ def realtime_scheduling(priority, who="wdpr-hil", stream=sys.stderr):
         former = os.sched_getscheduler(0), os.sched_getparam(0)
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except (OSError, AttributeError) as err:
-        print(f"{who}: real-time priority {priority} refused ({err}); normal scheduling",
-              file=stream)
+        print(f"{who}: {fifo_permission_hint(priority, err)}; the loop runs under normal "
+              "scheduling", file=stream)
         yield False
         return
     try:
         yield True
     finally:
         os.sched_setscheduler(0, *former)
+
+
+def _paced_timing(probe, stats, period_s, hygiene):
+    """summary.json's ``timing`` of a paced run (:mod:`wdpr_hil.runs.loop_timing`)."""
+    timing = {"period_s": period_s,
+              "host": (probe.finish() if probe is not None
+                       else not_measured("host probe off (--host-probe off)")),
+              "harness": harness_figures(stats, period_s)}
+    timing["harness_minus_host_us"] = harness_share_us(timing)
+    timing["preflight"] = (probe.preflight if probe is not None
+                           else {"measured": False, "reason": "host probe off"})
+    timing["hygiene"] = [step.as_dict() for step in hygiene]
+    return timing
 
 
 def bus_statistics(link, settings, rig, load_reports):
@@ -269,19 +292,54 @@ def run_hil(rig, gains, trajectory, duration_s, acceptance, settings, fault_plan
     """
     load_reports = bus_load_for_bus(rig.bus, rig.period_s)
     require_channels_capacity(load_reports)
-    if settings.mode != LOCKSTEP:  # a lock-step link counts periods, not wall time
+    paced = settings.mode != LOCKSTEP
+    if paced:  # a lock-step link counts periods, not wall time
         rig.bus.check_watchdogs(rig.period_s)
+    if settings.host_probe not in PROBE_MODES:
+        raise ValueError(f"host_probe must be one of {PROBE_MODES}, got {settings.host_probe!r}")
+    probe = None
+    if paced and settings.host_probe != OFF:   # a bad --host-probe-cpu refused here
+        from wdpr_hil import defaults
+        from wdpr_hil.config.host_check import load_host_check
+        rules = load_host_check(defaults.resolve_input("host_check",
+                                                       defaults.DEFAULT_HOST_CHECK))
+        probe = HostProbe(rig, rules, settings.realtime_priority,
+                          settings.host_probe_before_s, settings.host_probe_cpu,
+                          stream=progress if progress is not None else sys.stderr,
+                          around=settings.host_probe == AROUND_ONLY)
     warm_up_before_the_bus(rig, gains, trajectory, jacobian_table, settings.compensate_stretch)
-    with hil_link.open_link(rig, settings, fault_plan, bus) as link:
-        return _run_on_link(link, rig, gains, trajectory, duration_s, acceptance, settings,
-                            jacobian_table, progress, on_check, on_block, block_s,
-                            progress_every_s, load_reports)
+    if not paced:
+        with hil_link.open_link(rig, settings, fault_plan, bus) as link:
+            result, stats = _run_on_link(link, rig, gains, trajectory, duration_s, acceptance,
+                                         settings, jacobian_table, progress, on_check,
+                                         on_block, block_s, progress_every_s, load_reports)
+        stats["timing"] = {"period_s": rig.period_s, "mode": LOCKSTEP,
+                           "host": not_measured("lock-step: the loop waits for the rig, "
+                                                "not the wall clock")}
+        return result, stats
+    if probe is not None:   # before the bus: nothing waits for it
+        probe.run_before()
+    try:
+        # the whole process's memory locked before the bus is opened (it costs 0.15 s)
+        with locked_memory() as memory_step:
+            hygiene = [memory_step]
+            with hil_link.open_link(rig, settings, fault_plan, bus) as link:
+                result, stats = _run_on_link(link, rig, gains, trajectory, duration_s,
+                                             acceptance, settings, jacobian_table, progress,
+                                             on_check, on_block, block_s, progress_every_s,
+                                             load_reports, probe, hygiene)
+    finally:   # a rig that did not enable, an error: no cyclictest left running
+        if probe is not None:
+            probe.stop_beside()
+    stats["timing"] = _paced_timing(probe, link.stats, rig.period_s, hygiene)
+    return result, stats
 
 
 def _run_on_link(link, rig, gains, trajectory, duration_s, acceptance, settings,
                  jacobian_table, progress, on_check, on_block, block_s, progress_every_s,
-                 load_reports):
-    """:func:`run_hil` on an open link."""
+                 load_reports, probe=None, hygiene=None):
+    """:func:`run_hil` on an open link; a paced run's hygiene steps are appended to
+    ``hygiene`` (a list), its probe beside the loop started and stopped."""
     T0 = home_tensions(rig, gains)
     first = link.connect(timeout_s=settings.connect_timeout_s)
     diagram, bridge, logger = build_hil_diagram(rig, gains, trajectory, link, first,
@@ -294,7 +352,19 @@ def _run_on_link(link, rig, gains, trajectory, duration_s, acceptance, settings,
     warm_up(diagram, link, rig.period_s)
     freeze_heap()
     simulator.Initialize()
-    with realtime_scheduling(settings.realtime_priority):
+    paced = hygiene is not None
+    if paced:
+        hygiene.append(heap_frozen())
+    if probe is not None:
+        probe.start_beside(duration_s)
+    cpu = loop_cpu(os.sched_getaffinity(0)) if paced else None
+    with (pinned_to(cpu) if paced else contextlib.nullcontext()) as affinity, \
+            realtime_scheduling(settings.realtime_priority) as under_fifo:
+        if paced:
+            hygiene += [affinity, scheduling_step(
+                settings.realtime_priority, under_fifo,
+                "" if under_fifo or settings.realtime_priority <= 0
+                else fifo_refusal(settings.realtime_priority))]
         hil_link.enable(link, rig.mu * T0, settings)
         simulator.ResetStatistics()  # the real-time pacing counts from here
         link.start_clock()
@@ -317,15 +387,19 @@ def _run_on_link(link, rig, gains, trajectory, duration_s, acceptance, settings,
             blocks = BlockCollector() if on_block is None else None
             deliver = blocks.add if on_block is None else on_block
             cpu_start = time.process_time()
-            with GcPauses() as pauses:
+            with GcPauses() as pauses, AllocatedBlocks() as blocks_kept:
                 diverged, reason, wall = advance_with_checks(
                     simulator, duration_s, check, progress=progress,
                     progress_every_s=progress_every_s, drain=drain, drain_every_s=block_s)
             link.stats.loop_cpu_s = time.process_time() - cpu_start
             link.stats.gc_collections = pauses.collections
             link.stats.gc_pause_max_s = pauses.max_s
+            if paced:
+                hygiene.append(blocks_kept.step(link.stats.periods))
         finally:
             link.disable()
+            if probe is not None:
+                probe.stop_beside()
     times, signals = (None, None) if blocks is None else blocks.joined()
     result = RunResult(times=times, signals=signals,
                        simulated_s=float(context.get_time()), wall_time_s=wall,

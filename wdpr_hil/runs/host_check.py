@@ -99,7 +99,8 @@ def count_above(histogram, x_us):
 
 def fit_tail(histogram, tail_quantile, min_samples):
     """The exponential tail above ``tail_quantile`` (at least ``min_samples`` wake-ups
-    above its threshold; None when the histogram has fewer wake-ups in all).
+    above its threshold; None when the histogram has fewer wake-ups in all, or fewer
+    above its smallest latency).
 
     The threshold is a bin boundary: wake-ups above latency ``u`` (strictly), their
     excess measured from ``u``.
@@ -112,6 +113,8 @@ def fit_tail(histogram, tail_quantile, min_samples):
     if count_above(histogram, u) < min_samples:
         # the largest latency that at least min_samples wake-ups exceed
         above = np.cumsum(weights[::-1])[::-1] - weights   # wake-ups above each value
+        if not np.any(above >= min_samples):   # all but a few at the smallest latency
+            return None
         u = float(values[above >= min_samples][-1])
     tail = values > u
     samples = weights[tail].sum()
