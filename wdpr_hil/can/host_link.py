@@ -556,7 +556,7 @@ class HostLink:
                 raise RigLinkError(
                     f"no fresh feedback for {self._missing_streak} control periods "
                     f"({silent_s * 1e3:.1f} ms) at t = {t:.3f} s (limit "
-                    f"{watchdog.describe(self.period_s)}): link or rig lost; drives disabled")
+                    f"{watchdog.describe(self.period_s, self.mode == LOCKSTEP)}): link or rig lost; drives disabled")
             return None
         self._missing_streak = 0
         self._last_fresh_wall = time.perf_counter()

@@ -61,8 +61,12 @@ class Watchdog:
             return int(self.periods)
         return max(1, math.ceil(round(self.seconds / period_s, _PERIODS_DIGITS)))
 
-    def describe(self, period_s):
-        """``"3 ms (3 periods of 1 ms)"``: its length at ``period_s`` (s) for messages."""
+    def describe(self, period_s, lockstep=False):
+        """``"3 ms (3 periods of 1 ms)"``: its length at ``period_s`` (s) for messages;
+        ``lockstep``: ``"3 periods (lock-step)"``, what a lock-step link counts (its
+        periods take no set wall time)."""
+        if lockstep:
+            return f"{self.periods_at(period_s)} periods (lock-step)"
         return (f"{self.seconds_at(period_s) * 1e3:g} ms "
                 f"({self.seconds_at(period_s) / period_s:.3g} periods of {period_s * 1e3:g} ms)")
 

@@ -678,7 +678,7 @@ class CanopenDriveLink:
             raise RigLinkError(
                 f"no TPDO from {missing} for {self._missing_streak} control periods "
                 f"({silent_s * 1e3:.1f} ms) at t = {t:.3f} s (limit "
-                f"{watchdog.describe(self.period_s)}): link or "
+                f"{watchdog.describe(self.period_s, self.mode == LOCKSTEP)}): link or "
                 f"drive lost; drives disabled ({self.disabled_text()})")
         return None
 
