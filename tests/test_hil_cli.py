@@ -107,3 +107,39 @@ def test_forced_hil_run_starts_and_says_so_in_its_summary(tmp_path, capsys):
     assert summary["preflight"] == {**summary["preflight"], "pass": False, "forced": True,
                                     "failed": ["jacobian_condition"]}
     assert summary["simulated_s"] > 0.19
+
+
+def test_a_bus_that_fails_to_close_does_not_hide_the_runs_own_error(capsys, monkeypatch):
+    """open_link's clean-up: a peer that has gone makes python-can-remote's shutdown raise
+    OSError ("Transport endpoint is not connected"); the error that ended the run must be
+    the one raised, and the failed close is reported."""
+    from wdpr_hil.config.rig import load_rig
+    from wdpr_hil.runs import hil_link
+    from wdpr_hil.runs.hil import HilSettings
+
+    opened = []
+
+    def open_a_bus_whose_peer_goes(*args, **kwargs):
+        bus = real_open(*args, **kwargs)
+        close = bus.shutdown
+
+        def shutdown():
+            close()
+            raise OSError(107, "Transport endpoint is not connected")
+        bus.shutdown = shutdown
+        opened.append(bus)
+        return bus
+
+    class RunEnded(Exception):
+        pass
+
+    real_open = hil_link.open_bus
+    monkeypatch.setattr(hil_link, "open_bus", open_a_bus_whose_peer_goes)
+    settings = HilSettings(interface="virtual", channel=f"gone-{uuid.uuid4().hex}",
+                           mode="lockstep")
+    with pytest.raises(RunEnded):
+        with hil_link.open_link(load_rig(RIG), settings):
+            raise RunEnded
+    assert len(opened) == 1
+    err = capsys.readouterr().err
+    assert "closing the CAN bus" in err and "Transport endpoint is not connected" in err

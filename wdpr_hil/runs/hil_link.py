@@ -11,6 +11,9 @@ reports of the drives' side.
 """
 
 import contextlib
+import sys
+
+import can
 
 from wdpr_hil.can.cia402.buses import open_buses
 from wdpr_hil.can.cia402.drive_link import CanopenDriveLink, DriveLinkFaults
@@ -62,7 +65,7 @@ def open_link(rig, settings, fault_plan=None, bus=None):
                            identity=heartbeat_identity(rig))
         finally:
             if own_bus:
-                bus.shutdown()
+                shut_down(bus)
         return
     if bus is not None:
         raise ValueError("an open bus is for the imac profile (one channel) only")
@@ -75,7 +78,25 @@ def open_link(rig, settings, fault_plan=None, bus=None):
             link.close()
     finally:
         for b in buses:
-            b.shutdown()
+            shut_down(b)
+
+
+def shut_down(bus, stream=None):
+    """``bus.shutdown()``, a failure of which is reported on ``stream`` (default: stderr)
+    and not raised.
+
+    Closing a bus whose peer has gone can fail (python-can-remote: ``OSError: Transport
+    endpoint is not connected`` once the emulator closed its server after a fault).  Raised
+    from the ``finally`` of :func:`open_link`, that error replaced the one that ended the run
+    and stopped the caller from writing the run's outputs; the bus is closed as far as it
+    can be either way.
+    """
+    try:
+        bus.shutdown()
+    except (OSError, can.CanError) as err:
+        print(f"wdpr-hil: closing the CAN bus {getattr(bus, 'channel_info', '')} failed "
+              f"({type(err).__name__}: {err}); the peer had gone",
+              file=sys.stderr if stream is None else stream)
 
 
 def enable(link, holding_torque, settings):
