@@ -249,7 +249,6 @@ class BacksteppingSmcController(LeafSystem):
         discrete_state.set_value(self._tension_index, T)
         discrete_state.set_value(self._feasible_index, _FEASIBLE if feasible else _INFEASIBLE)
 
-
     def _breakaway_offset(self, context, discrete_state, tau, regressor, theta_dot, friction,
                           T):
         """The breakaway offset of this period (N m, clipped to the wires' tension bounds
@@ -261,8 +260,8 @@ class BacksteppingSmcController(LeafSystem):
             theta_dot, tau, compensation, friction[0], *self._breakaway_args)
         discrete_state.set_value(self._breakaway_index, state)
         rig = self._rig
-        return np.minimum(rig.mu * (rig.tension_max_N - T),
-                          np.maximum(rig.mu * (rig.tension_min_N - T), offset))
+        return law.within_tension_bounds(offset, T, rig.mu, rig.tension_min_N,
+                                         rig.tension_max_N)
 
 
 def build_controller_subsystem(rig, gains, initial_tensions, jacobian_table=None):

@@ -88,11 +88,18 @@ def test_joint_speed_gain_sets_the_phase_margin():
     assert_allclose(loop["gain_margin"] * w_c, np.pi / 2 / tau_d, rtol=1e-12)
 
 
-def test_design_targets_errors_name_the_file_and_field(tmp_path):
-    text = (RIGS / "design" / "sampled_loop.yaml").read_text()
+@pytest.mark.parametrize("targets, line, bad_line, field", [
+    ("sampled_loop", "kappa_share: 0.5", "kappa_share: 1.5", "kappa_share"),
+    # a fractional feedback age
+    ("sampled_loop_paced", "feedback_age_periods: 1", "feedback_age_periods: 1.5",
+     "feedback_age_periods")])
+def test_design_targets_errors_name_the_file_and_field(tmp_path, targets, line, bad_line,
+                                                       field):
+    text = (RIGS / "design" / f"{targets}.yaml").read_text()
+    assert line in text
     bad = tmp_path / "bad.yaml"
-    bad.write_text(text.replace("kappa_share: 0.5", "kappa_share: 1.5"))
-    with pytest.raises(ConfigError, match=r"bad\.yaml.*kappa_share"):
+    bad.write_text(text.replace(line, bad_line))
+    with pytest.raises(ConfigError, match=rf"bad\.yaml.*{field}"):
         load_design_targets(bad)
 
 
@@ -154,9 +161,3 @@ def test_the_paced_sets_are_what_design_gains_writes_and_their_loop_is_damped(tm
         assert modes["min_damping_ratio"] > 0.02, (age, modes)
 
 
-def test_design_targets_refuse_a_fractional_feedback_age(tmp_path):
-    text = (RIGS / "design" / "sampled_loop_paced.yaml").read_text()
-    bad = tmp_path / "bad.yaml"
-    bad.write_text(text.replace("feedback_age_periods: 1", "feedback_age_periods: 1.5"))
-    with pytest.raises(ConfigError, match=r"bad\.yaml.*feedback_age_periods"):
-        load_design_targets(bad)

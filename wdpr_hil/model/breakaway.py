@@ -39,8 +39,8 @@ estimate p_hat:
   command since it stopped (its wire's length, and so its tension, does not change while
   the platform is held): p_hat = clip(tau - tau_stop, -f_c, f_c), the command's drift since
   the first period at rest (the torque at the stop itself taken as the band's middle).
-  A short hold ends before the drift reaches the edge: measured on a 1-s hold of
-  ``tests/programs/hil_wind_steps.yaml``, 0.005 N m of drift and no creep.
+  A short hold ends before the drift reaches the edge: measured on the second of two
+  1-s holds at 150 Pa (2 and 4 deg), 0.005 N m of drift and no creep.
 
 The decay hands the correction over to the observer, which meanwhile re-estimates the
 disturbance that the stuck drives held.  At rest the offset is zero, so the holds and
@@ -60,9 +60,9 @@ its drift since then at the last period at rest (N m).
 import numpy as np
 from numba import njit
 
+from wdpr_hil.model.control_law import NUM_DRIVES
 from wdpr_hil.model.kinematics import CACHE
 
-NUM_DRIVES = 8
 BREAKAWAY_CREEP, BREAKAWAY_DIRECTION, BREAKAWAY_HOLD_COMPENSATION = 0, 8, 16
 BREAKAWAY_OFFSET, BREAKAWAY_MOVING = 24, 32
 BREAKAWAY_STOP_TORQUE, BREAKAWAY_DRIFT = 40, 48

@@ -27,8 +27,9 @@ need but the printed eq. (48) omits; it is on when
   is the paper's law; it only adds pretension.  Optional drive-side terms:
   friction compensation theta_hat[0] tanh((th_r_dot_i + t_lead th_d_ddot_i) / slip)
   + theta_hat[1] th_r_dot_i (its direction a lead t_lead ahead along the plan, the delay
-  from a command to its torque, th_d_ddot = -(1/mu) J G X_d_ddot; Coulomb level and viscous correction, identified
-  on line from the observer: :func:`friction_identification_update`);
+  from a command to its torque, th_d_ddot = -(1/mu) J G X_d_ddot; Coulomb level and
+  viscous correction, identified on line from the observer:
+  :func:`friction_identification_update`);
   drive-mode damping K_d (th_rigid_dot - th_meas_dot), th_rigid_dot =
   -(1/mu) J G X_dot, which damps the rotor-against-wire oscillation the rigid
   model ignores; and joint-speed feedback K_v (th_r_dot - th_meas_dot), which
@@ -104,6 +105,14 @@ def switching_term(s1, width, kind):
 
 
 @njit(cache=CACHE)
+def within_tension_bounds(extra, T, mu, T_min, T_max):
+    """``extra`` (8,) N m of drive torque beyond the tension distribution's, clipped so
+    that it never asks a wire for less than T_min or more than T_max beyond its tension
+    T (8,) N (mu, m/rad: the transmission)."""
+    return np.minimum(mu * (T_max - T), np.maximum(mu * (T_min - T), extra))
+
+
+@njit(cache=CACHE)
 def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_hat,
                               theta_dot_meas, friction_params, mass, I_P, weight_wrench, M0,
                               C0, mu, vartheta, chi, K_P, use_kp, switch_kind, width,
@@ -158,8 +167,8 @@ def control_law_from_jacobian(J, Jd, JT_pinv, X, Xd, Xdes, Xdes_d, Xdes_dd, D_ha
         # clipped so that it never asks a wire for less than T_min or more than T_max
         # beyond the distribution's tension (a drive that lags its reference at the start
         # of an abrupt trajectory would otherwise pull its wire slack)
-        push = joint_speed_gain * (th_r_d - theta_dot_meas)
-        tau += np.minimum(mu * (T_max - T), np.maximum(mu * (T_min - T), push))
+        tau += within_tension_bounds(joint_speed_gain * (th_r_d - theta_dot_meas), T, mu,
+                                     T_min, T_max)
     return tau, tau_model, s1, T, feasible, regressor
 
 

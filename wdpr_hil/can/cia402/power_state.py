@@ -1,5 +1,5 @@
 """The CiA 402 power state machine, pure: states, statusword, controlword commands and
-transitions (CiA 402-2 section "Device control"; the patterns of /work/shared/DESIGN.md).
+transitions (CiA 402-2 section "Device control"; the patterns of ../shared/DESIGN.md).
 
 The drive side (:mod:`emulated_drives`) steps :func:`next_state` on each controlword and
 calls :func:`fault`, :func:`fault_reaction_done` and :func:`quick_stop_done` for what
